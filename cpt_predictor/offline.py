@@ -249,15 +249,46 @@ def format_float(x: float) -> str:
     return f"{float(x):.16e}"
 
 
+def format_floats(values: object) -> list[str]:
+    """:func:`format_float` of every value of a 1-D array (the same strings, without a call per value)."""
+    floats = np.asarray(values, dtype=float).ravel().tolist()
+    if not floats:
+        return []
+    out = repr(floats)[1:-1].split(", ")  # the reprs of the floats, made in one call
+    for i, text in enumerate(out):
+        # the common case, a plain decimal with >= 6 fraction digits, is its own repr
+        if "e" in text or len(text) - text.find(".") <= 6:
+            out[i] = format_float(float(text))
+    return out
+
+
+def _format_cell(value: object) -> str:
+    """A key cell as :func:`write_predictions_csv` writes it (str as is, int in decimal, else :func:`format_float`)."""
+    if isinstance(value, str):
+        return value
+    return str(value) if isinstance(value, int) else format_float(value)  # type: ignore[arg-type]
+
+
 def write_predictions_csv(tables: Sequence[PredictionTable], path: str | os.PathLike[str]) -> int:
-    """Write the rows of ``tables`` (floats at full precision, :func:`format_float`); returns rows."""
+    """Write the rows of ``tables`` (floats at full precision, :func:`format_float`); returns rows.
+
+    The same text as writing :meth:`PredictionTable.rows` cell by cell, formatted a column at a time.
+    """
     n = 0
     with open(path, "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(CSV_COLUMNS)
         for table in tables:
-            for row in table.rows():
-                w.writerow([row[c] if isinstance(row[c], str) else
-                            (str(row[c]) if isinstance(row[c], int) else format_float(row[c])) for c in CSV_COLUMNS])
-                n += 1
+            if table.prediction is None or not table.keys:
+                continue
+            keys = table.keys
+            cols = [
+                [table.file] * len(keys),
+                [_format_cell(k.t_ms) for k in keys],
+                [_format_cell(k.target_id) for k in keys],
+                [_format_cell(k.interacting_id) for k in keys],
+            ]
+            cols += [format_floats(np.asarray(getattr(table.prediction, c))[: len(keys)]) for c in _VALUE_COLUMNS]
+            w.writerows(zip(*cols, strict=True))
+            n += len(keys)
     return n

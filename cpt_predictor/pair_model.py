@@ -38,25 +38,31 @@ class PairWindows:
 
     def __post_init__(self) -> None:
         """Coerce to 2-D float arrays of one shape; reject anything else."""
-        arrs = {f.name: np.atleast_1d(np.asarray(getattr(self, f.name), dtype=float)) for f in fields(self)}
-        for name in ("s_T", "v_T", "s_I", "v_I"):
+        arrs = {name: np.atleast_1d(np.asarray(getattr(self, name), dtype=float)) for name in _WINDOW_FIELDS}
+        for name in _SERIES_FIELDS:
             a = arrs[name]
             if a.ndim == 1:
                 a = a[None, :]
-            arrs[name] = a
+                arrs[name] = a
         shape = arrs["s_T"].shape
-        for name in ("v_T", "s_I", "v_I"):
+        for name in _SERIES_FIELDS[1:]:
             if arrs[name].shape != shape:
                 raise ValueError(f"PairWindows.{name} has shape {arrs[name].shape}, expected {shape} like s_T")
         if shape[-1] < 3:
             raise ValueError(f"a window needs at least 3 samples for backward differences, got {shape[-1]}")
-        stop = np.broadcast_to(arrs["stop_line_s"], shape[:1]).copy()
+        arrs["stop_line_s"] = np.broadcast_to(arrs["stop_line_s"], shape[:1]).copy()
+        setattr_ = object.__setattr__
         for name, a in arrs.items():
-            object.__setattr__(self, name, stop if name == "stop_line_s" else a)
+            setattr_(self, name, a)
 
     def __len__(self) -> int:
         """Number of pairs."""
         return self.s_T.shape[0]
+
+
+#: The fields of :class:`PairWindows`: the four series (B, W), then the stop lines (B,).
+_SERIES_FIELDS = ("s_T", "v_T", "s_I", "v_I")
+_WINDOW_FIELDS = (*_SERIES_FIELDS, "stop_line_s")
 
 
 @dataclass(frozen=True)

@@ -127,6 +127,10 @@ class _Track:
     s: dict[str, deque[float]]
     #: Per path: how many of the latest samples in a row are on the path (0 if absent).
     on_run: dict[str, int]
+    #: The object's id.
+    object_id: str = ""
+    #: How many of the latest samples in a row are ``dt_ms`` apart (1 for a single sample).
+    regular_run: int = 0
 
 
 class Predictor:
@@ -148,13 +152,15 @@ class Predictor:
         self.config = config or PredictorConfig()
         self.history_len = self.config.window + 4
         self.tracks: dict[str, _Track] = {}
+        #: Per path key: the tracks currently on that path (those with a run of on-path samples).
+        self._on_path: dict[str, dict[str, _Track]] = {key: {} for key in self.trackers}
         self.rejected: Counter[str] = Counter()
         self.last_t_ms: int | None = None
         self.resets = 0
 
     # -- input ------------------------------------------------------------------------------
 
-    def _new_track(self) -> _Track:
+    def _new_track(self, object_id: str = "") -> _Track:
         n = self.history_len
         return _Track(
             times=deque(maxlen=n),
@@ -162,11 +168,20 @@ class Predictor:
             xy=deque(maxlen=n),
             s={},
             on_run={},
+            object_id=object_id,
         )
+
+    def _forget(self, object_id: str) -> None:
+        """Drop one object's history and path runs (not its trackers' state)."""
+        track = self.tracks.pop(object_id)
+        for key in track.s:
+            self._on_path.setdefault(key, {}).pop(object_id, None)
 
     def reset(self) -> None:
         """Forget every object (e.g. when time jumps backwards)."""
         self.tracks.clear()
+        for members in self._on_path.values():
+            members.clear()
         for tracker in self.trackers.values():
             tracker.reset()
         self.last_t_ms = None
@@ -178,31 +193,36 @@ class Predictor:
 
     def _accept(self, state: ObjectState, counts: Counter[str]) -> _Track | None:
         """Validate one observation and append its time, position and speed; None if rejected."""
-        if not all(math.isfinite(v) for v in (state.x, state.y, state.heading)):
+        isfinite = math.isfinite
+        if not (isfinite(state.x) and isfinite(state.y) and isfinite(state.heading)):
             self._reject("non_finite_pose", counts)
             return None
-        if not (math.isnan(state.speed) or math.isfinite(state.speed)):
+        speed = state.speed
+        if not (isfinite(speed) or math.isnan(speed)):
             self._reject("non_finite_speed", counts)
             return None
         track = self.tracks.get(state.object_id)
         if track is None:
-            track = self.tracks[state.object_id] = self._new_track()
-        elif track.times:
-            last = track.times[-1]
+            track = self.tracks[state.object_id] = self._new_track(state.object_id)
+        times = track.times
+        if times:
+            last = times[-1]
             if state.t_ms == last:
                 self._reject("duplicate_stamp", counts)
                 return None
             if state.t_ms < last:
                 self._reject("out_of_order_stamp", counts)
                 return None
-        speed = state.speed
-        if math.isnan(speed) and track.times:
-            # No reported speed (e.g. PoseStamped input): estimate from the last position.
-            px, py = track.xy[-1]
-            speed = math.hypot(state.x - px, state.y - py) / ((state.t_ms - track.times[-1]) / 1000.0)
-            if math.isnan(track.speeds[-1]):
-                track.speeds[-1] = speed  # the first sample had no estimate: use the first difference
-        track.times.append(int(state.t_ms))
+            track.regular_run = track.regular_run + 1 if state.t_ms - last == self.config.dt_ms else 1
+            if math.isnan(speed):
+                # No reported speed (e.g. PoseStamped input): estimate from the last position.
+                px, py = track.xy[-1]
+                speed = math.hypot(state.x - px, state.y - py) / ((state.t_ms - last) / 1000.0)
+                if math.isnan(track.speeds[-1]):
+                    track.speeds[-1] = speed  # the first sample had no estimate: use the first difference
+        else:
+            track.regular_run = 1
+        times.append(int(state.t_ms))
         track.speeds.append(abs(speed))
         track.xy.append((state.x, state.y))
         return track
@@ -252,14 +272,18 @@ class Predictor:
 
     def _append_paths(self, track: _Track, on_paths: dict[str, float]) -> None:
         """Extend the on-path runs of the paths in ``on_paths``; end the others."""
-        for key in [k for k in track.s if k not in on_paths]:
-            del track.s[key]
-            del track.on_run[key]
+        runs = track.s
+        if runs:
+            for key in [k for k in runs if k not in on_paths]:
+                del runs[key]
+                del track.on_run[key]
+                self._on_path[key].pop(track.object_id, None)
         for key, s in on_paths.items():
-            run = track.s.get(key)
+            run = runs.get(key)
             if run is None:
-                run = track.s[key] = deque(maxlen=self.history_len)
+                run = runs[key] = deque(maxlen=self.history_len)
                 track.on_run[key] = 0
+                self._on_path.setdefault(key, {})[track.object_id] = track
             run.append(s)
             track.on_run[key] += 1
 
@@ -284,12 +308,11 @@ class Predictor:
         if run is None:
             return None
         m = len(run)
-        if n >= W and last == t_ms and times[n - W] == start and track.on_run[key] >= W:
+        if last == t_ms and track.regular_run >= W and track.on_run[key] >= W and times[n - W] == start:
             # Regular sampling (the common case): the last W samples are the grid.
-            if all(times[n - W + k + 1] - times[n - W + k] == cfg.dt_ms for k in range(W - 1)):
-                s = np.array(list(islice(run, m - W, m)))
-                v = np.array(list(islice(track.speeds, n - W, n)))
-                return (s, v) if np.isfinite(s).all() and np.isfinite(v).all() else None
+            s = np.fromiter(islice(run, m - W, m), dtype=float, count=W)
+            v = np.fromiter(islice(track.speeds, n - W, n), dtype=float, count=W)
+            return (s, v) if np.isfinite(s).all() and np.isfinite(v).all() else None
         times_a = np.fromiter(times, dtype=np.int64, count=n)
         grid = np.minimum(start + cfg.dt_ms * np.arange(W), last)  # within sync_tol of the last sample: use it
         first = int(np.searchsorted(times_a, grid[0], side="right")) - 1
@@ -319,7 +342,7 @@ class Predictor:
         self.last_t_ms = t_ms if self.last_t_ms is None else max(self.last_t_ms, t_ms)
         self.add_frame(states, counts, on_paths)
         for oid in [o for o, tr in self.tracks.items() if not tr.times or t_ms - tr.times[-1] > cfg.stale_ms]:
-            del self.tracks[oid]
+            self._forget(oid)
             for tracker in self.trackers.values():
                 tracker.forget(oid)
         return self.pairs_at(t_ms, counts)
@@ -334,10 +357,12 @@ class Predictor:
 
         def candidates(key: str, max_dist: float) -> list[tuple[str, tuple[np.ndarray, np.ndarray]]]:
             found = []
-            for oid in sorted(self.tracks):
-                tr = self.tracks[oid]
-                run = tr.s.get(key)
-                if run is None or not (-max_dist <= run[-1] < 0.0):
+            members = self._on_path.get(key)
+            if not members:
+                return found
+            for oid in sorted(members):
+                tr = members[oid]
+                if not (-max_dist <= tr.s[key][-1] < 0.0):
                     continue  # cheap test on the latest sample first
                 if (oid, key) not in cache:
                     cache[(oid, key)] = self._window(tr, key, t_ms)

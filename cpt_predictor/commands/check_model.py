@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import argparse
 
-from cpt_predictor.model_file import default_model_path, load_model, model_to_dict
-
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``check-model``."""
@@ -14,6 +12,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Load the file (raising a ModelFileError that names the bad key) and print a summary."""
+    from cpt_predictor.model_file import default_model_path, load_model, model_to_dict
+
     path = args.model or default_model_path()
     model = load_model(path)
     doc = model_to_dict(model)

@@ -34,9 +34,11 @@ def run(args: argparse.Namespace) -> int:
     model = load_model(args.model or default_model_path())
     scene = Scene.from_yaml(args.paths, map_path=args.map) if args.paths else Scene.from_map(args.map)
     config = PredictorConfig(max_target_dist_m=args.max_target_dist, max_interacting_dist_m=args.max_interacting_dist)
-    from cpt_predictor.training import make_executor
+    executor = None  # --workers 1: in this process (no need to import the trainer's executors)
+    if args.workers != 1:
+        from cpt_predictor.training import make_executor
 
-    executor = make_executor(args.workers)
+        executor = make_executor(args.workers)
     tables = []
     t0 = time.perf_counter()
     recorded_s = 0.0
@@ -50,7 +52,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"{track_file_name(path)}: {table.frames} frames, {len(table)} pair-frames, {span:.0f} s recorded, "
               f"predicted in {dt:.2f} s ({span / dt if dt > 0 else float('inf'):.0f}x real time)", file=sys.stderr)
         tables.append(table)
-    executor.shutdown()
+    if executor is not None:
+        executor.shutdown()
     n = write_predictions_csv(tables, args.out)
     total = time.perf_counter() - t0
     print(f"wrote {n} rows to {args.out}; {recorded_s:.0f} s of traffic in {total:.2f} s "

@@ -50,7 +50,7 @@ class ReferencePath:
     """
 
     __slots__ = ("xy", "arclength", "length", "s_origin", "name", "lanelet_ids", "_seg_vec", "_seg_len",
-                 "_seg_dir", "_seg_heading", "_tree", "__weakref__")
+                 "_seg_dir", "_seg_heading", "_tree", "_xy_min", "_xy_max", "__weakref__")
 
     def __init__(
         self,
@@ -90,6 +90,8 @@ class ReferencePath:
             "_seg_dir": seg_dir,
             "_seg_heading": np.arctan2(seg_dir[:, 1], seg_dir[:, 0]),
         }
+        values["_xy_min"] = pts.min(axis=0)
+        values["_xy_max"] = pts.max(axis=0)
         for key, arr in values.items():
             arr.setflags(write=False)
             object.__setattr__(self, key, arr)
@@ -147,53 +149,50 @@ class ReferencePath:
             raise ValueError(f"{self._label()}: points must have shape (..., 2), got {pts.shape}")
         lead = pts.shape[:-1]
         flat = pts.reshape(-1, 2)
-        s = np.full(len(flat), np.nan)
-        d = np.full(len(flat), np.nan)
-        h = np.full(len(flat), np.nan)
-        finite = np.isfinite(flat).all(axis=1)
-        idx = np.flatnonzero(finite)
+        out = np.full((3, len(flat)), np.nan)
+        if np.isfinite(max_distance):
+            # cheap bounding-box rejection before the tree query (also rejects non-finite points)
+            lo = self._xy_min - max_distance
+            hi = self._xy_max + max_distance
+            idx = np.flatnonzero(((flat >= lo) & (flat <= hi)).all(axis=1))
+        else:
+            idx = np.flatnonzero(np.isfinite(flat).all(axis=1))
         if len(idx):
             p = flat[idx]
-            if np.isfinite(max_distance):
-                # cheap bounding-box rejection before the tree query
-                lo = self.xy.min(axis=0) - max_distance
-                hi = self.xy.max(axis=0) + max_distance
-                inside = np.all((p >= lo) & (p <= hi), axis=1)
-                idx, p = idx[inside], p[inside]
-            if len(idx):
-                dist, vert = self._kdtree().query(p, k=1, distance_upper_bound=max_distance)
-                near = np.isfinite(dist)
+            dist, vert = self._kdtree().query(p, k=1, distance_upper_bound=max_distance)
+            near = np.isfinite(dist)
+            if not near.all():
                 idx, p, vert = idx[near], p[near], vert[near]
-                si, di, seg = self._project_near(p, vert)
-                s[idx] = si
-                d[idx] = di
-                h[idx] = self._seg_heading[seg]
+            si, di, seg = self._project_near(p, vert)
+            out[0, idx] = si
+            out[1, idx] = di
+            out[2, idx] = self._seg_heading[seg]
+        s, d, h = out
         return s.reshape(lead), d.reshape(lead), h.reshape(lead)
 
     def _project_near(self, p: NDArray, vert: NDArray) -> tuple[NDArray, NDArray, NDArray]:
-        """Project points onto the (up to) two segments adjacent to their nearest vertex."""
+        """Project points onto the (up to) two segments adjacent to their nearest vertex.
+
+        Both candidate segments are evaluated at once (rows 0 and 1); the second wins only if it is
+        strictly closer.
+        """
         nseg = len(self._seg_len)
-        px, py = p[:, 0], p[:, 1]
-        best = None
-        for seg in (np.maximum(vert - 1, 0), np.minimum(vert, nseg - 1)):
-            ux, uy = self._seg_dir[seg, 0], self._seg_dir[seg, 1]
-            rx = px - self.xy[seg, 0]
-            ry = py - self.xy[seg, 1]
-            along = rx * ux + ry * uy
-            lateral = ux * ry - uy * rx
-            # the first and last segments are extended to infinity (no clamping at the path's ends)
-            lo = np.where(seg == 0, -np.inf, 0.0)
-            hi = np.where(seg == nseg - 1, np.inf, self._seg_len[seg])
-            t = np.minimum(np.maximum(along, lo), hi)
-            gap = along - t
-            dist2 = lateral * lateral + gap * gap
-            if best is None:
-                best = [seg, t, lateral, dist2]
-            else:
-                take = dist2 < best[3]
-                for i, new in enumerate((seg, t, lateral, dist2)):
-                    best[i] = np.where(take, new, best[i])
-        seg, t, lateral, dist2 = best
+        seg = np.stack([np.maximum(vert - 1, 0), np.minimum(vert, nseg - 1)])
+        u = self._seg_dir[seg]
+        ux, uy = u[..., 0], u[..., 1]
+        r = p - self.xy[seg]
+        rx, ry = r[..., 0], r[..., 1]
+        along = rx * ux + ry * uy
+        lateral = ux * ry - uy * rx
+        # the first and last segments are extended to infinity (no clamping at the path's ends)
+        lo = np.where(seg == 0, -np.inf, 0.0)
+        hi = np.where(seg == nseg - 1, np.inf, self._seg_len[seg])
+        t = np.minimum(np.maximum(along, lo), hi)
+        gap = along - t
+        dist2 = lateral * lateral + gap * gap
+        take = (dist2[1] < dist2[0]).astype(np.intp)
+        cols = np.arange(len(take))
+        seg, t, lateral, dist2 = seg[take, cols], t[take, cols], lateral[take, cols], dist2[take, cols]
         s = self.arclength[seg] + t - self.s_origin
         dd = np.sqrt(dist2)
         # on a vertex (clamped foot) the sign comes from the lateral offset of the chosen segment
