@@ -16,9 +16,11 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml")),
     ],
-    install_requires=["setuptools", "numpy", "scipy", "casadi", "PyYAML", "lanelet2", "rosbags", "tqdm", "matplotlib"],
+    install_requires=[
+        "setuptools", "numpy", "scipy", "casadi", "numba", "PyYAML", "lanelet2", "rosbags", "tqdm", "matplotlib",
+    ],
     extras_require={"distributed": ["distributed", "dask"]},
-    zip_safe=True,
+    zip_safe=False,  # numba caches the compiled solver kernel next to its module
     maintainer="cpt_predictor maintainers",
     maintainer_email="cpt-predictor@example.com",
     description="CPT pass/yield prediction for human drivers at conflict points (ROS 2 Jazzy).",

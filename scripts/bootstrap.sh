@@ -28,6 +28,12 @@ pip_install() {
 : >"$log"
 pip_install -r "$root/requirements.txt"
 pip_install --no-deps -e "$root"
+# compile the utility solver's kernel once (numba caches it under cpt_predictor/utility/__pycache__)
+if ! "$venv/bin/python" -c "from cpt_predictor.utility.solver import warm_up; warm_up()" >>"$log" 2>&1; then
+  echo "bootstrap: compiling the solver kernel failed; the last lines of $log:" >&2
+  tail -n 30 "$log" >&2
+  exit 1
+fi
 echo "$want" > "$stamp"
 echo "bootstrap: done" >&2
 echo "$venv/bin/python"

@@ -60,6 +60,7 @@ from cpt_predictor.predictor import ObjectState, PredictorConfig
 from cpt_predictor.scene.scene import Scene
 from cpt_predictor.scene_predictor import predictor_for_zones
 from cpt_predictor.track_messages import MAP_FRAME, ODOMETRY_TOPIC, STAMP_EPOCH_NS
+from cpt_predictor.utility.solver import warm_up
 
 NODE_NAME = "cpt_predictor"
 #: Per-object topics; group 1 is the object id (``/tracked_objects/track_12/pose`` -> ``12``, the
@@ -131,6 +132,7 @@ class CptPredictorNode(Node):
                       else Scene.from_map(map_file))
         self.model_path = gp("model_file").value or str(default_model_path())
         self.model: ModelFile = load_model(resolve_existing(self.model_path))
+        warm_up(self.model.utility)  # load the compiled solver now, not at the first pair (~0.3 s; 8 s uncached)
         dt_ms = int(round(gp("dt_s").value * 1000))
         self.config = PredictorConfig(
             window=int(round(gp("history_s").value / gp("dt_s").value)),

@@ -1,0 +1,293 @@
+"""The compiled primal-dual interior-point kernel behind :func:`.solver.solve_batch`.
+
+One problem at a time, in machine code (numba): over future positions x (N),
+
+    minimize    f(x) = -sum_r theta_r exp(-(z_r / c_r)^2),   z = D x + e
+    subject to  g = C x <= d                                  (slack = d - C x > 0)
+
+by IPOPT's barrier method: Fiacco-McCormick barrier updates (kappa_eps, kappa_mu, theta_mu), a Newton
+step on the primal barrier problem with primal-dual curvature ``C^T diag(lambda / slack) C``, the
+fraction-to-the-boundary rule on slacks and multipliers, and Armijo backtracking on the merit
+f - mu sum log(slack).  The rows of ``[D; C]`` are given sparse (each has at most 4 non-zeros: the jerk
+row spans 4 positions), so the gradient, the banded Newton matrix and the step's effect on z and on the
+slacks cost O(rows), and the N x N banded system is factorised by a banded Cholesky in O(N bw^2).
+
+Negative-curvature Gaussian terms are clipped from the Newton matrix (they are small next to the jerk
+and acceleration curvature 1/dt^6, 1/dt^4, which keeps it positive definite); a block that is still not
+numerically positive definite gets a growing ridge on its diagonal.  Optimality is judged on the exact
+conditions: complementarity at the final barrier level and the Newton decrement.
+
+Every problem is solved independently of the others (no shared sums), so a result never depends on
+the batch it was solved in.  Compiled once per machine (``cache=True``: numba's cache under
+``__pycache__``, or ``NUMBA_CACHE_DIR``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+MU_MIN = 1e-9
+TOL_COMPLEMENTARITY = 1e-8
+TOL_DECREMENT = 1e-7  # Newton decrement (utility units): half of it is the utility still to gain
+KAPPA_EPS = 10.0
+KAPPA_MU = 0.2
+THETA_MU = 1.5
+ARMIJO = 1e-4
+TAU_MIN = 0.99  # fraction to the boundary: max(TAU_MIN, 1 - mu)
+BACKTRACKS = 17  # step fractions 1, 1/2, .. 2^-16 of the longest step inside the boundary
+LOG_BLOCK = 8  # sum log(slack) as the log of products of 8 slacks (each in (0, 1e6 + 40]: no overflow)
+RIDGES = (1e-12, 1e-9, 1e-6)  # tried in turn on a Newton matrix that is not numerically positive definite
+
+#: Status codes of :func:`solve_problems`, per problem.
+OK, NOT_POSITIVE_DEFINITE = 0, 1
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def sparse_product(ptr: np.ndarray, idx: np.ndarray, val: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
+    """out = S x for S in CSR form (``ptr``, ``idx``, ``val``): each entry a fixed-order sum."""
+    for i in range(out.shape[0]):
+        t = 0.0
+        for k in range(ptr[i], ptr[i + 1]):
+            t += val[k] * x[idx[k]]
+        out[i] = t
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def band_cholesky(band: np.ndarray, factor: np.ndarray) -> bool:
+    """The lower Cholesky factor of a banded SPD matrix (both in lower band storage); False if not PD.
+
+    L[i, j] = factor[j, i - j] below the diagonal, and ``factor[j, 0] = 1 / L[j, j]`` (one division per
+    column); fails like LAPACK ``dpbtrf`` on a pivot that is not > 0 (or NaN).
+    """
+    n, w = band.shape
+    bw = w - 1
+    for j in range(n):
+        s = band[j, 0]
+        for m in range(max(0, j - bw), j):
+            s -= factor[m, j - m] ** 2
+        if not s > 0.0:
+            return False
+        inv = 1.0 / math.sqrt(s)
+        factor[j, 0] = inv
+        for i in range(j + 1, min(n, j + bw + 1)):
+            t = band[j, i - j]
+            for m in range(max(0, i - bw), j):
+                t -= factor[m, i - m] * factor[m, j - m]
+            factor[j, i - j] = t * inv
+    return True
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def band_solve(factor: np.ndarray, rhs: np.ndarray, out: np.ndarray) -> None:
+    """out = (L L^T)^-1 rhs for the factor of :func:`band_cholesky`."""
+    n, w = factor.shape
+    bw = w - 1
+    for i in range(n):
+        t = rhs[i]
+        for m in range(max(0, i - bw), i):
+            t -= factor[m, i - m] * out[m]
+        out[i] = t * factor[i, 0]
+    for i in range(n - 1, -1, -1):
+        t = out[i]
+        for k in range(i + 1, min(n, i + bw + 1)):
+            t -= factor[i, k - i] * out[k]
+        out[i] = t * factor[i, 0]
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _merit_terms(
+    z: np.ndarray, dz: np.ndarray, slack: np.ndarray, dg: np.ndarray, alpha: float,
+    theta: np.ndarray, ic2: np.ndarray, zt: np.ndarray, st: np.ndarray, phit: np.ndarray,
+) -> tuple[float, float]:
+    """f and sum log(slack) at the trial step ``alpha`` (trial z, slacks and theta phi into zt, st, phit)."""
+    f = 0.0
+    for r in range(z.shape[0]):
+        zr = z[r] + alpha * dz[r]
+        zt[r] = zr
+        if theta[r] != 0.0:
+            p = theta[r] * math.exp(-zr * zr * ic2[r])
+            phit[r] = p
+            f -= p
+        else:
+            phit[r] = 0.0
+    logs, prod = 0.0, 1.0
+    for k in range(slack.shape[0]):
+        s = slack[k] - alpha * dg[k]
+        st[k] = s
+        prod *= s
+        if k % LOG_BLOCK == LOG_BLOCK - 1:
+            logs += math.log(prod)
+            prod = 1.0
+    return f, logs + math.log(prod)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def solve_problems(
+    x: np.ndarray,
+    e: np.ndarray,
+    d: np.ndarray,
+    theta_rows: np.ndarray,
+    inv_scale: np.ndarray,
+    rows: tuple[np.ndarray, np.ndarray, np.ndarray],
+    cols: tuple[np.ndarray, np.ndarray, np.ndarray],
+    band_map: tuple[np.ndarray, np.ndarray, np.ndarray],
+    bandwidth: int,
+    mu_init: np.ndarray,
+    max_iter: int,
+    lam_out: np.ndarray,
+    kkt_out: np.ndarray,
+    converged: np.ndarray,
+    iterations: np.ndarray,
+    status: np.ndarray,
+) -> None:
+    """Solve P problems in turn; ``x`` (P, N) holds strictly feasible starts and receives the solutions.
+
+    ``e`` (P, R) feature arguments at x = 0; ``d`` (P, G) constraint right-hand sides; ``theta_rows``
+    (P, R) each row's weight.  Sparse maps, each CSR ``(ptr, idx, val)``: ``rows`` the R + G rows of
+    [D; C], ``cols`` their transpose, ``band_map`` the lower band storage (flattened ``band[j, k]``) of
+    [D; C]^T diag(w) [D; C] as a linear map of the row weights w.
+    Outputs per problem: multipliers, KKT error at the last check, converged, iterations, status.
+    """
+    P, n = x.shape
+    R, G = e.shape[1], d.shape[1]
+    ic2 = inv_scale * inv_scale
+    two_ic2 = 2.0 * ic2
+    four_ic4 = 4.0 * ic2 * ic2
+    w = bandwidth + 1
+    zs = np.empty(R + G)  # z = D x + e, then C x
+    z = np.empty(R)
+    zt = np.empty(R)
+    dzg = np.empty(R + G)  # [D; C] dx
+    dz, dg = dzg[:R], dzg[R:]  # z changes by dz, the slacks by -dg
+    phi = np.empty(R)
+    phit = np.empty(R)
+    q = np.empty(R + G)  # row weights of a gradient
+    wts = np.empty(R + G)  # row weights of the Newton matrix: clipped curvature, lambda / slack
+    slack = np.empty(G)
+    st = np.empty(G)
+    lam = np.empty(G)
+    dlam = np.empty(G)
+    grad = np.empty(n)
+    dx = np.empty(n)
+    band = np.empty((n, w))
+    band_flat = band.reshape(n * w)
+    factor = np.empty((n, w))
+    diag = np.empty(n)
+    for p in range(P):
+        xp, theta = x[p], theta_rows[p]
+        mu = mu_init[p]
+        gscale = 1.0
+        for r in range(R):
+            gscale = max(gscale, abs(theta[r]))
+        sparse_product(rows[0], rows[1], rows[2], xp, zs)
+        f_now = 0.0
+        for r in range(R):
+            zr = zs[r] + e[p, r]
+            z[r] = zr
+            phi[r] = theta[r] * math.exp(-zr * zr * ic2[r]) if theta[r] != 0.0 else 0.0
+            f_now -= phi[r]
+        logs_now, prod = 0.0, 1.0
+        for k in range(G):
+            slack[k] = d[p, k] - zs[R + k]
+            lam[k] = mu / slack[k]
+            prod *= slack[k]
+            if k % LOG_BLOCK == LOG_BLOCK - 1:
+                logs_now += math.log(prod)
+                prod = 1.0
+        logs_now += math.log(prod)
+        kkt = math.inf
+        status[p] = OK
+        it = 0
+        while it < max_iter:
+            it += 1
+            # gradient of f and of the Lagrangian f + lambda^T (C x - d); the Newton matrix's row weights
+            cmax = 0.0
+            for r in range(R):
+                q[r] = phi[r] * z[r] * two_ic2[r]
+                wts[r] = max(phi[r] * (two_ic2[r] - four_ic4[r] * z[r] * z[r]), 0.0)
+            for k in range(G):
+                q[R + k] = lam[k]
+                wts[R + k] = lam[k] / slack[k]
+                cmax = max(cmax, slack[k] * lam[k])
+            sparse_product(cols[0], cols[1], cols[2], q, grad)
+            sparse_product(band_map[0], band_map[1], band_map[2], wts, band_flat)
+            dual = 0.0  # scaled dual infeasibility
+            for j in range(n):
+                dual = max(dual, grad[j] * grad[j] / (band[j, 0] * gscale))
+            # barrier parameter: decrease while the barrier problem is solved well enough (IPOPT's rule)
+            while mu > MU_MIN:
+                err = dual
+                for k in range(G):
+                    err = max(err, abs(slack[k] * lam[k] - mu))
+                if err > KAPPA_EPS * mu:
+                    break
+                mu = max(MU_MIN, min(KAPPA_MU * mu, mu**THETA_MU))
+            # gradient of the barrier function f - mu sum log(slack)
+            for k in range(G):
+                q[R + k] = mu / slack[k]
+            sparse_product(cols[0], cols[1], cols[2], q, grad)
+            # Newton step: (D^T diag(curv) D + C^T diag(lambda / slack) C) dx = -grad
+            factored = band_cholesky(band, factor)
+            if not factored:
+                diag[:] = band[:, 0]
+                for ridge in RIDGES:
+                    for j in range(n):
+                        band[j, 0] = diag[j] + ridge * (1.0 + abs(diag[j]))
+                    factored = band_cholesky(band, factor)
+                    if factored:
+                        break
+            if not factored:
+                status[p] = NOT_POSITIVE_DEFINITE
+                break
+            for j in range(n):
+                grad[j] = -grad[j]
+            band_solve(factor, grad, dx)
+            slope = 0.0
+            for j in range(n):
+                slope -= grad[j] * dx[j]
+            # converged: complementarity at the final barrier level and a Newton decrement (-slope, twice the
+            # merit still to gain) below tolerance; the step is still taken
+            kkt = max(cmax, -slope)
+            done = mu <= MU_MIN and cmax <= TOL_COMPLEMENTARITY and -slope <= TOL_DECREMENT
+            sparse_product(rows[0], rows[1], rows[2], dx, dzg)
+            tau = max(TAU_MIN, 1.0 - mu)
+            ratio = tau
+            for k in range(G):
+                ratio = max(ratio, dg[k] / slack[k])
+            alpha = tau / ratio  # the longest step keeping every slack above (1 - tau) of its value
+            # Armijo backtracking on the barrier merit f - mu sum log(slack)
+            merit0 = f_now - mu * logs_now
+            accepted = False
+            f_t, logs_t = 0.0, 0.0
+            for _ in range(BACKTRACKS):
+                f_t, logs_t = _merit_terms(z, dz, slack, dg, alpha, theta, ic2, zt, st, phit)
+                if f_t - mu * logs_t <= merit0 + ARMIJO * alpha * slope:
+                    accepted = True
+                    break
+                alpha *= 0.5
+            if not accepted:
+                alpha *= 2.0  # the shortest step tried: kept if it does not increase the merit (round-off)
+                if not f_t - mu * logs_t <= merit0 + 1e-13 * abs(merit0):
+                    alpha = 0.0
+                    f_t, logs_t = _merit_terms(z, dz, slack, dg, alpha, theta, ic2, zt, st, phit)
+            # multipliers: Newton step on slack * lambda = mu, with their own fraction to the boundary
+            ratio = tau
+            for k in range(G):
+                dlam[k] = (mu - slack[k] * lam[k] + lam[k] * dg[k]) / slack[k]
+                ratio = max(ratio, -dlam[k] / lam[k])
+            alpha_d = tau / ratio
+            for j in range(n):
+                xp[j] += alpha * dx[j]
+            z[:], slack[:], phi[:] = zt, st, phit  # slacks updated, not recomputed from x: exact positivity
+            for k in range(G):
+                lam[k] += alpha_d * dlam[k]
+            f_now, logs_now = f_t, logs_t
+            if done:
+                converged[p] = True
+                break
+        lam_out[p] = lam
+        kkt_out[p] = kkt
+        iterations[p] = it
