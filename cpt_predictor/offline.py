@@ -25,7 +25,7 @@ import numpy as np
 
 from cpt_predictor.data.tracks import TrackTable
 from cpt_predictor.model_file import ModelFile
-from cpt_predictor.pair_model import PairInputs, PairPrediction, PairWindows, pair_inputs, predict_from_inputs
+from cpt_predictor.pair_model import _WINDOW_FIELDS, PairInputs, PairPrediction, PairWindows, pair_inputs, predict_from_inputs
 from cpt_predictor.predictor import FrameResult, ObjectState, PairKey, PredictorConfig
 from cpt_predictor.scene.conflicts import ConflictZone
 from cpt_predictor.scene_predictor import predictor_for_zones, track_assignments
@@ -107,19 +107,18 @@ def replay_tracks(
     """Feed a track table frame by frame through the predictor core: (keys, windows, frames, rejected)."""
     predictor = predictor_for_zones(zones, config)
     assign = track_assignments(zones, tracks)
-    speed = np.hypot(tracks.vx, tracks.vy)
-    ids = tracks.track_id.astype(str)
+    # per row as Python objects once (the same values as converting row by row)
+    speed = np.hypot(tracks.vx, tracks.vy).tolist()
+    ids = tracks.track_id.astype(str).tolist()
+    xs, ys, psi = (np.asarray(a, dtype=float).tolist() for a in (tracks.x, tracks.y, tracks.psi_rad))
     keys: list[PairKey] = []
     parts: list[PairWindows] = []
     n_frames = 0
     for t_ms, rows in frames_of_tracks(tracks):
         n_frames += 1
-        states = [
-            ObjectState(ids[r], t_ms, float(tracks.x[r]), float(tracks.y[r]), float(tracks.psi_rad[r]),
-                        float(speed[r]))
-            for r in rows
-        ]
-        res: FrameResult = predictor.step(t_ms, states, [assign[r] for r in rows])
+        rows_l = rows.tolist()
+        states = [ObjectState(ids[r], t_ms, xs[r], ys[r], psi[r], speed[r]) for r in rows_l]
+        res: FrameResult = predictor.step(t_ms, states, [assign[r] for r in rows_l])
         if res.windows is not None:
             keys.extend(res.keys)
             parts.append(res.windows)
@@ -172,8 +171,9 @@ def frame_slices(keys: Sequence[PairKey]) -> list[slice]:
 
 
 def _frames_inputs(frames: list[PairWindows], utility: ModelFile | object) -> PairInputs:
-    """One task: the inputs of several frames, each frame solved as its own batch."""
-    return PairInputs.concat([pair_inputs(w, utility) for w in frames])  # type: ignore[arg-type]
+    """One task: the inputs of several frames, solved as one batch (the solver is batch-independent)."""
+    return pair_inputs(PairWindows(*(np.concatenate([getattr(w, f) for w in frames]) for f in _WINDOW_FIELDS)),
+                       utility)  # type: ignore[arg-type]
 
 
 def predict_frames(
@@ -183,12 +183,12 @@ def predict_frames(
     executor: Executor | None = None,
     batch: int = BATCH,
 ) -> PairPrediction:
-    """Predictions solved frame by frame, exactly as the node solves them (one batch per frame).
+    """Predictions of every pair-frame, the numbers the node publishes frame by frame.
 
-    The utility solver's last digits, and rarely its choice between two local optima, depend on
-    the batch a pair is solved in, so offline and online results are identical only with the same
-    batches: the node's batch is a frame.  Whole frames are grouped into tasks of about ``batch``
-    pairs for ``executor``.
+    The node solves a frame's pairs as one batch; here whole frames are grouped into tasks of about
+    ``batch`` pairs, each solved as one batch (on ``executor`` if given).  The utility solver treats
+    every problem on its own, so a pair's numbers do not depend on its batch (``test_offline_batches``
+    and the node equivalence tests check it bit for bit); large batches only save per-call overhead.
     """
     frames = [PairWindows(windows.s_T[sl], windows.v_T[sl], windows.s_I[sl], windows.v_I[sl],
                           windows.stop_line_s[sl]) for sl in frame_slices(keys)]

@@ -56,6 +56,29 @@ def sparse_product(ptr: np.ndarray, idx: np.ndarray, val: np.ndarray, x: np.ndar
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
+def affine_rows(
+    ptr: np.ndarray, idx: np.ndarray, val: np.ndarray, inputs: np.ndarray, const: np.ndarray, out: np.ndarray
+) -> None:
+    """out[p] = S inputs[p] + const for every row p (S in CSR form)."""
+    for p in range(inputs.shape[0]):
+        sparse_product(ptr, idx, val, inputs[p], out[p])
+        for r in range(out.shape[1]):
+            out[p, r] += const[r]
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def gaussian_utilities(z: np.ndarray, theta_rows: np.ndarray, inv_scale: np.ndarray, out: np.ndarray) -> None:
+    """out[p] = sum_r theta_r exp(-(z_r / c_r)^2): u of eq. ``linear_cost`` from the feature arguments."""
+    for p in range(z.shape[0]):
+        u = 0.0
+        for r in range(z.shape[1]):
+            if theta_rows[p, r] != 0.0:
+                zr = z[p, r] * inv_scale[r]
+                u += theta_rows[p, r] * math.exp(-zr * zr)
+        out[p] = u
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def band_cholesky(band: np.ndarray, factor: np.ndarray) -> bool:
     """The lower Cholesky factor of a banded SPD matrix (both in lower band storage); False if not PD.
 

@@ -40,7 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from cpt_predictor.model_file import UtilityModel
 from cpt_predictor.utility.features import HISTORY, feature_arguments, kinematics, trajectory
-from cpt_predictor.utility.interior_point import OK, solve_problems, sparse_product
+from cpt_predictor.utility.interior_point import OK, affine_rows, gaussian_utilities, solve_problems, sparse_product
 
 FloatArray = NDArray[np.float64]
 Csr = tuple[NDArray[np.int64], NDArray[np.int64], FloatArray]  # (indptr, indices, data) of a CSR matrix
@@ -82,6 +82,8 @@ class _Structure:
     rows: Csr  # the R + 3N rows of [D; C]
     cols: Csr  # their transpose
     band_map: Csr  # (N (bw + 1), R + 3N): band_map @ [w, w_c] = lower band storage, flattened band[j, k]
+    affine: Csr  # (R, N + 3 + N): z = affine @ [x, h, sI] + ec
+    offset: Csr  # (R, 3 + N): z at x = 0 is offset @ [h, sI] + ec
 
 
 @functools.lru_cache(maxsize=16)
@@ -125,6 +127,8 @@ def _structure(features: tuple[str, ...], scales: tuple[float, ...], v_traffic: 
         rows=_csr(rows),
         cols=_csr(rows.T),
         band_map=_csr(band.reshape(n * (bw + 1), -1)),
+        affine=_csr(np.concatenate([D, (zh - zc).T, (zi - zc).T], axis=1)),
+        offset=_csr(np.concatenate([(zh - zc).T, (zi - zc).T], axis=1)),
     )
 
 
@@ -144,11 +148,23 @@ def objective(model: UtilityModel, s_hist: FloatArray, theta: FloatArray, s_I: F
 
     The same value as :func:`.features.utility` (with the proximity term weighted by ``theta``).
     """
+    x = np.asarray(x, dtype=float)
     st = structure_for(model, x.shape[1])
-    # einsum, not BLAS: the value of a row must not depend on how many rows are evaluated with it
-    z = np.einsum("pi,ir->pr", x, st.DT) + np.einsum("pi,ir->pr", s_hist, st.EhT)
-    z += np.einsum("pi,ir->pr", s_I, st.EIT) + st.ec
-    return (np.repeat(np.asarray(theta, dtype=float), st.n, axis=1) * np.exp(-((z * st.inv_scale) ** 2))).sum(axis=1)
+    z = np.empty((x.shape[0], st.D.shape[0]))
+    affine_rows(*st.affine, _inputs(x, s_hist, s_I), st.ec, z)
+    u = np.empty(x.shape[0])
+    gaussian_utilities(z, _theta_rows(theta, st.n), st.inv_scale, u)
+    return u
+
+
+def _inputs(*parts: ArrayLike) -> FloatArray:
+    """The rows [x, h, sI] (or [h, sI]) side by side, C-contiguous (the compiled kernels' layout)."""
+    return np.ascontiguousarray(np.concatenate([np.asarray(p, dtype=float) for p in parts], axis=1))
+
+
+def _theta_rows(theta: ArrayLike, n: int) -> FloatArray:
+    """(P, R): each problem's weight of every feature row (theta_m repeated over the N steps)."""
+    return np.ascontiguousarray(np.repeat(np.asarray(theta, dtype=float), n, axis=1))
 
 
 def quadratic_start(
@@ -211,8 +227,8 @@ def solve_batch(
     s_hist = np.asarray(s_hist, dtype=float)
     s_I = np.asarray(s_I, dtype=float)
     theta = np.asarray(theta, dtype=float)
-    # einsum, not BLAS: the value of a row must not depend on how many rows are evaluated with it
-    e = np.einsum("pi,ir->pr", s_hist, st.EhT) + np.einsum("pi,ir->pr", s_I, st.EIT) + st.ec  # z at x = 0
+    e = np.empty((P, st.D.shape[0]))  # z at x = 0
+    affine_rows(*st.offset, _inputs(s_hist, s_I), st.ec, e)
     a0 = np.einsum("pi,ik->pk", s_hist, st.AhT)  # accelerations at x = 0
     bound = np.minimum(np.asarray(bound, dtype=float), NO_BOUND)
     d = np.concatenate([a0 + float(decel_max), float(accel_max) - a0, np.repeat(bound[:, None], n, axis=1)], axis=1)
@@ -228,9 +244,9 @@ def solve_batch(
     mu = np.ascontiguousarray(np.broadcast_to(np.asarray(mu_init, dtype=float).reshape(-1), (P,)))
     solve_problems(
         x,
-        np.ascontiguousarray(e),
+        e,
         np.ascontiguousarray(d),
-        np.ascontiguousarray(np.repeat(theta, n, axis=1)),
+        _theta_rows(theta, n),
         st.inv_scale,
         st.rows,
         st.cols,
