@@ -25,7 +25,7 @@ import numpy as np
 
 from cpt_predictor.data.tracks import TrackTable
 from cpt_predictor.model_file import ModelFile
-from cpt_predictor.pair_model import _WINDOW_FIELDS, PairInputs, PairPrediction, PairWindows, pair_inputs, predict_from_inputs
+from cpt_predictor.pair_model import PairInputs, PairPrediction, PairWindows, pair_inputs, predict_from_inputs
 from cpt_predictor.predictor import FrameResult, ObjectState, PairKey, PredictorConfig
 from cpt_predictor.scene.conflicts import ConflictZone
 from cpt_predictor.scene_predictor import predictor_for_zones, track_assignments
@@ -172,8 +172,8 @@ def frame_slices(keys: Sequence[PairKey]) -> list[slice]:
 
 def _frames_inputs(frames: list[PairWindows], utility: ModelFile | object) -> PairInputs:
     """One task: the inputs of several frames, solved as one batch (the solver is batch-independent)."""
-    return pair_inputs(PairWindows(*(np.concatenate([getattr(w, f) for w in frames]) for f in _WINDOW_FIELDS)),
-                       utility)  # type: ignore[arg-type]
+    joined = PairWindows(**{f.name: np.concatenate([getattr(w, f.name) for w in frames]) for f in fields(PairWindows)})
+    return pair_inputs(joined, utility)  # type: ignore[arg-type]
 
 
 def predict_frames(
