@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter, deque
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from itertools import islice
 from typing import Protocol
@@ -289,13 +289,14 @@ class Predictor:
 
     # -- frames -----------------------------------------------------------------------------
 
-    def _window(self, track: _Track, key: str, t_ms: int) -> tuple[np.ndarray, np.ndarray] | None:
+    def _window(self, track: _Track, key: str, t_ms: int) -> tuple[Sequence[float], Sequence[float]] | None:
         """(s, v) on the window grid ending at ``t_ms``, or None if the window is incomplete.
 
         The grid is ``t_ms - dt * (W-1 .. 0)``; values are linearly interpolated between samples
         (exact at samples, so regular 10 Hz data is taken as it is).  Incomplete: the object is not
         current (last sample older than ``sync_tol_ms``), its history does not reach the grid's
         start, a gap inside exceeds ``max_gap_ms``, or it was off the path at any sample inside.
+        Lists of floats in the common case of regular sampling (they are stacked per frame), arrays else.
         """
         cfg = self.config
         W, times = cfg.window, track.times
@@ -310,9 +311,10 @@ class Predictor:
         m = len(run)
         if last == t_ms and track.regular_run >= W and track.on_run[key] >= W and times[n - W] == start:
             # Regular sampling (the common case): the last W samples are the grid.
-            s = np.fromiter(islice(run, m - W, m), dtype=float, count=W)
-            v = np.fromiter(islice(track.speeds, n - W, n), dtype=float, count=W)
-            return (s, v) if np.isfinite(s).all() and np.isfinite(v).all() else None
+            s = list(islice(run, m - W, m))
+            v = list(islice(track.speeds, n - W, n))
+            isfinite = math.isfinite
+            return (s, v) if all(map(isfinite, s)) and all(map(isfinite, v)) else None
         times_a = np.fromiter(times, dtype=np.int64, count=n)
         grid = np.minimum(start + cfg.dt_ms * np.arange(W), last)  # within sync_tol of the last sample: use it
         first = int(np.searchsorted(times_a, grid[0], side="right")) - 1
@@ -351,11 +353,11 @@ class Predictor:
         """The active pairs and their windows at ``t_ms`` from the current histories."""
         cfg = self.config
         keys: list[PairKey] = []
-        cols: dict[str, list[np.ndarray]] = {"s_T": [], "v_T": [], "s_I": [], "v_I": []}
+        cols: dict[str, list[Sequence[float]]] = {"s_T": [], "v_T": [], "s_I": [], "v_I": []}
         stops: list[float] = []
-        cache: dict[tuple[str, str], tuple[np.ndarray, np.ndarray] | None] = {}
+        cache: dict[tuple[str, str], tuple[Sequence[float], Sequence[float]] | None] = {}
 
-        def candidates(key: str, max_dist: float) -> list[tuple[str, tuple[np.ndarray, np.ndarray]]]:
+        def candidates(key: str, max_dist: float) -> list[tuple[str, tuple[Sequence[float], Sequence[float]]]]:
             found = []
             members = self._on_path.get(key)
             if not members:
@@ -376,18 +378,21 @@ class Predictor:
             if not targets:
                 continue
             others = candidates(zone.circulating_key, cfg.max_interacting_dist_m)
+            t_int = int(t_ms)
+            s_T, v_T, s_I, v_I = cols["s_T"], cols["v_T"], cols["s_I"], cols["v_I"]
             for tid, (sT, vT) in targets:
                 for iid, (sI, vI) in others:
                     if iid == tid:
                         continue
-                    keys.append(PairKey(zone.zone_id, tid, iid, int(t_ms)))
-                    cols["s_T"].append(sT)
-                    cols["v_T"].append(vT)
-                    cols["s_I"].append(sI)
-                    cols["v_I"].append(vI)
+                    keys.append(PairKey(zone.zone_id, tid, iid, t_int))
+                    s_T.append(sT)
+                    v_T.append(vT)
+                    s_I.append(sI)
+                    v_I.append(vI)
                     stops.append(zone.stop_line_s)
         windows = None
         if keys:
-            windows = PairWindows(**{k: np.stack(v) for k, v in cols.items()}, stop_line_s=np.array(stops))
+            windows = PairWindows(**{k: np.array(v, dtype=float) for k, v in cols.items()},
+                                  stop_line_s=np.array(stops, dtype=float))
         return FrameResult(t_ms=int(t_ms), keys=keys, windows=windows, n_objects=len(self.tracks),
                            rejected=counts if counts is not None else Counter())

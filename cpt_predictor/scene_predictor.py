@@ -122,6 +122,6 @@ def track_assignments(
             last_enter = np.maximum.accumulate(np.where(enter, k, -1))
             last_drop = np.maximum.accumulate(np.where(~stay, k, -1))
             on = (last_enter >= seg_start) & (last_enter > last_drop)
-            for i in np.flatnonzero(on):
-                out[order[i]][key] = float(s[i])
+            for row, s_row in zip(order[on].tolist(), s[on].tolist(), strict=True):
+                out[row][key] = s_row
     return out
