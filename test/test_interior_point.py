@@ -62,7 +62,7 @@ def test_sparse_product_matches_scipy():
 
 def test_structure_tables_reproduce_the_dense_maps():
     st = structure_for(UtilityModel(), N)
-    rows = np.concatenate([st.D, st.C])
+    rows = np.concatenate([st.D, st.C[N : 2 * N]])  # [D; A]: C = [-A; A; I] is applied through A
     ptr, idx, val = st.rows
     np.testing.assert_array_equal(sp.csr_matrix((val, idx, ptr), shape=rows.shape).toarray(), rows)
     ptr, idx, val = st.cols

@@ -168,10 +168,13 @@ def solve_problems(
 ) -> None:
     """Solve P problems in turn; ``x`` (P, N) holds strictly feasible starts and receives the solutions.
 
-    ``e`` (P, R) feature arguments at x = 0; ``d`` (P, G) constraint right-hand sides; ``theta_rows``
-    (P, R) each row's weight.  Sparse maps, each CSR ``(ptr, idx, val)``: ``rows`` the R + G rows of
-    [D; C], ``cols`` their transpose, ``band_map`` the lower band storage (flattened ``band[j, k]``) of
-    [D; C]^T diag(w) [D; C] as a linear map of the row weights w.
+    ``e`` (P, R) feature arguments at x = 0; ``d`` (P, 3N) right-hand sides of the constraints
+    C x <= d with C = [-A; A; I] (acceleration at least -decel, at most accel, position at most the
+    bound); ``theta_rows`` (P, R) each row's weight.  Sparse maps, each CSR ``(ptr, idx, val)``:
+    ``rows`` the R + N rows of [D; A], ``cols`` their transpose, ``band_map`` the lower band storage
+    (flattened ``band[j, k]``) of [D; A]^T diag(w) [D; A] as a linear map of the row weights w.  The
+    sign structure of C is used directly: C x = (-A x, A x, x), C^T q = A^T (q_hi - q_lo) + q_bound,
+    C^T diag(s) C = A^T diag(s_lo + s_hi) A + diag(s_bound).
     Outputs per problem: multipliers, KKT error at the last check, converged, iterations, status.
     """
     P, n = x.shape
@@ -180,15 +183,16 @@ def solve_problems(
     two_ic2 = 2.0 * ic2
     four_ic4 = 4.0 * ic2 * ic2
     w = bandwidth + 1
-    zs = np.empty(R + G)  # z = D x + e, then C x
+    zs = np.empty(R + n)  # [D; A] x
     z = np.empty(R)
     zt = np.empty(R)
-    dzg = np.empty(R + G)  # [D; C] dx
-    dz, dg = dzg[:R], dzg[R:]  # z changes by dz, the slacks by -dg
+    dzs = np.empty(R + n)  # [D; A] dx
+    dz = dzs[:R]  # z changes by dz
+    dg = np.empty(G)  # the slacks change by -dg = -C dx
     phi = np.empty(R)
     phit = np.empty(R)
-    q = np.empty(R + G)  # row weights of a gradient
-    wts = np.empty(R + G)  # row weights of the Newton matrix: clipped curvature, lambda / slack
+    q = np.empty(R + n)  # row weights of a gradient
+    wts = np.empty(R + n)  # row weights of the Newton matrix: clipped curvature, lambda / slack
     slack = np.empty(G)
     st = np.empty(G)
     lam = np.empty(G)
@@ -212,9 +216,12 @@ def solve_problems(
             z[r] = zr
             phi[r] = theta[r] * math.exp(-zr * zr * ic2[r]) if theta[r] != 0.0 else 0.0
             f_now -= phi[r]
+        for k in range(n):
+            slack[k] = d[p, k] + zs[R + k]
+            slack[n + k] = d[p, n + k] - zs[R + k]
+            slack[2 * n + k] = d[p, 2 * n + k] - xp[k]
         logs_now, prod = 0.0, 1.0
         for k in range(G):
-            slack[k] = d[p, k] - zs[R + k]
             lam[k] = mu / slack[k]
             prod *= slack[k]
             if k % LOG_BLOCK == LOG_BLOCK - 1:
@@ -232,11 +239,15 @@ def solve_problems(
                 q[r] = phi[r] * z[r] * two_ic2[r]
                 wts[r] = max(phi[r] * (two_ic2[r] - four_ic4[r] * z[r] * z[r]), 0.0)
             for k in range(G):
-                q[R + k] = lam[k]
-                wts[R + k] = lam[k] / slack[k]
                 cmax = max(cmax, slack[k] * lam[k])
+            for k in range(n):
+                q[R + k] = lam[n + k] - lam[k]
+                wts[R + k] = lam[k] / slack[k] + lam[n + k] / slack[n + k]
             sparse_product(cols[0], cols[1], cols[2], q, grad)
             sparse_product(band_map[0], band_map[1], band_map[2], wts, band_flat)
+            for k in range(n):
+                grad[k] += lam[2 * n + k]
+                band[k, 0] += lam[2 * n + k] / slack[2 * n + k]
             dual = 0.0  # scaled dual infeasibility
             for j in range(n):
                 dual = max(dual, grad[j] * grad[j] / (band[j, 0] * gscale))
@@ -249,9 +260,11 @@ def solve_problems(
                     break
                 mu = max(MU_MIN, min(KAPPA_MU * mu, mu**THETA_MU))
             # gradient of the barrier function f - mu sum log(slack)
-            for k in range(G):
-                q[R + k] = mu / slack[k]
+            for k in range(n):
+                q[R + k] = mu / slack[n + k] - mu / slack[k]
             sparse_product(cols[0], cols[1], cols[2], q, grad)
+            for k in range(n):
+                grad[k] += mu / slack[2 * n + k]
             # Newton step: (D^T diag(curv) D + C^T diag(lambda / slack) C) dx = -grad
             factored = band_cholesky(band, factor)
             if not factored:
@@ -275,7 +288,11 @@ def solve_problems(
             # merit still to gain) below tolerance; the step is still taken
             kkt = max(cmax, -slope)
             done = mu <= MU_MIN and cmax <= TOL_COMPLEMENTARITY and -slope <= TOL_DECREMENT
-            sparse_product(rows[0], rows[1], rows[2], dx, dzg)
+            sparse_product(rows[0], rows[1], rows[2], dx, dzs)
+            for k in range(n):
+                dg[k] = -dzs[R + k]
+                dg[n + k] = dzs[R + k]
+                dg[2 * n + k] = dx[k]
             tau = max(TAU_MIN, 1.0 - mu)
             ratio = tau
             for k in range(G):

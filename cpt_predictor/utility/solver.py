@@ -79,9 +79,9 @@ class _Structure:
     C: FloatArray  # (3N, N): constraint rows [-A; A; I] (C x <= d)
     CT: FloatArray  # C^T, contiguous
     bandwidth: int  # sub-diagonals of D^T diag(w) D + C^T diag(w_c) C (3: the jerk rows span 4 positions)
-    rows: Csr  # the R + 3N rows of [D; C]
+    rows: Csr  # the R + N rows of [D; A]
     cols: Csr  # their transpose
-    band_map: Csr  # (N (bw + 1), R + 3N): band_map @ [w, w_c] = lower band storage, flattened band[j, k]
+    band_map: Csr  # (N (bw + 1), R + N): band_map @ [w, w_a] = lower band storage, flattened band[j, k]
     affine: Csr  # (R, N + 3 + N): z = affine @ [x, h, sI] + ec
     offset: Csr  # (R, 3 + N): z at x = 0 is offset @ [h, sI] + ec
 
@@ -105,7 +105,7 @@ def _structure(features: tuple[str, ...], scales: tuple[float, ...], v_traffic: 
     D = (zx - zc).T  # (R, N)
     A = ax.T  # (N, N)
     C = np.concatenate([-A, A, np.eye(n)], axis=0)
-    rows = np.concatenate([D, C], axis=0)
+    rows = np.concatenate([D, A], axis=0)  # the kernel applies C = [-A; A; I] through A (see interior_point)
     outer = np.einsum("ri,rj->ijr", rows, rows)  # (i, j, row)
     nz = np.nonzero(np.abs(outer).max(axis=2) > 0.0)
     bw = int(np.abs(nz[0] - nz[1]).max())
@@ -281,10 +281,13 @@ def _newton_band(st: _Structure, curv: FloatArray, sigma: FloatArray) -> FloatAr
     """
     P, n = sigma.shape[0], st.n
     out = np.zeros((P, n * (st.bandwidth + 1)))
-    weights = np.ascontiguousarray(np.concatenate([curv, sigma], axis=1), dtype=float)
+    sigma = np.asarray(sigma, dtype=float)
+    weights = np.ascontiguousarray(np.concatenate([curv, sigma[:, :n] + sigma[:, n : 2 * n]], axis=1), dtype=float)
     for p in range(P):
         sparse_product(*st.band_map, weights[p], out[p])
-    return out.reshape(P, n, st.bandwidth + 1)
+    out = out.reshape(P, n, st.bandwidth + 1)
+    out[:, :, 0] += sigma[:, 2 * n :]
+    return out
 
 
 def warm_up(model: UtilityModel | None = None) -> int:
