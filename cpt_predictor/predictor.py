@@ -150,6 +150,11 @@ class Predictor:
                 if key not in self.trackers:
                     raise ValueError(f"zone {z.zone_id}: no path tracker for path {key!r}")
         self.config = config or PredictorConfig()
+        # Trackers that are updated together (a ``group`` with ``update(ids, xy, heading) -> {key: (on, s)}``,
+        # e.g. :class:`cpt_predictor.scene_predictor.PathGroup`): one call per group and frame.
+        groups = {id(g): g for g in (getattr(t, "group", None) for t in self.trackers.values()) if g is not None}
+        self._groups = [g for g in groups.values()
+                        if all(self.trackers.get(k) is t for k, t in zip(g.keys, g.trackers, strict=True))]
         self.history_len = self.config.window + 4
         self.tracks: dict[str, _Track] = {}
         #: Per path key: the tracks currently on that path (those with a run of on-path samples).
@@ -262,10 +267,13 @@ class Predictor:
         xy = np.array([(st.x, st.y) for st, _, _ in accepted], dtype=float)
         heading = np.array([st.heading for st, _, _ in accepted], dtype=float)
         now: list[dict[str, float]] = [{} for _ in accepted]
+        grouped: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        for group in self._groups:
+            grouped.update(group.update(ids, xy, heading))
         for key, tracker in self.trackers.items():
-            on, s = tracker.update(ids, xy, heading)
-            for i in np.flatnonzero(on):
-                now[i][key] = float(s[i])
+            on, s = grouped[key] if key in grouped else tracker.update(ids, xy, heading)
+            for i, s_i in zip(np.flatnonzero(on).tolist(), s[on].tolist(), strict=True):
+                now[i][key] = s_i
         for (_, track, _), op in zip(accepted, now, strict=True):
             self._append_paths(track, op)
         return len(accepted)

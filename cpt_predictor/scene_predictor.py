@@ -3,8 +3,10 @@
 * :class:`BatchPathTracker`: the online assignment of many objects to one reference path per
   frame, vectorized over objects; the same Schmitt trigger as
   :func:`cpt_predictor.scene.assignment.assign_along_track` (on = enter or (was on and stay)).
+* :class:`PathGroup`: several :class:`BatchPathTracker` updated together, one vectorized pass over
+  all their paths per frame (the same numbers as updating each on its own, with less overhead);
 * :func:`predictor_for_zones`: a :class:`~cpt_predictor.predictor.Predictor` with two trackers
-  per zone (merging and circulating path).
+  per zone (merging and circulating path), all in one group.
 * :func:`track_assignments`: the offline equivalent over a whole track table at once.
 """
 
@@ -19,7 +21,7 @@ from cpt_predictor.data.tracks import TrackTable
 from cpt_predictor.predictor import Predictor, PredictorConfig, ZonePaths
 from cpt_predictor.scene.assignment import AssignmentParams, _conditions
 from cpt_predictor.scene.conflicts import ConflictZone
-from cpt_predictor.scene.reference_path import ReferencePath
+from cpt_predictor.scene.reference_path import ReferencePath, wrap_angle
 
 ROLES = ("merging", "circulating")
 
@@ -37,6 +39,8 @@ class BatchPathTracker:
         self.path = path
         self.params = params or AssignmentParams()
         self.on: dict[str, bool] = {}
+        #: The :class:`PathGroup` this tracker is updated with (None: on its own).
+        self.group: PathGroup | None = None
 
     def update(self, ids: list[str], xy: np.ndarray, heading: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(on, s) for the next sample of each object."""
@@ -54,6 +58,118 @@ class BatchPathTracker:
     def reset(self) -> None:
         """Drop every object's state."""
         self.on.clear()
+
+
+class PathGroup:
+    """Several path trackers updated in one pass: :meth:`update` = each tracker's ``update``, vectorized over paths.
+
+    The nearest-vertex search stays one KD-tree query per path (on the points inside the path's
+    bounding box); the projection onto the two segments next to that vertex, the tolerance tests
+    and the hysteresis run once for all (path, point) pairs, with the same operations per element
+    as :meth:`ReferencePath.project` and :func:`~cpt_predictor.scene.assignment._conditions`, so the
+    results are bit-identical.  The trackers keep their own state (``forget``/``reset`` unchanged).
+    """
+
+    def __init__(self, trackers: dict[str, BatchPathTracker]) -> None:
+        """Group ``trackers`` (path key -> tracker); each tracker's ``group`` is set to this group."""
+        self.keys = list(trackers)
+        self.trackers = [trackers[k] for k in self.keys]
+        for tr in self.trackers:
+            tr.group = self
+        paths = [tr.path for tr in self.trackers]
+        params = [tr.params for tr in self.trackers]
+        nvert = np.array([len(p.xy) for p in paths], dtype=np.intp)
+        self._vert_off = np.r_[0, np.cumsum(nvert)[:-1]].astype(np.intp)
+        self._seg_off = self._vert_off - np.arange(len(paths), dtype=np.intp)  # n - 1 segments per path
+        self._nseg = nvert - 1
+        cat = np.concatenate
+        if paths:
+            self._xy = cat([p.xy for p in paths])
+            self._arclength = cat([p.arclength for p in paths])
+            self._seg_dir = cat([p._seg_dir for p in paths])
+            self._seg_len = cat([p._seg_len for p in paths])
+            self._seg_heading = cat([p._seg_heading for p in paths])
+        self._s_origin = np.array([p.s_origin for p in paths], dtype=float)
+        radius = np.array([q.search_radius for q in params], dtype=float)
+        self._radius = radius
+        self._lo = np.array([p._xy_min - r for p, r in zip(paths, radius, strict=True)]).reshape(-1, 2)
+        self._hi = np.array([p._xy_max + r for p, r in zip(paths, radius, strict=True)]).reshape(-1, 2)
+        self._s_min = np.array([p.s_start - q.end_margin for p, q in zip(paths, params, strict=True)], dtype=float)
+        self._s_max = np.array([p.s_end + q.end_margin for p, q in zip(paths, params, strict=True)], dtype=float)
+        self._tol = {name: np.array([getattr(q, name) for q in params], dtype=float)
+                     for name in ("lateral_tol", "heading_tol", "lateral_tol_exit", "heading_tol_exit")}
+
+    def update(self, ids: list[str], xy: np.ndarray, heading: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Per path key: (on (n,), s (n,)) for the next sample of each object, as each tracker's ``update``."""
+        n_paths, n = len(self.keys), len(ids)
+        flat = np.asarray(xy, dtype=float).reshape(-1, 2)
+        h = np.asarray(heading, dtype=float)
+        s = np.full((n_paths, n), np.nan)
+        d = np.full((n_paths, n), np.nan)
+        ph = np.full((n_paths, n), np.nan)
+        if n_paths and n:
+            with np.errstate(invalid="ignore"):
+                box = ((flat[None] >= self._lo[:, None]) & (flat[None] <= self._hi[:, None])).all(axis=2)
+            pi_parts, pj_parts, v_parts = [], [], []
+            for k, tr in enumerate(self.trackers):
+                if np.isfinite(self._radius[k]):
+                    idx = np.flatnonzero(box[k])
+                else:
+                    idx = np.flatnonzero(np.isfinite(flat).all(axis=1))
+                if not len(idx):
+                    continue
+                dist, vert = tr.path._kdtree().query(flat[idx], k=1, distance_upper_bound=self._radius[k])
+                near = np.isfinite(dist)
+                if not near.all():
+                    idx, vert = idx[near], vert[near]
+                if len(idx):
+                    pi_parts.append(np.full(len(idx), k, dtype=np.intp))
+                    pj_parts.append(idx)
+                    v_parts.append(vert)
+            if pi_parts:
+                pk, pj = np.concatenate(pi_parts), np.concatenate(pj_parts)
+                si, di, hi = self._project_near(pk, flat[pj], np.concatenate(v_parts))
+                s[pk, pj], d[pk, pj], ph[pk, pj] = si, di, hi
+        dh = np.abs(wrap_angle(h[None, :] - ph))
+        ad = np.abs(d)
+        tol = self._tol
+        with np.errstate(invalid="ignore"):
+            inside = (s >= self._s_min[:, None]) & (s <= self._s_max[:, None])
+            enter = inside & (ad <= tol["lateral_tol"][:, None]) & (dh <= tol["heading_tol"][:, None])
+            stay = inside & (ad <= tol["lateral_tol_exit"][:, None]) & (dh <= tol["heading_tol_exit"][:, None])
+        out = {}
+        for k, (key, tr) in enumerate(zip(self.keys, self.trackers, strict=True)):
+            state = tr.on
+            was = np.fromiter((state.get(i, False) for i in ids), dtype=bool, count=n)
+            on = enter[k] | (was & stay[k])
+            state.update(zip(ids, on.tolist(), strict=True))
+            out[key] = (on, s[k])
+        return out
+
+    def _project_near(self, pk: np.ndarray, p: np.ndarray, vert: np.ndarray) -> tuple[np.ndarray, ...]:
+        """:meth:`ReferencePath._project_near` of points ``p`` on paths ``pk`` (local vertex ``vert``), all at once."""
+        nseg = self._nseg[pk]
+        local = np.stack([np.maximum(vert - 1, 0), np.minimum(vert, nseg - 1)])
+        gseg = local + self._seg_off[pk]
+        gvert = local + self._vert_off[pk]
+        u = self._seg_dir[gseg]
+        ux, uy = u[..., 0], u[..., 1]
+        r = p - self._xy[gvert]
+        rx, ry = r[..., 0], r[..., 1]
+        along = rx * ux + ry * uy
+        lateral = ux * ry - uy * rx
+        lo = np.where(local == 0, -np.inf, 0.0)
+        hi = np.where(local == nseg - 1, np.inf, self._seg_len[gseg])
+        t = np.minimum(np.maximum(along, lo), hi)
+        gap = along - t
+        dist2 = lateral * lateral + gap * gap
+        take = (dist2[1] < dist2[0]).astype(np.intp)
+        cols = np.arange(len(take))
+        gseg, gvert, t, lateral, dist2 = (a[take, cols] for a in (gseg, gvert, t, lateral, dist2))
+        s = self._arclength[gvert] + t - self._s_origin[pk]
+        dd = np.sqrt(dist2)
+        d = np.where(lateral >= 0.0, dd, -dd)
+        return s, d, self._seg_heading[gseg]
 
 
 def zone_paths(zones: Sequence[ConflictZone]) -> list[ZonePaths]:
@@ -92,6 +208,7 @@ def predictor_for_zones(
         for z in zones
         for role in ROLES
     }
+    PathGroup(trackers)
     return Predictor(zone_paths(zones), trackers, config)
 
 

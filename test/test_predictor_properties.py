@@ -19,9 +19,9 @@ from ros_tools_support import ROOT
 
 from cpt_predictor.model_file import default_model_path, load_model
 from cpt_predictor.pair_model import predict_windows
-from cpt_predictor.predictor import ObjectState
+from cpt_predictor.predictor import ObjectState, Predictor
 from cpt_predictor.scene.scene import Scene
-from cpt_predictor.scene_predictor import predictor_for_zones
+from cpt_predictor.scene_predictor import BatchPathTracker, predictor_for_zones
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -102,3 +102,27 @@ def test_a_valid_pair_is_predicted_whatever_noise_comes_with_it(scene, model, no
         if res.windows is not None:
             p = np.asarray(predict_windows(res.windows, model).p_pass, dtype=float)
             assert np.isfinite(p).all() and ((p >= 0.0) & (p <= 1.0)).all(), p
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                                                   HealthCheck.too_slow])
+@given(frames=frames, t0=st.integers(0, 10**9))
+def test_path_group_gives_the_windows_of_trackers_updated_one_by_one(scene, frames, t0):
+    """The node's trackers run as one PathGroup; each tracker on its own must give bit-identical frames."""
+    grouped = predictor_for_zones(scene.zones)
+    assert grouped._groups, "predictor_for_zones groups its trackers"
+    alone = Predictor(grouped.zones, {k: BatchPathTracker(t.path, t.params) for k, t in grouped.trackers.items()},
+                      grouped.config)
+    assert not alone._groups
+    t = t0
+    for dt, objs in frames:
+        t = max(0, t + dt)
+        states = [_state(scene, oid, spec, t) for oid, spec in objs]
+        a, b = grouped.step(t, states), alone.step(t, states)
+        assert a.keys == b.keys and a.rejected == b.rejected
+        if a.windows is not None:
+            for name in ("s_T", "v_T", "s_I", "v_I", "stop_line_s"):
+                assert getattr(a.windows, name).tobytes() == getattr(b.windows, name).tobytes(), name
+        assert {k: tr.on for k, tr in grouped.trackers.items()} == {k: tr.on for k, tr in alone.trackers.items()}
+        assert {o: {k: list(r) for k, r in tr.s.items()} for o, tr in grouped.tracks.items()} == \
+            {o: {k: list(r) for k, r in tr.s.items()} for o, tr in alone.tracks.items()}
