@@ -5,10 +5,10 @@
 frame (every distinct timestamp is a frame, all objects seen at it are its states) and writes the
 rows.  Path assignment is precomputed per track with the time-series trackers
 (:func:`~cpt_predictor.scene_predictor.track_assignments`), which give the same results as the
-node's online trackers; the utilities of all frames are computed at the end in batches of
-:data:`BATCH` pair-frames (optionally on a pool of processes), which gives the same numbers as
-computing them frame by frame (the solvers are cold-started from a deterministic initial guess;
-see the tests).
+node's online trackers; the utilities are computed in tasks of about :data:`BATCH` pair-frames
+(whole frames), handed to a pool of processes while the replay goes on, which gives the same numbers
+as computing them frame by frame: the solver treats every problem on its own, cold-started from a
+deterministic initial guess (see the tests).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import csv
 import os
 from collections import Counter
 from collections.abc import Iterator, Sequence
-from concurrent.futures import Executor
+from concurrent.futures import Executor, Future
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
@@ -26,7 +26,7 @@ import numpy as np
 from cpt_predictor.data.tracks import TrackTable
 from cpt_predictor.model_file import ModelFile
 from cpt_predictor.pair_model import PairInputs, PairPrediction, PairWindows, pair_inputs, predict_from_inputs
-from cpt_predictor.predictor import FrameResult, ObjectState, PairKey, PredictorConfig
+from cpt_predictor.predictor import FrameResult, ObjectState, PairKey, Predictor, PredictorConfig
 from cpt_predictor.scene.conflicts import ConflictZone
 from cpt_predictor.scene_predictor import predictor_for_zones, track_assignments
 
@@ -46,10 +46,10 @@ CSV_COLUMNS = (
     "s_target",
     "s_interacting",
 )
-#: Pair-frames per utility batch.  The solver's cost per pair grows with the batch (its temporaries,
-#: e.g. the (3B, 4, 120) trial-step arrays, outgrow the caches): on DR_USA_Roundabout_FT 000
-#: (18278 pair-frames) one batch takes 23 s of CPU, batches of 512 take 9 s (256-2000: the same).
-BATCH = 512
+#: Pair-frames per utility task (whole frames).  Small enough that the workers start while the replay
+#: goes on and share the load evenly, large enough that per-call overhead does not matter: on
+#: DR_USA_Roundabout_FT 000 with 2 workers, 64: 3.1 s, 128: 2.4 s, 256: 2.6 s, 512: 3.1 s (noisy).
+BATCH = 256
 #: Prediction fields written per row, in CSV order after the keys.
 _VALUE_COLUMNS = CSV_COLUMNS[4:]
 
@@ -101,37 +101,40 @@ def frames_of_tracks(tracks: TrackTable) -> Iterator[tuple[int, np.ndarray]]:
         yield int(t[a]), order[a:b]
 
 
-def replay_tracks(
-    zones: Sequence[ConflictZone], tracks: TrackTable, config: PredictorConfig | None = None
-) -> tuple[list[PairKey], PairWindows | None, int, Counter[str]]:
-    """Feed a track table frame by frame through the predictor core: (keys, windows, frames, rejected)."""
-    predictor = predictor_for_zones(zones, config)
+def replayed_frames(
+    predictor: Predictor, zones: Sequence[ConflictZone], tracks: TrackTable
+) -> Iterator[tuple[int, list[PairKey], PairWindows | None]]:
+    """Feed a track table frame by frame through ``predictor`` (the core for ``zones``), as the node does.
+
+    Yields per frame (timestamp_ms, its pair keys, their windows or None); ``predictor.rejected`` counts
+    what the core refused.
+    """
     assign = track_assignments(zones, tracks)
     # per row as Python objects once (the same values as converting row by row)
     speed = np.hypot(tracks.vx, tracks.vy).tolist()
     ids = tracks.track_id.astype(str).tolist()
     xs, ys, psi = (np.asarray(a, dtype=float).tolist() for a in (tracks.x, tracks.y, tracks.psi_rad))
-    keys: list[PairKey] = []
-    parts: list[PairWindows] = []
-    n_frames = 0
     for t_ms, rows in frames_of_tracks(tracks):
-        n_frames += 1
         rows_l = rows.tolist()
         states = [ObjectState(ids[r], t_ms, xs[r], ys[r], psi[r], speed[r]) for r in rows_l]
         res: FrameResult = predictor.step(t_ms, states, [assign[r] for r in rows_l])
-        if res.windows is not None:
-            keys.extend(res.keys)
-            parts.append(res.windows)
-    windows = None
-    if parts:
-        windows = PairWindows(
-            s_T=np.concatenate([w.s_T for w in parts]),
-            v_T=np.concatenate([w.v_T for w in parts]),
-            s_I=np.concatenate([w.s_I for w in parts]),
-            v_I=np.concatenate([w.v_I for w in parts]),
-            stop_line_s=np.concatenate([w.stop_line_s for w in parts]),
-        )
-    return keys, windows, n_frames, predictor.rejected
+        yield t_ms, list(res.keys) if res.windows is not None else [], res.windows
+
+
+def replay_tracks(
+    zones: Sequence[ConflictZone], tracks: TrackTable, config: PredictorConfig | None = None
+) -> tuple[list[PairKey], PairWindows | None, int, Counter[str]]:
+    """All frames of :func:`replayed_frames` at once: (keys, windows, frames, rejected)."""
+    keys: list[PairKey] = []
+    parts: list[PairWindows] = []
+    n_frames = 0
+    predictor = predictor_for_zones(zones, config)
+    for _, frame_keys, windows in replayed_frames(predictor, zones, tracks):
+        n_frames += 1
+        if windows is not None:
+            keys.extend(frame_keys)
+            parts.append(windows)
+    return keys, (_joined(parts) if parts else None), n_frames, predictor.rejected
 
 
 def predict_tracks(
@@ -143,16 +146,45 @@ def predict_tracks(
     executor: Executor | None = None,
     batch: int = BATCH,
 ) -> PredictionTable:
-    """Predictions for every active pair and frame of one track table (see :func:`predict_frames`).
+    """Predictions for every active pair and frame of one track table, the numbers the node publishes.
 
-    ``batch`` bounds the pairs of one executor task (whole frames per task).  Pairs whose
-    utilities could not be computed are dropped and counted (``rejected["utility_failed"]``), as in
-    the node.
+    The replay runs in this process; whole frames are grouped into tasks of about ``batch`` pairs,
+    each solved as one batch, and handed to ``executor`` as soon as they fill, so the solving
+    overlaps the replay.  The utility solver treats every problem on its own, so a pair's numbers do
+    not depend on its batch (``test_offline_batches`` and the node equivalence tests check it bit for
+    bit).  Pairs whose utilities could not be computed are dropped and counted
+    (``rejected["utility_failed"]``), as in the node.
     """
-    keys, windows, n_frames, rejected = replay_tracks(zones, tracks, config)
+    if batch < 1:
+        raise ValueError(f"batch = {batch!r} must be >= 1")
+    keys: list[PairKey] = []
+    results: list[Future[PairInputs] | PairInputs] = []
+    task: list[PairWindows] = []
+    size = n_frames = 0
+    predictor = predictor_for_zones(zones, config)
+
+    def flush() -> None:
+        nonlocal task, size
+        if task:
+            results.append(_frames_inputs(task, model.utility) if executor is None
+                           else executor.submit(_frames_inputs, task, model.utility))
+        task, size = [], 0
+
+    for _, frame_keys, windows in replayed_frames(predictor, zones, tracks):
+        n_frames += 1
+        if windows is None:
+            continue
+        if size and size + len(windows) > batch:
+            flush()
+        keys.extend(frame_keys)
+        task.append(windows)
+        size += len(windows)
+    flush()
+    rejected = Counter(predictor.rejected)
     prediction = None
-    if windows is not None:
-        prediction = predict_frames(windows, keys, model, executor, batch)
+    if results:
+        inputs = PairInputs.concat([r.result() if isinstance(r, Future) else r for r in results])
+        prediction = predict_from_inputs(inputs, model.cpt)
         ok = np.isfinite(prediction.p_pass)
         if not ok.all():
             rejected["utility_failed"] += int((~ok).sum())
@@ -160,6 +192,11 @@ def predict_tracks(
             keys = [keys[i] for i in keep]
             prediction = PairPrediction(**{f.name: getattr(prediction, f.name)[keep] for f in fields(prediction)})
     return PredictionTable(file=file, keys=keys, prediction=prediction, frames=n_frames, rejected=rejected)
+
+
+def _joined(parts: Sequence[PairWindows]) -> PairWindows:
+    """The windows of several batches, in order."""
+    return PairWindows(**{f.name: np.concatenate([getattr(w, f.name) for w in parts]) for f in fields(PairWindows)})
 
 
 def frame_slices(keys: Sequence[PairKey]) -> list[slice]:
@@ -172,8 +209,7 @@ def frame_slices(keys: Sequence[PairKey]) -> list[slice]:
 
 def _frames_inputs(frames: list[PairWindows], utility: ModelFile | object) -> PairInputs:
     """One task: the inputs of several frames, solved as one batch (the solver is batch-independent)."""
-    joined = PairWindows(**{f.name: np.concatenate([getattr(w, f.name) for w in frames]) for f in fields(PairWindows)})
-    return pair_inputs(joined, utility)  # type: ignore[arg-type]
+    return pair_inputs(_joined(frames), utility)  # type: ignore[arg-type]
 
 
 def predict_frames(
@@ -183,13 +219,8 @@ def predict_frames(
     executor: Executor | None = None,
     batch: int = BATCH,
 ) -> PairPrediction:
-    """Predictions of every pair-frame, the numbers the node publishes frame by frame.
-
-    The node solves a frame's pairs as one batch; here whole frames are grouped into tasks of about
-    ``batch`` pairs, each solved as one batch (on ``executor`` if given).  The utility solver treats
-    every problem on its own, so a pair's numbers do not depend on its batch (``test_offline_batches``
-    and the node equivalence tests check it bit for bit); large batches only save per-call overhead.
-    """
+    """Predictions of replayed pair-frames (``keys`` and ``windows`` of :func:`replay_tracks`), grouped
+    as :func:`predict_tracks` groups them."""
     frames = [PairWindows(windows.s_T[sl], windows.v_T[sl], windows.s_I[sl], windows.v_I[sl],
                           windows.stop_line_s[sl]) for sl in frame_slices(keys)]
     tasks: list[list[PairWindows]] = [[]]
