@@ -98,6 +98,9 @@ class PathGroup:
         self._s_max = np.array([p.s_end + q.end_margin for p, q in zip(paths, params, strict=True)], dtype=float)
         self._tol = {name: np.array([getattr(q, name) for q in params], dtype=float)
                      for name in ("lateral_tol", "heading_tol", "lateral_tol_exit", "heading_tol_exit")}
+        self._lo, self._hi = self._lo[:, None], self._hi[:, None]  # (P, 1, 2) against points (n, 2)
+        self._bounded = [bool(np.isfinite(r)) for r in radius]
+        self._trees: list | None = None
 
     def update(self, ids: list[str], xy: np.ndarray, heading: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """Per path key: (on (n,), s (n,)) for the next sample of each object, as each tracker's ``update``."""
@@ -105,46 +108,44 @@ class PathGroup:
         flat = np.asarray(xy, dtype=float).reshape(-1, 2)
         h = np.asarray(heading, dtype=float)
         s = np.full((n_paths, n), np.nan)
-        d = np.full((n_paths, n), np.nan)
-        ph = np.full((n_paths, n), np.nan)
-        if n_paths and n:
-            with np.errstate(invalid="ignore"):
-                box = ((flat[None] >= self._lo[:, None]) & (flat[None] <= self._hi[:, None])).all(axis=2)
-            pi_parts, pj_parts, v_parts = [], [], []
-            for k, tr in enumerate(self.trackers):
-                if np.isfinite(self._radius[k]):
-                    idx = np.flatnonzero(box[k])
-                else:
-                    idx = np.flatnonzero(np.isfinite(flat).all(axis=1))
-                if not len(idx):
-                    continue
-                dist, vert = tr.path._kdtree().query(flat[idx], k=1, distance_upper_bound=self._radius[k])
-                near = np.isfinite(dist)
-                if not near.all():
-                    idx, vert = idx[near], vert[near]
-                if len(idx):
-                    pi_parts.append(np.full(len(idx), k, dtype=np.intp))
-                    pj_parts.append(idx)
-                    v_parts.append(vert)
-            if pi_parts:
-                pk, pj = np.concatenate(pi_parts), np.concatenate(pj_parts)
-                si, di, hi = self._project_near(pk, flat[pj], np.concatenate(v_parts))
-                s[pk, pj], d[pk, pj], ph[pk, pj] = si, di, hi
-        dh = np.abs(wrap_angle(h[None, :] - ph))
-        ad = np.abs(d)
-        tol = self._tol
+        enter = np.zeros((n_paths, n), dtype=bool)
+        stay = np.zeros((n_paths, n), dtype=bool)
+        if self._trees is None:
+            self._trees = [tr.path._kdtree() for tr in self.trackers]
         with np.errstate(invalid="ignore"):
-            inside = (s >= self._s_min[:, None]) & (s <= self._s_max[:, None])
-            enter = inside & (ad <= tol["lateral_tol"][:, None]) & (dh <= tol["heading_tol"][:, None])
-            stay = inside & (ad <= tol["lateral_tol_exit"][:, None]) & (dh <= tol["heading_tol_exit"][:, None])
-        out = {}
-        for k, (key, tr) in enumerate(zip(self.keys, self.trackers, strict=True)):
-            state = tr.on
-            was = np.fromiter((state.get(i, False) for i in ids), dtype=bool, count=n)
-            on = enter[k] | (was & stay[k])
-            state.update(zip(ids, on.tolist(), strict=True))
-            out[key] = (on, s[k])
-        return out
+            if n_paths and n:
+                # candidates per path: the points in its bounding box (without a search radius: the finite points)
+                box = ((flat >= self._lo) & (flat <= self._hi)).all(axis=2)
+                if not all(self._bounded):
+                    box[~np.array(self._bounded)] = np.isfinite(flat).all(axis=1)
+                cand_k, cand_j = np.nonzero(box)  # grouped by path, points in order
+                ends = np.cumsum(np.bincount(cand_k, minlength=n_paths)).tolist()
+                dist_parts, v_parts = [], []
+                start = 0
+                for tree, radius, end in zip(self._trees, self._radius.tolist(), ends, strict=True):
+                    if end > start:
+                        dist, vert = tree.query(flat[cand_j[start:end]], k=1, distance_upper_bound=radius)
+                        dist_parts.append(dist)
+                        v_parts.append(vert)
+                    start = end
+                if dist_parts:
+                    # the (path, point) pairs near enough to be projected; the others are off (s = nan)
+                    near = np.isfinite(np.concatenate(dist_parts))
+                    pk, pj, vert = cand_k[near], cand_j[near], np.concatenate(v_parts)[near]
+                    sk, dk, hk = self._project_near(pk, flat[pj], vert)
+                    s[pk, pj] = sk
+                    dh = np.abs(wrap_angle(h[pj] - hk))
+                    ad = np.abs(dk)
+                    tol = self._tol
+                    inside = (sk >= self._s_min[pk]) & (sk <= self._s_max[pk])
+                    enter[pk, pj] = inside & (ad <= tol["lateral_tol"][pk]) & (dh <= tol["heading_tol"][pk])
+                    stay[pk, pj] = inside & (ad <= tol["lateral_tol_exit"][pk]) & (dh <= tol["heading_tol_exit"][pk])
+        falses = [False] * n
+        was = np.array([list(map(tr.on.get, ids, falses)) for tr in self.trackers], dtype=bool).reshape(n_paths, n)
+        on = enter | (was & stay)
+        for tr, on_k in zip(self.trackers, on.tolist(), strict=True):
+            tr.on.update(zip(ids, on_k, strict=True))
+        return {key: (on[k], s[k]) for k, key in enumerate(self.keys)}
 
     def _project_near(self, pk: np.ndarray, p: np.ndarray, vert: np.ndarray) -> tuple[np.ndarray, ...]:
         """:meth:`ReferencePath._project_near` of points ``p`` on paths ``pk`` (local vertex ``vert``), all at once."""

@@ -20,6 +20,7 @@ from ros_tools_support import ROOT
 from cpt_predictor.model_file import default_model_path, load_model
 from cpt_predictor.pair_model import predict_windows
 from cpt_predictor.predictor import ObjectState, Predictor
+from cpt_predictor.scene.assignment import AssignmentParams
 from cpt_predictor.scene.scene import Scene
 from cpt_predictor.scene_predictor import BatchPathTracker, predictor_for_zones
 
@@ -106,10 +107,10 @@ def test_a_valid_pair_is_predicted_whatever_noise_comes_with_it(scene, model, no
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
                                                                    HealthCheck.too_slow])
-@given(frames=frames, t0=st.integers(0, 10**9))
-def test_path_group_gives_the_windows_of_trackers_updated_one_by_one(scene, frames, t0):
+@given(frames=frames, t0=st.integers(0, 10**9), unbounded=st.booleans())
+def test_path_group_gives_the_windows_of_trackers_updated_one_by_one(scene, frames, t0, unbounded):
     """The node's trackers run as one PathGroup; each tracker on its own must give bit-identical frames."""
-    grouped = predictor_for_zones(scene.zones)
+    grouped = predictor_for_zones(scene.zones, assignment=AssignmentParams(search_radius=np.inf) if unbounded else None)
     assert grouped._groups, "predictor_for_zones groups its trackers"
     alone = Predictor(grouped.zones, {k: BatchPathTracker(t.path, t.params) for k, t in grouped.trackers.items()},
                       grouped.config)
