@@ -229,6 +229,7 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
                 raise RuntimeError(f"node not ready; see {workdir}/node_{n_objects}.log")
             ex.spin_once(timeout_sec=0.05)
         time.sleep(0.5)
+        cpu0, wall0 = _cpu_seconds(node.pid), time.monotonic()
         start = time.monotonic() + 0.1
         for f, msgs in enumerate(messages):
             while (left := start + f / HZ - time.monotonic()) > 0:
@@ -239,6 +240,7 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
         end = time.monotonic() + 2.0
         while time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
+        cpu_share = (_cpu_seconds(node.pid) - cpu0) / (time.monotonic() - wall0)
         final_diag = dict(diag)
         me.destroy_node()
     finally:
@@ -269,6 +271,7 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
         "lat": lat,
         "e2e": e2e,
         "diag": final_diag,
+        "cpu_share": cpu_share,
     }
     if profile and prof.exists():
         import pstats
@@ -276,6 +279,12 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
         print(f"\n--- node profile, {n_objects} objects (cumulative time) ---")
         pstats.Stats(str(prof)).sort_stats("cumulative").print_stats(25)
     return result
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time of process ``pid`` (Linux /proc), in seconds."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def _pct(a: np.ndarray) -> str:
@@ -333,12 +342,13 @@ def main(argv: list[str] | None = None) -> int:
                         args.per_path) for n in args.objects]
     print("\nlatency (ms): predictions document arrival - arrival of the frame's last input message (subscriber)")
     print("objects  frames  pairs/frame (mean, max)   p50      p99      max  | from publish: p50 p99 max"
-          " | node cycle p50 p99 | tracked")
+          " | node cycle p50 p99 | tracked | node CPU")
     for r in results:
         d = r["diag"]
         print(f"{r['objects']:7d} {r['frames']:7d}   {r['pairs_mean']:8.1f} {r['pairs_max']:5d}        {_pct(r['lat'])}"
               f"  | {_pct(r['e2e'])} | {float(d.get('cycle_time_p50_ms', 'nan')):6.1f} "
-              f"{float(d.get('cycle_time_p99_ms', 'nan')):6.1f} | {d.get('tracked_objects', '?')}"
+              f"{float(d.get('cycle_time_p99_ms', 'nan')):6.1f} | {d.get('tracked_objects', '?'):>7} | "
+              f"{100 * r['cpu_share']:4.0f} % of a core"
               + (f"  ({r['missing_docs']} frames without a document)" if r["missing_docs"] else ""))
     print(f"\nmachine at the end: {machine()}")
     return 0
