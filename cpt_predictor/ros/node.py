@@ -30,6 +30,7 @@ clears every history.  ``model_file`` can be set at run time; a file that does n
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 import sys
@@ -54,9 +55,10 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
 from cpt_predictor.model_file import ModelFile, ModelFileError, default_model_path, load_model
-from cpt_predictor.pair_model import predict_windows
+from cpt_predictor.pair_model import PairPrediction, predict_windows
 from cpt_predictor.prediction_document import predictions_document
 from cpt_predictor.predictor import ObjectState, PredictorConfig
+from cpt_predictor.ros.cdr_fast import odometry_fields, pose_stamped_fields
 from cpt_predictor.scene.scene import Scene
 from cpt_predictor.scene_predictor import predictor_for_zones
 from cpt_predictor.track_messages import MAP_FRAME, ODOMETRY_TOPIC, STAMP_EPOCH_NS
@@ -72,6 +74,8 @@ WARN_THROTTLE_S = 5.0
 FLUSH_PERIOD_S = 0.002
 #: At most this many queued messages are taken in one subscription callback.
 DRAIN_MAX = 5000
+#: The fields of a prediction row (:meth:`PairPrediction.row`).
+_PREDICTION_FIELDS = tuple(f.name for f in dataclasses.fields(PairPrediction))
 
 
 def _descriptor(text: str, kind: int, read_only: bool = False) -> ParameterDescriptor:
@@ -193,7 +197,8 @@ class CptPredictorNode(Node):
         self.foreign_types: dict[str, str] = {}
         if self.style == "odometry":
             self.input_topics = [gp("odometry_topic").value]
-            self._subscribe(Odometry, self.input_topics[0], self._on_odometry)
+            self._subscribe(Odometry, self.input_topics[0], self._on_odometry, odometry_fields,
+                            self._on_odometry_fields)
         elif self.style == "pose":
             self.pose_regex = re.compile(gp("pose_topic_regex").value)
             if self.pose_regex.groups < 1:
@@ -202,7 +207,11 @@ class CptPredictorNode(Node):
             self.create_timer(float(gp("topic_discovery_period_s").value), self._discover_topics)
         else:
             raise ValueError(f"input_style must be 'odometry' or 'pose', got {self.style!r}")
-        self.create_timer(FLUSH_PERIOD_S, self._flush_quiet_frames)
+        # armed only while frames are pending (:meth:`_arm_flush_timer`): idle, a 500 Hz timer would cost
+        # the executor a wait-set rebuild per tick
+        self._flush_timer = self.create_timer(FLUSH_PERIOD_S, self._flush_quiet_frames)
+        self._flush_timer.cancel()
+        self._flush_armed = False
         self.create_timer(float(gp("diagnostics_period_s").value), self._publish_diagnostics)
         self.get_logger().info(
             f"{len(self.scene.zones)} conflict zones from {self.scene.source}; model {self.model_path} "
@@ -221,17 +230,25 @@ class CptPredictorNode(Node):
 
     # -- input ------------------------------------------------------------------------------
 
-    def _subscribe(self, cls: type, topic: str, on_msg: Any) -> Any:
+    def _subscribe(self, cls: type, topic: str, on_msg: Any, fast: Any = None, on_fields: Any = None) -> Any:
         """A raw subscription whose callback deserializes (rosbags, fields as in rclpy) and drains the queue.
 
         Per message, rclpy's executor costs a wait-set rebuild and its deserializer ~70 us; a burst
         of N objects per frame then costs N of each.  Here one callback takes every message already
-        queued on the subscription (in order), and rosbags' CDR deserializer is ~3x faster.
+        queued on the subscription (in order), and rosbags' CDR deserializer is ~3x faster.  With
+        ``fast`` (:mod:`cpt_predictor.ros.cdr_fast`: bytes -> the needed fields or None) a message it
+        reads goes to ``on_fields`` without building the message (~1.5 us instead of ~13); the
+        others to the deserializer and ``on_msg``.
         """
         typename = f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
         sub = self.create_subscription(cls, topic, lambda raw: None, self.qos, raw=True)
 
         def on_raw(raw: bytes) -> None:
+            if fast is not None:
+                fields = fast(raw)
+                if fields is not None:
+                    on_fields(fields)
+                    return
             try:
                 msg = self._deserialize(raw, typename)
             except Exception as exc:  # noqa: BLE001 - bad bytes must never stop the node
@@ -261,58 +278,89 @@ class CptPredictorNode(Node):
             return
         self._on_odometry_of(msg, oid)
 
+    def _on_odometry_fields(self, f: tuple) -> None:
+        """:meth:`_on_odometry` of :func:`~cpt_predictor.ros.cdr_fast.odometry_fields`."""
+        if not f[3]:
+            self._reject("missing_object_id", "nav_msgs/Odometry with an empty child_frame_id")
+            return
+        self._odometry_sample(f[3], f[0], f[1], f[2], *f[4:])
+
     def _seen(self, on_msg: Any, msg: Any, oid: str) -> None:
         """A message of a per-object topic: note when the object last sent, then handle it."""
         self.pose_last_seen[oid] = time.monotonic()
         on_msg(msg, oid)
 
+    def _seen_fields(self, sample: Any, f: tuple, skip: int, oid: str) -> None:
+        """:meth:`_seen` of the fields of a fast-read message (header fields, then ``f[skip:]``)."""
+        self.pose_last_seen[oid] = time.monotonic()
+        sample(oid, f[0], f[1], f[2], *f[skip:])
+
     def _on_pose(self, msg: Any, oid: str) -> None:
+        h, pos, q = msg.header, msg.pose.position, msg.pose.orientation
+        self._pose_sample(oid, h.stamp.sec, h.stamp.nanosec, h.frame_id, pos.x, pos.y, q.x, q.y, q.z, q.w)
+
+    def _pose_sample(self, oid: str, sec: int, nanosec: int, frame_id: str, x: float, y: float,
+                     qx: float, qy: float, qz: float, qw: float) -> None:
+        """A pose sample of object ``oid`` (no speed: the predictor estimates it from the positions)."""
         try:
-            pos, q = msg.pose.position, msg.pose.orientation
-            state = (pos.x, pos.y, self._yaw(q, oid))
+            psi = self._yaw_of(qx, qy, qz, qw)
         except ValueError as exc:
             self._reject("non_finite_pose", f"object {oid}: {exc}")
             return
-        self._guarded(msg.header, oid, *state, math.nan)
+        self._guarded(sec, nanosec, frame_id, oid, x, y, psi, math.nan)
 
     def _on_odometry_of(self, msg: Any, oid: str) -> None:
         """An odometry sample of object ``oid``: speed from the (body-frame) linear twist."""
+        h, pos, q, lin = msg.header, msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist.linear
+        self._odometry_sample(oid, h.stamp.sec, h.stamp.nanosec, h.frame_id, pos.x, pos.y, q.x, q.y, q.z, q.w,
+                              lin.x, lin.y)
+
+    def _odometry_sample(self, oid: str, sec: int, nanosec: int, frame_id: str, x: float, y: float,
+                         qx: float, qy: float, qz: float, qw: float, vx: float, vy: float) -> None:
+        """An odometry sample of object ``oid``: speed from the (body-frame) linear twist ``(vx, vy)``."""
         try:
-            pos, q, lin = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist.linear
-            psi = self._yaw(q, oid)
+            psi = self._yaw_of(qx, qy, qz, qw)
         except ValueError as exc:
             self._reject("non_finite_pose", f"object {oid}: {exc}")
             return
-        if not (math.isfinite(lin.x) and math.isfinite(lin.y)):
-            self._reject("non_finite_twist", f"object {oid}: linear twist ({lin.x}, {lin.y})")
+        if not (math.isfinite(vx) and math.isfinite(vy)):
+            self._reject("non_finite_twist", f"object {oid}: linear twist ({vx}, {vy})")
             return
         # the speed is |v|, the same in the body frame as in the world frame (no rotation needed)
-        self._guarded(msg.header, oid, pos.x, pos.y, psi, math.hypot(lin.x, lin.y))
+        self._guarded(sec, nanosec, frame_id, oid, x, y, psi, math.hypot(vx, vy))
 
     @staticmethod
     def _yaw(q: Any, oid: str) -> float:
+        """Yaw of a quaternion message (see :meth:`_yaw_of`)."""
+        return CptPredictorNode._yaw_of(q.x, q.y, q.z, q.w)
+
+    @staticmethod
+    def _yaw_of(x: float, y: float, z: float, w: float) -> float:
         """Yaw of a quaternion, scalar :func:`cpt_predictor.track_messages.quaternion_yaw` (per message: no numpy)."""
-        x, y, z, w = q.x, q.y, q.z, q.w
         norm2 = x * x + y * y + z * z + w * w
         if not (math.isfinite(norm2) and norm2 >= 1e-12):
             raise ValueError(f"orientation quaternion must be finite and non-zero, got ({x}, {y}, {z}, {w})")
         return math.atan2(2.0 * (w * z + x * y), norm2 - 2.0 * (y * y + z * z))
 
-    def _guarded(self, header: Any, oid: str, x: float, y: float, psi: float, speed: float) -> None:
+    def _guarded(self, sec: int, nanosec: int, frame_id: str, oid: str, x: float, y: float, psi: float,
+                 speed: float) -> None:
         try:
-            self._on_state(header, oid, x, y, psi, speed)
+            self._on_state(sec, nanosec, frame_id, oid, x, y, psi, speed)
         except Exception as exc:  # noqa: BLE001 - bad input (or a bug) must never stop the node
             self._reject("internal_error", f"object {oid}: {type(exc).__name__}: {exc}")
+        if bool(self.pending) != self._flush_armed:
+            self._arm_flush_timer()
 
-    def _on_state(self, header: Any, oid: str, x: float, y: float, psi: float, speed: float) -> None:
+    def _on_state(self, sec: int, nanosec: int, frame_id: str, oid: str, x: float, y: float, psi: float,
+                  speed: float) -> None:
         # :func:`cpt_predictor.track_messages.stamp_ms` in integers (per message: no numpy)
-        t_ms = (header.stamp.sec * 1_000_000_000 + header.stamp.nanosec - STAMP_EPOCH_NS + 500_000) // 1_000_000
+        t_ms = (sec * 1_000_000_000 + nanosec - STAMP_EPOCH_NS + 500_000) // 1_000_000
         if t_ms > 0 and t_ms > self.reported_ms.get(oid, 0):
             # the object has reported this stamp (even if the sample is rejected below): per-object
             # input completes a frame once every expected object has reported it or a later one
             self.reported_ms[oid] = t_ms
-        if header.frame_id != self.frame_id:
-            self._reject("wrong_frame_id", f"object {oid}: frame_id {header.frame_id!r}, expected {self.frame_id!r}")
+        if frame_id != self.frame_id:
+            self._reject("wrong_frame_id", f"object {oid}: frame_id {frame_id!r}, expected {self.frame_id!r}")
             return
         if not all(math.isfinite(v) for v in (x, y, psi)):
             self._reject("non_finite_pose", f"object {oid}: x={x}, y={y}, yaw={psi}")
@@ -361,6 +409,17 @@ class CptPredictorNode(Node):
         self.pending_wall[t_ms] = self.pending_quiet[t_ms] = time.monotonic_ns()
         self._process_complete_frames(t_ms)
 
+    def _arm_flush_timer(self) -> None:
+        """Run the quiet-frame timer while frames are pending, cancel it when none are."""
+        if self.pending:
+            if not self._flush_armed:
+                self._last_tick_ns = time.monotonic_ns()  # its first tick is on time, not late
+                self._flush_timer.reset()
+                self._flush_armed = True
+        elif self._flush_armed:
+            self._flush_timer.cancel()
+            self._flush_armed = False
+
     def _process_complete_frames(self, t_ms: int) -> None:
         """Process the pending frames that can get no more messages, oldest first.
 
@@ -389,6 +448,7 @@ class CptPredictorNode(Node):
         if not self.pending or gap > 5 * FLUSH_PERIOD_S * 1e9:
             # The timer is late: the process did not run for a while (a busy machine), so messages
             # may be waiting in the queue; let them in before calling any frame quiet.
+            self._arm_flush_timer()
             return
         quiet = [s for s, since in self.pending_quiet.items() if now - since >= self.quiet_ns]
         if not quiet:
@@ -397,6 +457,7 @@ class CptPredictorNode(Node):
         for stamp in sorted(s for s in self.pending if s <= newest):
             self._process(stamp)
         self._process_complete_frames(newest)
+        self._arm_flush_timer()
 
     def _discover_topics(self) -> None:
         try:
@@ -416,8 +477,11 @@ class CptPredictorNode(Node):
                         self._reject("wrong_message_type", f"{name} carries {types}, expected PoseStamped or Odometry")
                     continue
                 on_msg = self._on_pose if cls is PoseStamped else self._on_odometry_of
+                fast, sample, skip = ((pose_stamped_fields, self._pose_sample, 3) if cls is PoseStamped
+                                      else (odometry_fields, self._odometry_sample, 4))
                 self.pose_subs[name] = self._subscribe(
-                    cls, name, lambda msg, oid=oid, f=on_msg: self._seen(f, msg, oid))
+                    cls, name, lambda msg, oid=oid, f=on_msg: self._seen(f, msg, oid), fast,
+                    lambda fl, oid=oid, sample=sample, skip=skip: self._seen_fields(sample, fl, skip, oid))
                 self.input_topics.append(name)
             # Release a topic whose publishers are gone, or whose object has sent and then been silent
             # for a while (a track that ended; if its publisher stays, the next round subscribes again
@@ -463,8 +527,10 @@ class CptPredictorNode(Node):
             pairs: list[dict[str, Any]] = []
             if res.windows is not None:
                 pred = predict_windows(res.windows, self.model)
-                for i, key in enumerate(res.keys):
-                    row = pred.row(i)
+                # PairPrediction.row(i) of every pair, the columns converted once
+                columns = [getattr(pred, name).tolist() for name in _PREDICTION_FIELDS]
+                for key, values in zip(res.keys, zip(*columns, strict=True), strict=True):
+                    row = dict(zip(_PREDICTION_FIELDS, values, strict=True))
                     row.update(zone_id=key.zone_id, target_id=key.target_id, interacting_id=key.interacting_id,
                                timestamp_ms=stamp, decision="pass" if row["p_pass"] >= 0.5 else "yield")
                     pairs.append(row)
@@ -536,6 +602,8 @@ class CptPredictorNode(Node):
         st = DiagnosticStatus(name=f"{NODE_NAME}: predictor", hardware_id=NODE_NAME)
         cyc = np.array(self.cycle_ms) if self.cycle_ms else np.array([0.0])
         lat = np.array(self.latency_ms) if self.latency_ms else np.array([0.0])
+        cyc_p50, cyc_p99 = np.percentile(cyc, [50, 99]).tolist()
+        lat_p50, lat_p99 = np.percentile(lat, [50, 99]).tolist()
         bad = sum(v for k, v in self.rejected.items() if k != "time_jumped_back")
         st.level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
         st.message = f"{len(self.predictor.tracks)} objects, {self.pairs_last} active pairs" + (
@@ -544,11 +612,11 @@ class CptPredictorNode(Node):
             "tracked_objects": len(self.predictor.tracks),
             "active_pairs": self.pairs_last,
             "frames_processed": self.frames,
-            "cycle_time_p50_ms": float(np.percentile(cyc, 50)),
-            "cycle_time_p99_ms": float(np.percentile(cyc, 99)),
+            "cycle_time_p50_ms": cyc_p50,
+            "cycle_time_p99_ms": cyc_p99,
             "cycle_time_max_ms": float(cyc.max()),
-            "latency_p50_ms": float(np.percentile(lat, 50)),
-            "latency_p99_ms": float(np.percentile(lat, 99)),
+            "latency_p50_ms": lat_p50,
+            "latency_p99_ms": lat_p99,
             "latency_max_ms": float(lat.max()),
             "predictions_published": self.predictions_published,
             "predictions_subscribers": self.pub_predictions.get_subscription_count(),

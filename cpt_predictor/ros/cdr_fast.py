@@ -1,0 +1,96 @@
+"""The node's fast path for its input messages: the few fields it needs, straight from CDR bytes.
+
+A little-endian (the usual) ``nav_msgs/msg/Odometry`` or ``geometry_msgs/msg/PoseStamped`` in
+XCDR1 is parsed with precompiled :mod:`struct` formats into plain tuples, ~5x faster than building
+the whole message (rosbags' deserializer, ~13 us per Odometry).  Anything unusual (big-endian data,
+a string without its terminator or not UTF-8, a truncated or over-long buffer) returns ``None``,
+and the caller falls back to the full deserializer, which accepts or rejects it with its own
+error: these functions never accept what rosbags rejects, nor read a value differently (see
+``test/test_ros_cdr_fast.py``).
+
+No ROS import.
+"""
+
+from __future__ import annotations
+
+import struct
+
+#: ``header.stamp.sec``, ``header.stamp.nanosec``, the length of ``header.frame_id`` (from byte 4).
+_HEADER = struct.Struct("<iII")
+_U32 = struct.Struct("<I")
+#: ``pose.position`` (x, y, z) and ``pose.orientation`` (x, y, z, w).
+_POSE = struct.Struct("<7d")
+#: ``twist.linear`` (x, y).
+_XY = struct.Struct("<2d")
+#: Bytes of ``PoseWithCovariance`` + ``TwistWithCovariance``: 7 + 36 + 6 + 36 float64.
+_ODOMETRY_TAIL = 8 * (7 + 36 + 6 + 36)
+#: Offset of ``twist.twist.linear`` from the start of ``pose``.
+_TWIST_OFFSET = 8 * (7 + 36)
+#: Bytes of ``geometry_msgs/Pose``.
+_POSE_BYTES = 8 * 7
+#: rosbags accepts up to 3 bytes of padding after the last field.
+_MAX_PADDING = 3
+
+
+def _string(raw: bytes, at: int) -> tuple[str, int] | None:
+    """(the CDR string whose length is at ``at``, the offset after it), or None if it is malformed."""
+    if at + 4 > len(raw):
+        return None
+    (size,) = _U32.unpack_from(raw, at)
+    end = at + 4 + size
+    if size < 1 or end > len(raw) or raw[end - 1] != 0:
+        return None
+    try:
+        return raw[at + 4:end - 1].decode(), end
+    except UnicodeDecodeError:
+        return None
+
+
+def _header(raw: bytes) -> tuple[int, int, str, int] | None:
+    """(sec, nanosec, frame_id, offset after it) of a little-endian CDR message starting with a Header."""
+    if len(raw) < 16 or raw[0] != 0 or raw[1] != 1:
+        return None
+    sec, nanosec, _ = _HEADER.unpack_from(raw, 4)
+    frame = _string(raw, 12)
+    if frame is None:
+        return None
+    return sec, nanosec, frame[0], frame[1]
+
+
+def _aligned(offset: int, to: int) -> int:
+    """``offset`` (from the buffer's start) aligned as CDR aligns: relative to the body after the encapsulation."""
+    return ((offset - 4 + to - 1) & -to) + 4
+
+
+def odometry_fields(raw: bytes) -> tuple[int, int, str, str, float, float, float, float, float, float, float,
+                                         float] | None:
+    """(sec, nanosec, frame_id, child_frame_id, x, y, qx, qy, qz, qw, linear x, linear y) of an Odometry, or None."""
+    head = _header(raw)
+    if head is None:
+        return None
+    sec, nanosec, frame_id, at = head
+    child = _string(raw, _aligned(at, 4))
+    if child is None:
+        return None
+    child_frame_id, at = child
+    pose = _aligned(at, 8)
+    end = pose + _ODOMETRY_TAIL
+    if end > len(raw) or end + _MAX_PADDING < len(raw):
+        return None
+    x, y, _, qx, qy, qz, qw = _POSE.unpack_from(raw, pose)
+    vx, vy = _XY.unpack_from(raw, pose + _TWIST_OFFSET)
+    return sec, nanosec, frame_id, child_frame_id, x, y, qx, qy, qz, qw, vx, vy
+
+
+def pose_stamped_fields(raw: bytes) -> tuple[int, int, str, float, float, float, float, float, float] | None:
+    """(sec, nanosec, frame_id, x, y, qx, qy, qz, qw) of a PoseStamped, or None."""
+    head = _header(raw)
+    if head is None:
+        return None
+    sec, nanosec, frame_id, at = head
+    pose = _aligned(at, 8)
+    end = pose + _POSE_BYTES
+    if end > len(raw) or end + _MAX_PADDING < len(raw):
+        return None
+    x, y, _, qx, qy, qz, qw = _POSE.unpack_from(raw, pose)
+    return sec, nanosec, frame_id, x, y, qx, qy, qz, qw
