@@ -6,10 +6,11 @@
     .venv/bin/python bench/run_all.py --report-only   # rewrite results.md from the stored figures
 
 Benchmarks (each a script of its own in ``bench/``, run as a subprocess; its output is shown and
-its figures stored as ``<results>/<name>.json``, or ``.txt`` for the latency benchmark, which prints
-a table): ``predict`` (offline rate), ``training`` (FT 000-029 and the 1 -> 2 worker speed-up),
-``node_memory`` (RSS over a 10-minute replay with 100 objects), ``node_latency``
-(``bench_node_latency.py``, when present).  Not part of the test suite.  The machine is shared
+its figures stored as ``<results>/<name>.json``, or ``.txt`` for those that print a table):
+``predict`` (offline rate), ``training`` (FT 000-029 and the 1 -> 2 worker speed-up),
+``node_memory`` (RSS over a 10-minute replay with 100 objects), ``node_latency`` (pose in ->
+prediction out through ROS, and the node's CPU share), ``frame_compute`` (the node's computation
+per frame without ROS, and the machine's wake-up jitter).  Not part of the test suite.  The machine is shared
 with other work: every report carries its load average.
 """
 
@@ -33,8 +34,10 @@ BENCHMARKS: dict[str, tuple[str, list[str], list[str]]] = {
     "node_memory": ("bench_node_memory.py", ["--minutes", "10"], ["--minutes", "1"]),
     "node_latency": ("bench_node_latency.py", ["--objects", "10", "50", "200", "500"],
                      ["--seconds", "10", "--objects", "10", "50"]),
+    "frame_compute": ("bench_frame_compute.py", ["--objects", "10", "50", "200", "500"],
+                      ["--frames", "100", "--objects", "50"]),
 }
-TEXT_OUTPUT = {"node_latency"}  # prints a table, no --json
+TEXT_OUTPUT = {"node_latency", "frame_compute"}  # print a table, no --json
 
 
 def run_benchmark(name: str, results: Path, quick: bool) -> int:
@@ -156,6 +159,14 @@ def report(results: Path) -> str:
     lat = results / "node_latency.txt"
     if lat.is_file():
         out += ["## Node latency (`bench/bench_node_latency.py`)", "", "```", lat.read_text().rstrip(), "```", ""]
+    frames = results / "frame_compute.txt"
+    if frames.is_file():
+        out += ["## The node's computation per frame, and the machine's wake-up jitter "
+                "(`bench/bench_frame_compute.py`)", "",
+                "The same work as the node's frame (core step + predictions), without ROS, back to back and at "
+                "10 Hz; and fixed workloads timed the same two ways. On this VM any work that follows an idle gap "
+                "sometimes stalls for tens of milliseconds: that, not the node's computation, sets the node's p99.",
+                "", "```", frames.read_text().rstrip(), "```", ""]
     return "\n".join(out)
 
 
