@@ -147,10 +147,10 @@ def report(results: Path) -> str:
                 f"{100 * s['cpu_share']:.0f} % of a core | {d.get('frames_processed')} of {st['frames']} | "
                 f"{_ok(abs(s['growth_max_mib']) <= 5.0 and abs(s['growth_after_warmup_mib']) <= 5.0)} |", "",
                 f"Mean RSS per {w:.0f} s window (MiB): {' '.join(f'{m:.1f}' for m in s['window_means_mib'])}.", "",
-                f"The first window holds a one-time step: the node's first predictions load the utility solver's "
-                f"modules and caches (+14 MiB within a second at the first pair here; +21 MiB for the first "
-                f"call in a bare process), so its mean is "
-                f"lower than the rest; the growth is therefore given as the difference of the window means, of "
+                f"The node loads the compiled solver (numba, LLVM: about 115 MiB of the ready size) before it is "
+                f"ready; the first window still holds a one-time step (the first frames' buffers and pairs), so "
+                f"its mean is lower than the rest; the growth is therefore given as the difference of the window "
+                f"means, of "
                 f"the window maxima, and of the last and the second window's means (after the warm-up). Node "
                 f"diagnostics at the end: tracked objects {d.get('tracked_objects')}, pending frames "
                 f"{d.get('pending_frames')}, cycle time p50 / p99 {float(d.get('cycle_time_p50_ms', 'nan')):.1f} / "
