@@ -3,7 +3,8 @@
 * :mod:`.features`: the case study's speed / acceleration / jerk / proximity features and the linear
   utility u = theta^T sum_k phi_k (eq. ``linear_cost``), numpy and casadi from one code;
 * :mod:`.trajectories`: the three best-achievable utilities of Assumption 2 (``pair_utilities``);
-* :mod:`.solver`: the batched interior-point solver behind them;
+* :mod:`.solver`: the interior-point solver behind them (problem class, starts, utilities), and
+  :mod:`.interior_point` its compiled kernel (numba);
 * :mod:`.ioc`: theta by continuous inverse optimal control (Levine & Koltun 2012).
 """
 

@@ -1,4 +1,4 @@
-"""A batched interior-point solver for the optimal target trajectories of :mod:`.trajectories`.
+"""The interior-point solver of the optimal target trajectories of :mod:`.trajectories`, over batches of problems.
 
 Every optimal trajectory of Assumption 2 solves one problem class: over the N future positions
 ``x = (s_1 .. s_N)``,
