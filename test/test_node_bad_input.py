@@ -312,6 +312,26 @@ def test_time_jumping_backwards_clears_the_history(harness):
     assert int(d1["tracked_objects"]) == 2  # the objects of before the jump are gone
 
 
+def test_an_object_lagging_the_others_is_late_not_a_time_jump(harness):
+    """A per-object stream drained late (its stamps in order, 1.5 s behind the rest) clears nothing."""
+    (lagging, _) = harness.ids()
+    d0 = harness.probe.fresh_diagnostics()
+    before = harness.rejected()
+
+    def extra(k: int, t: int, _target):
+        # frames 0-9 on time, then silent, then frames 10-24 arriving 1.5 s late (own order kept)
+        if k < 10 or k >= 25:
+            stamp = t if k < 10 else t - 1500
+            return [harness.message(lagging, "merging", -45.0, 0.0, stamp)]
+        return []
+
+    tid, iid, stamps = harness.stream(extra, frames=40)
+    harness.assert_predicted(tid, iid, stamps)  # a reset would cost the pair a 1 s window of predictions
+    d1 = harness.probe.fresh_diagnostics()
+    assert int(d1["history_resets"]) == int(d0["history_resets"])
+    assert "time_jumped_back" not in harness.delta(before)
+
+
 def test_the_node_survives_a_burst_of_everything(harness):
     """Several kinds in one frame, the valid pair's own frame among them."""
     before = harness.rejected()

@@ -24,7 +24,9 @@ Bad input (NaN or infinite poses or twists, zero, duplicate or out-of-order stam
 ids, positions off the map, an empty object id, a wrong message type on an input topic, undecodable
 bytes) is rejected with a throttled warning and counted by reason in ``/diagnostics``; predictions
 for the other pairs go on.  Time going backwards by more than ``time_jump_ms`` (a looped bag)
-clears every history.  ``model_file`` can be set at run time; a file that does not load is rejected
+clears every history; an object whose own stamps keep their order but lag the others by more
+than that (its per-object topic drained late) does not: its samples count as late.
+``model_file`` can be set at run time; a file that does not load is rejected
 (the set-parameters call fails with the reason) and the old model kept.
 """
 
@@ -65,6 +67,8 @@ from cpt_predictor.track_messages import MAP_FRAME, ODOMETRY_TOPIC, STAMP_EPOCH_
 from cpt_predictor.utility.solver import warm_up
 
 NODE_NAME = "cpt_predictor"
+#: How long (ms of stamps) the node remembers an object's latest stamp after it was last seen.
+RECALL_MS = 30_000
 #: Per-object topics; group 1 is the object id (``/tracked_objects/track_12/pose`` -> ``12``, the
 #: naming of :func:`cpt_predictor.track_messages.pose_topic`; ``/tracked_objects/car7/pose`` -> ``car7``).
 DEFAULT_POSE_REGEX = r"^/tracked_objects/(?:track_)?([A-Za-z0-9_]+)/pose$"
@@ -164,6 +168,9 @@ class CptPredictorNode(Node):
         self.expected: set[str] = set()
         #: Latest stamp (ms) each object has sent (pose style: frame completion).
         self.reported_ms: dict[str, int] = {}
+        #: Latest stamp (ms) of every object seen within the last RECALL_MS of stamps: tells an object
+        #: whose own clock went back (a looped bag) from one whose input merely lags the others.
+        self.last_stamp_ms: dict[str, int] = {}
         self.late_added = 0
         self._late_counts: Counter[str] = Counter()
         self.rejected: Counter[str] = Counter()
@@ -355,6 +362,9 @@ class CptPredictorNode(Node):
                   speed: float) -> None:
         # :func:`cpt_predictor.track_messages.stamp_ms` in integers (per message: no numpy)
         t_ms = (sec * 1_000_000_000 + nanosec - STAMP_EPOCH_NS + 500_000) // 1_000_000
+        own_last = self.last_stamp_ms.get(oid)
+        if t_ms > 0 and t_ms > (own_last or 0):
+            self.last_stamp_ms[oid] = t_ms
         if t_ms > 0 and t_ms > self.reported_ms.get(oid, 0):
             # the object has reported this stamp (even if the sample is rejected below): per-object
             # input completes a frame once every expected object has reported it or a later one
@@ -378,8 +388,12 @@ class CptPredictorNode(Node):
             return
         latest = max([self.last_flushed_ms or -math.inf, *self.pending])
         state = ObjectState(oid, t_ms, float(x), float(y), psi, speed)
-        if t_ms < latest - self.jump_ms:
+        # Time jumped back: a stamp far behind the latest from an object whose own stamps went back too,
+        # or that has not been seen lately.  An object whose input only lags the others (its topic drained
+        # late after a stall) keeps its own order: its samples are late, not a new time line.
+        if t_ms < latest - self.jump_ms and (own_last is None or t_ms < own_last - self.jump_ms):
             self.get_logger().warning(f"time jumped back from {latest} ms to {t_ms} ms: clearing all histories")
+            self.last_stamp_ms = {oid: t_ms}
             self.pending.clear()
             self.pending_wall.clear()
             self.pending_quiet.clear()
@@ -545,6 +559,10 @@ class CptPredictorNode(Node):
             stale = stamp - self.config.stale_ms
             for oid in [o for o, t in self.reported_ms.items() if t < stale]:
                 del self.reported_ms[oid]
+            if len(self.last_stamp_ms) > len(self.reported_ms):
+                forget = stamp - RECALL_MS
+                for oid in [o for o, t in self.last_stamp_ms.items() if t < forget]:
+                    del self.last_stamp_ms[oid]
             self.last_flushed_ms = stamp if self.last_flushed_ms is None else max(self.last_flushed_ms, stamp)
             self.frames += 1
             self.cycle_ms.append((time.perf_counter() - t0) * 1000.0)
