@@ -21,7 +21,7 @@ from cpt_predictor.data.tracks import TrackTable
 from cpt_predictor.predictor import Predictor, PredictorConfig, ZonePaths
 from cpt_predictor.scene.assignment import AssignmentParams, _conditions
 from cpt_predictor.scene.conflicts import ConflictZone
-from cpt_predictor.scene.reference_path import ReferencePath, wrap_angle
+from cpt_predictor.scene.reference_path import ReferencePath, feet_on_adjacent_segments, wrap_angle
 
 ROLES = ("merging", "circulating")
 
@@ -153,23 +153,10 @@ class PathGroup:
         local = np.stack([np.maximum(vert - 1, 0), np.minimum(vert, nseg - 1)])
         gseg = local + self._seg_off[pk]
         gvert = local + self._vert_off[pk]
-        u = self._seg_dir[gseg]
-        ux, uy = u[..., 0], u[..., 1]
-        r = p - self._xy[gvert]
-        rx, ry = r[..., 0], r[..., 1]
-        along = rx * ux + ry * uy
-        lateral = ux * ry - uy * rx
-        lo = np.where(local == 0, -np.inf, 0.0)
-        hi = np.where(local == nseg - 1, np.inf, self._seg_len[gseg])
-        t = np.minimum(np.maximum(along, lo), hi)
-        gap = along - t
-        dist2 = lateral * lateral + gap * gap
-        take = (dist2[1] < dist2[0]).astype(np.intp)
-        cols = np.arange(len(take))
-        gseg, gvert, t, lateral, dist2 = (a[take, cols] for a in (gseg, gvert, t, lateral, dist2))
+        pick, t, d = feet_on_adjacent_segments(p, self._xy[gvert], self._seg_dir[gseg], self._seg_len[gseg],
+                                               local == 0, local == nseg - 1)
+        gseg, gvert = gseg[pick], gvert[pick]
         s = self._arclength[gvert] + t - self._s_origin[pk]
-        dd = np.sqrt(dist2)
-        d = np.where(lateral >= 0.0, dd, -dd)
         return s, d, self._seg_heading[gseg]
 
 

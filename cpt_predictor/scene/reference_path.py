@@ -21,6 +21,34 @@ DEFAULT_MAX_SPACING = 0.5
 DUPLICATE_TOLERANCE = 1e-6
 
 
+def feet_on_adjacent_segments(
+    p: NDArray, start: NDArray, direction: NDArray, length: NDArray, first: NDArray, last: NDArray
+) -> tuple[tuple[NDArray, NDArray], NDArray, NDArray]:
+    """Project points ``p`` (M, 2) onto their two candidate segments and keep the closer: (pick, t, d).
+
+    Row 0 and 1 of ``start`` (2, M, 2), ``direction`` (unit, 2, M, 2), ``length`` (2, M) describe the
+    candidates; ``first`` / ``last`` (2, M) mark a path's first / last segment, extended to infinity
+    (no clamping at the path's ends).  The second candidate wins only if strictly closer.  ``pick``
+    indexes the (2, M) candidate arrays; ``t`` is the foot's distance along the chosen segment and
+    ``d`` the signed lateral offset (left positive; on a vertex, the clamped foot, the sign comes from
+    the chosen segment's lateral offset).
+    """
+    ux, uy = direction[..., 0], direction[..., 1]
+    r = p - start
+    rx, ry = r[..., 0], r[..., 1]
+    along = rx * ux + ry * uy
+    lateral = ux * ry - uy * rx
+    lo = np.where(first, -np.inf, 0.0)
+    hi = np.where(last, np.inf, length)
+    t = np.minimum(np.maximum(along, lo), hi)
+    gap = along - t
+    dist2 = lateral * lateral + gap * gap
+    take = (dist2[1] < dist2[0]).astype(np.intp)
+    pick = (take, np.arange(len(take)))
+    dd = np.sqrt(dist2[pick])
+    return pick, t[pick], np.where(lateral[pick] >= 0.0, dd, -dd)
+
+
 class ReferencePathError(ValueError):
     """A reference path cannot be built from the given points."""
 
@@ -178,25 +206,10 @@ class ReferencePath:
         """
         nseg = len(self._seg_len)
         seg = np.stack([np.maximum(vert - 1, 0), np.minimum(vert, nseg - 1)])
-        u = self._seg_dir[seg]
-        ux, uy = u[..., 0], u[..., 1]
-        r = p - self.xy[seg]
-        rx, ry = r[..., 0], r[..., 1]
-        along = rx * ux + ry * uy
-        lateral = ux * ry - uy * rx
-        # the first and last segments are extended to infinity (no clamping at the path's ends)
-        lo = np.where(seg == 0, -np.inf, 0.0)
-        hi = np.where(seg == nseg - 1, np.inf, self._seg_len[seg])
-        t = np.minimum(np.maximum(along, lo), hi)
-        gap = along - t
-        dist2 = lateral * lateral + gap * gap
-        take = (dist2[1] < dist2[0]).astype(np.intp)
-        cols = np.arange(len(take))
-        seg, t, lateral, dist2 = seg[take, cols], t[take, cols], lateral[take, cols], dist2[take, cols]
+        pick, t, d = feet_on_adjacent_segments(p, self.xy[seg], self._seg_dir[seg], self._seg_len[seg],
+                                               seg == 0, seg == nseg - 1)
+        seg = seg[pick]
         s = self.arclength[seg] + t - self.s_origin
-        dd = np.sqrt(dist2)
-        # on a vertex (clamped foot) the sign comes from the lateral offset of the chosen segment
-        d = np.where(lateral >= 0.0, dd, -dd)
         return s, d, seg
 
     def _kdtree(self):  # noqa: ANN202 - scipy.spatial.cKDTree
