@@ -20,6 +20,8 @@ from typing import Any
 
 from ros_tools_support import CLI, ROOT, free_domain, ros_env
 
+from cpt_predictor.ros.demo_session import stop_processes
+
 BIN = Path(sys.executable).parent
 NODE_EXE = [str(BIN / "cpt_predictor_node")] if (BIN / "cpt_predictor_node").exists() else [
     sys.executable, "-m", "cpt_predictor.ros.node"]
@@ -60,16 +62,7 @@ class Processes:
 
     def kill_all(self) -> None:
         """SIGINT first (a clean rclpy shutdown), then SIGKILL for any child that lingers."""
-        for proc in self.procs.values():
-            if proc.poll() is None:
-                proc.send_signal(2)
-        deadline = time.monotonic() + 5
-        for proc in self.procs.values():
-            try:
-                proc.wait(max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(5)
+        stop_processes(self.procs.values())
 
 
 def node_argv(map_file: str | Path, **params: Any) -> list[str]:

@@ -15,7 +15,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +30,21 @@ from cpt_predictor.track_messages import NODE_NAME, PREDICTIONS_TOPIC
 
 #: Domain ids the session picks from (the default port mapping allows 0..101; keep off 0).
 DOMAINS = range(10, 102)
+
+
+def stop_processes(procs: Iterable[subprocess.Popen], grace_s: float = 5.0) -> None:
+    """SIGINT every running child (a clean rclpy shutdown), then SIGKILL any still there after ``grace_s``."""
+    procs = list(procs)
+    for proc in procs:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + grace_s
+    for proc in procs:
+        try:
+            proc.wait(max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5)
 
 
 def domains_in_use() -> set[int]:
@@ -180,14 +195,5 @@ class DemoSession:
 
     def close(self) -> None:
         """End the children (SIGINT, then SIGKILL after 5 s) and this process's rclpy."""
-        for proc in self.procs.values():
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
-        deadline = time.monotonic() + 5
-        for proc in self.procs.values():
-            try:
-                proc.wait(max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(5)
+        stop_processes(self.procs.values())
         self._close_ros()
