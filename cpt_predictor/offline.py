@@ -199,43 +199,9 @@ def _joined(parts: Sequence[PairWindows]) -> PairWindows:
     return PairWindows(**{f.name: np.concatenate([getattr(w, f.name) for w in parts]) for f in fields(PairWindows)})
 
 
-def frame_slices(keys: Sequence[PairKey]) -> list[slice]:
-    """The runs of consecutive keys of one frame (the same ``t_ms``), in order."""
-    t = np.array([k.t_ms for k in keys], dtype=np.int64)
-    starts = np.flatnonzero(np.r_[True, np.diff(t) != 0]) if len(t) else np.array([], dtype=np.int64)
-    ends = np.r_[starts[1:], len(t)]
-    return [slice(int(a), int(b)) for a, b in zip(starts, ends, strict=True)]
-
-
 def _frames_inputs(frames: list[PairWindows], utility: ModelFile | object) -> PairInputs:
     """One task: the inputs of several frames, solved as one batch (the solver is batch-independent)."""
     return pair_inputs(_joined(frames), utility)  # type: ignore[arg-type]
-
-
-def predict_frames(
-    windows: PairWindows,
-    keys: Sequence[PairKey],
-    model: ModelFile,
-    executor: Executor | None = None,
-    batch: int = BATCH,
-) -> PairPrediction:
-    """Predictions of replayed pair-frames (``keys`` and ``windows`` of :func:`replay_tracks`), grouped
-    as :func:`predict_tracks` groups them."""
-    frames = [PairWindows(windows.s_T[sl], windows.v_T[sl], windows.s_I[sl], windows.v_I[sl],
-                          windows.stop_line_s[sl]) for sl in frame_slices(keys)]
-    tasks: list[list[PairWindows]] = [[]]
-    size = 0
-    for fw in frames:
-        if size and size + len(fw) > batch:
-            tasks.append([])
-            size = 0
-        tasks[-1].append(fw)
-        size += len(fw)
-    if executor is None:
-        inputs = [_frames_inputs(t, model.utility) for t in tasks if t]
-    else:
-        inputs = [f.result() for f in [executor.submit(_frames_inputs, t, model.utility) for t in tasks if t]]
-    return predict_from_inputs(PairInputs.concat(inputs), model.cpt)
 
 
 def window_batches(windows: PairWindows, batch: int = BATCH) -> Iterator[PairWindows]:

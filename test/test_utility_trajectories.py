@@ -244,7 +244,7 @@ def test_solver_maps_match_the_feature_code_and_casadi():
     )
     np.testing.assert_allclose(objective(MODEL, hist, theta, s_I, x), u_feat, rtol=1e-12)
     # the band Newton matrix with unclipped curvature and no constraints is casadi's exact Hessian of -u
-    z = x @ st.DT + hist @ st.EhT + s_I @ st.EIT + st.ec
+    z = x @ st.D.T + hist @ st.EhT + s_I @ st.EIT + st.ec
     th_rows = np.repeat(theta, N, axis=1)
     phi = np.exp(-((z * st.inv_scale) ** 2))
     curv = th_rows * phi * (2 * st.inv_scale**2 - 4 * st.inv_scale**4 * z * z)

@@ -70,14 +70,12 @@ class _Structure:
 
     n: int
     D: FloatArray  # (R, N)
-    DT: FloatArray  # D^T, contiguous
     EhT: FloatArray  # (3, R)
     EIT: FloatArray  # (N, R)
     ec: FloatArray  # (R,)
     AhT: FloatArray  # (3, N)
     inv_scale: FloatArray  # (R,) 1 / scale of each row
     C: FloatArray  # (3N, N): constraint rows [-A; A; I] (C x <= d)
-    CT: FloatArray  # C^T, contiguous
     bandwidth: int  # sub-diagonals of D^T diag(w) D + C^T diag(w_c) C (3: the jerk rows span 4 positions)
     rows: Csr  # the R + N rows of [D; A]
     cols: Csr  # their transpose
@@ -115,14 +113,12 @@ def _structure(features: tuple[str, ...], scales: tuple[float, ...], v_traffic: 
     return _Structure(
         n=n,
         D=np.ascontiguousarray(D),
-        DT=np.ascontiguousarray(D.T),
         EhT=np.ascontiguousarray(zh - zc),
         EIT=np.ascontiguousarray(zi - zc),
         ec=zc[0],
         AhT=np.ascontiguousarray(ah),
         inv_scale=np.repeat(1.0 / np.asarray(scales, dtype=float), n),
         C=C,
-        CT=np.ascontiguousarray(C.T),
         bandwidth=bw,
         rows=_csr(rows),
         cols=_csr(rows.T),
