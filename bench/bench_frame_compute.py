@@ -26,7 +26,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_node_latency import machine, object_frames  # noqa: E402
+from bench_node_latency import object_frames  # noqa: E402
+from machine import machine_line  # noqa: E402
 
 GAP_S = 0.095
 
@@ -81,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     from cpt_predictor.simulate.scenario import build_map
     from cpt_predictor.utility.solver import warm_up
 
-    print(f"machine: {machine()}")
+    print(f"machine: {machine_line()}")
     workdir = Path(tempfile.mkdtemp(prefix="cpt_bench_frames_"))
     write_map(build_map("roundabout"), workdir / "map.osm")
     scene = Scene.from_map(workdir / "map.osm")
@@ -111,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     for name, work, reps in (("5 ms compiled loop", lambda: spin(k), 300), ("sum of a 1 MB array", block.sum, 300)):
         print(f"  {name:40s} {_stats(jitter_times(work, reps * 10, 0.0))}  | "
               f"{_stats(jitter_times(work, reps, GAP_S))}")
-    print(f"\nmachine at the end: {machine()}")
+    print(f"\nmachine at the end: {machine_line()}")
     return 0
 
 

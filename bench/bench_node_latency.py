@@ -31,7 +31,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import random
 import re
 import signal
@@ -46,6 +45,9 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from machine import machine_line  # noqa: E402  bench/machine.py, beside this script
 
 HZ = 10.0
 SPEED = 8.0
@@ -293,20 +295,6 @@ def _pct(a: np.ndarray) -> str:
     return f"{np.percentile(a, 50):8.1f} {np.percentile(a, 99):8.1f} {a.max():8.1f}"
 
 
-def machine() -> str:
-    cpu = platform.processor() or ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
-    return (f"{os.cpu_count()} CPUs (nproc {len(os.sched_getaffinity(0))}), {cpu}; load average "
-            f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f}; Python {platform.python_version()}")
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--objects", type=int, nargs="+", default=[10, 50, 200])
@@ -331,7 +319,7 @@ def main(argv: list[str] | None = None) -> int:
     map_file = workdir / "map.osm"
     write_map(build_map("roundabout"), map_file)
     scene = Scene.from_map(map_file)
-    print(f"machine: {machine()}")
+    print(f"machine: {machine_line()}")
     print(f"map: synthetic roundabout, {len(scene.zones)} conflict zones; {args.seconds:g} s at {HZ:g} Hz per run; "
           f"work directory {workdir}")
     print(f"node parameters: {' '.join(args.node_param) or 'defaults'}; markers "
@@ -350,7 +338,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{float(d.get('cycle_time_p99_ms', 'nan')):6.1f} | {d.get('tracked_objects', '?'):>7} | "
               f"{100 * r['cpu_share']:4.0f} % of a core"
               + (f"  ({r['missing_docs']} frames without a document)" if r["missing_docs"] else ""))
-    print(f"\nmachine at the end: {machine()}")
+    print(f"\nmachine at the end: {machine_line()}")
     return 0
 
 
