@@ -525,6 +525,9 @@ def conflicts_from_map(
     unsmoothed centerlines and ``s = 0`` on each path is its projection.  The zone id is
     ``rule_<id>``, or ``rule_<id>_<yield>_<row>`` when a rule has several pairs.  Pairs whose paths
     never meet within ``search_ahead`` are skipped with a :class:`SceneWarning`.
+    On a ring too small for ``before_circulating + after`` the circulating path follows the ring past
+    the conflict point and starts where its part before the conflict point would come within
+    :data:`~cpt_predictor.scene.lanelet_paths.SELF_OVERLAP_CLEARANCE` of that part.
     """
     from cpt_predictor.scene.lanelet_paths import zones_from_right_of_way
 

@@ -6,6 +6,8 @@ Where a lanelet has several predecessors or successors the chains are chosen by 
 * the **ring** of a roundabout is recognised as the lanelets on a cycle of the routing graph (strongly
   connected components); a chain keeps to the ring if it is on it, and keeps off it if it is not
   (so a circulating path follows the ring backwards and a merging path follows its approach road);
+* a circulating path going backwards never leaves the ring once on it (it ends where the ring is used up:
+  on a small ring the paths would otherwise run round it and out along an entry, even the zone's own);
 * a circulating path going backwards avoids **entry** lanelets (yield lanelets of any RightOfWay rule
   and the lanelets reachable from them only), which matters for merges outside roundabouts;
 * otherwise the smallest heading change at the junction wins, then the smallest lanelet id.
@@ -32,6 +34,9 @@ from cpt_predictor.scene.reference_path import ReferencePath, wrap_angle
 
 #: Extra length (m) of the chains built before smoothing, so that the smoothed paths keep their coverage.
 SMOOTHING_MARGIN = 15.0
+#: The part of a circulating path before its conflict point keeps this far (m) from its part past it
+#: (:func:`self_overlap_cut`; vehicles on a small ring would otherwise project onto both).
+SELF_OVERLAP_CLEARANCE = 8.0
 #: Consecutive lanelets whose centerlines are farther apart than this (m) do not form a chain.
 CHAIN_GAP_TOLERANCE = 0.5
 
@@ -161,6 +166,10 @@ class LaneletTopology:
         covered, cur = 0.0, lanelet
         while covered < length:
             options = [p for p in self.ranked_previous(cur, circulating) if p.id not in used]
+            if circulating and cur.id in self.ring:
+                # a circulating path keeps to the ring: on a small ring (DR_USA_Roundabout_EP, ~70 m round)
+                # the chain would otherwise run round it and back out along an entry lane
+                options = [p for p in options if p.id in self.ring]
             if not options:
                 break
             cur = options[0]
@@ -311,9 +320,10 @@ def _pair_zone(topo: LaneletTopology, zid: str, rule_id: int, y, r, stop_xy, *, 
     la, s_a = _trimmed(topo, la, geo.s_merging, before_merging + margin, after + margin, circulating=False,
                        prefer=frozenset())
     lb, s_b = _trimmed(topo, lb, geo.s_circulating, before_circulating + margin, after + margin, circulating=True,
-                       prefer=frozenset(ll.id for ll in la))
+                       prefer=frozenset(ll.id for ll in la), margin=margin)
     ids_a = _lanelets_within(la, s_a - before_merging, s_a + after)
     ids_b = _lanelets_within(lb, s_b - before_circulating, s_b + after)
+    s_b_chain = s_b
     xy_a, xy_b = _chain(la)[0], _chain(lb)[0]
     if extend:
         xy_a, s_a = extended_straight(xy_a, s_a, before_merging + margin, after + margin)
@@ -324,6 +334,11 @@ def _pair_zone(topo: LaneletTopology, zid: str, rule_id: int, y, r, stop_xy, *, 
     # exactly the requested coverage (where the map, or the extension, has it)
     xy_a, s_a = cut_polyline(xy_a, s_a - before_merging, s_a + after), min(s_a, before_merging)
     xy_b, s_b = cut_polyline(xy_b, s_b - before_circulating, s_b + after), min(s_b, before_circulating)
+    # on a small ring the circulating path would run round into its own part past the conflict point
+    cut = self_overlap_cut(xy_b, s_b)
+    if cut > 0:
+        xy_b, s_b = cut_polyline(xy_b, cut, np.inf), s_b - cut
+        ids_b = _lanelets_within(lb, s_b_chain - s_b, s_b_chain + after)
     merging = ReferencePath(xy_a, s_origin=s_a, name=f"{zid}/merging", lanelet_ids=ids_a)
     circulating = ReferencePath(xy_b, s_origin=s_b, name=f"{zid}/circulating", lanelet_ids=ids_b)
     stop_line_s = None
@@ -338,13 +353,36 @@ def _pair_zone(topo: LaneletTopology, zid: str, rule_id: int, y, r, stop_xy, *, 
                         stop_line_s=stop_line_s, rule_id=int(rule_id))
 
 
+def self_overlap_cut(xy: NDArray, s_cp: float, clearance: float = SELF_OVERLAP_CLEARANCE) -> float:
+    """Arc length to cut from the start of a path so that its part before ``s_cp`` keeps off its part past it.
+
+    A vertex before the conflict point that lies within ``clearance`` of a vertex past it, although the
+    two are more than ``3 * clearance`` apart along the path, means the path has come round (a ring
+    shorter than the path); everything up to the vertex after the last such vertex is cut (0 if none).
+    """
+    xy = np.asarray(xy, dtype=float)
+    arclen = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
+    before = np.flatnonzero(arclen < s_cp)
+    after = np.flatnonzero(arclen > s_cp)
+    if not before.size or not after.size:
+        return 0.0
+    d = np.linalg.norm(xy[before][:, None, :] - xy[after][None, :, :], axis=2)
+    sep = arclen[after][None, :] - arclen[before][:, None]
+    close = np.any((d < clearance) & (sep > 3 * clearance), axis=1)
+    if not close.any():
+        return 0.0
+    return float(arclen[before[np.flatnonzero(close)[-1]] + 1])
+
+
 def _trimmed(topo: LaneletTopology, chain: list, s_cp: float, before: float, after: float, *, circulating: bool,
-             prefer: frozenset[int]) -> tuple[list, float]:
+             prefer: frozenset[int], margin: float = 0.0) -> tuple[list, float]:
     """The fewest whole lanelets around the conflict point covering ``before`` / ``after`` where the map allows.
 
     Cuts the chain after the lanelet holding the conflict point (arc length ``s_cp``), drops leading
     lanelets not needed for ``before`` (or adds predecessors), then adds successors for ``after``.
-    Returns the chain and the conflict point's arc length along it.
+    Returns the chain and the conflict point's arc length along it.  A circulating chain on a ring whose
+    successors not yet in the chain leave the ring or cover less than ``after - margin`` follows the ring
+    again through its own lanelets (a small ring).
     """
     _, starts = _chain(chain)
     ends = starts[1:]
@@ -363,7 +401,16 @@ def _trimmed(topo: LaneletTopology, chain: list, s_cp: float, before: float, aft
     _, starts = _chain(chain)
     covered_after = float(starts[-1] - s_cp)
     if covered_after < after:
-        chain += topo.forward_chain(chain[-1], after - covered_after, prefer=prefer, exclude=[c.id for c in chain])
+        ahead = topo.forward_chain(chain[-1], after - covered_after, prefer=prefer, exclude=[c.id for c in chain])
+        on_ring = chain[-1].id in topo.ring
+        if circulating and on_ring and (not ahead or ahead[0].id not in topo.ring
+                                        or sum(topo.length(c) for c in ahead) < after - margin - covered_after):
+            # a ring shorter than the path: the part past the conflict point follows the ring again (the part
+            # before it is cut where the two come close, :func:`self_overlap_cut`), not an exit or a straight line
+            again = topo.forward_chain(chain[-1], after - covered_after, prefer=prefer)
+            if again and again[0].id in topo.ring:
+                ahead = again
+        chain += ahead
     return chain, s_cp
 
 

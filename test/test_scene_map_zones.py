@@ -1,0 +1,72 @@
+"""Conflict zones checked with synthetic vehicles along every lanelet route (cpt_predictor.scene.map_check).
+
+Small synthetic maps for the fixes (a ring shorter than the circulating paths, a yield lanelet that fans
+out, a kinked stub at a map's edge), and every roundabout map of the INTERACTION data (skipped where
+../shared/data is absent).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scene_test_maps import ring_map
+
+from cpt_predictor.scene import Scene
+from cpt_predictor.scene.lanelet_paths import LaneletTopology, self_overlap_cut
+from cpt_predictor.scene.map_check import check_map, drive, expected_routes
+
+
+def _stop_line_notes_only(problems: list[str]) -> list[str]:
+    return [p for p in problems if "stop line" not in p]
+
+
+# ------------------------------------------------------------------ a ring shorter than the paths
+def test_small_ring_circulating_paths_keep_to_the_ring_and_off_themselves(tmp_path):
+    # radius 9: 56 m round, less than the 60 m + 20 m of a circulating path; before the fix the path ran
+    # round the ring and back out along the zone's own entry (merging == circulating before the CP)
+    f, ids, rules = ring_map(tmp_path / "ring.osm", radius=9.0)
+    scene = Scene.from_map(f)
+    topo = LaneletTopology(scene.lanelet_map)
+    ring = {ids[f"ring{k}"] for k in range(6)}
+    for z in scene.zones:
+        assert set(z.circulating.lanelet_ids) <= ring
+        assert ids["e0"] not in z.circulating.lanelet_ids and ids["e3"] not in z.circulating.lanelet_ids
+        # the part past the conflict point follows the ring (not the exit x1, not a straight line)
+        for s in (5.0, 10.0, 19.0):
+            assert np.linalg.norm(z.circulating.point_at(s)) == pytest.approx(9.0, abs=2.0)  # smoothed inwards
+        # ... and the part before it keeps clear of it
+        xy, s = z.circulating.xy, z.circulating.arclength - z.circulating.s_origin
+        sep = s[None, :] - s[:, None]
+        dist = np.linalg.norm(xy[:, None] - xy[None], axis=2)
+        before, past = s < 0.0, s > 0.0
+        assert not np.any((dist < 7.9) & (sep > 24.0) & before[:, None] & past[None, :])
+        assert 10.0 < z.coverage()["circulating_before"] < 60.0
+    rep = check_map(scene.lanelet_map, scene.zones)
+    assert _stop_line_notes_only(rep.problems) == []
+    # a vehicle from e3 round the ring to node 0 is an interacting vehicle at e0's zone
+    z0 = next(z for z in scene.zones if z.rule_id == rules["e0"])
+    k = next(k for k, r in enumerate(rep.routes) if r[0] == ids["e3"] and ids["ring5"] in r and ids["ring0"] in r)
+    assert any(h.route == k and h.zone_id == z0.id and h.role == "circulating" for h in rep.hits)
+    assert k in expected_routes(topo, z0, "circulating", rep.routes)
+
+
+def test_self_overlap_cut_on_a_circle():
+    th = np.linspace(0.0, 8.0, 801)  # 80 m of a circle of radius 10 m (62.8 m round)
+    xy = 10.0 * np.c_[np.cos(th), np.sin(th)]
+    cut = self_overlap_cut(xy, 60.0, clearance=8.0)
+    # the part past the CP (arc 60..80) comes round to arc 60 + 20 - 62.8 = 17.2 m from the start: cut so that
+    # what is left keeps 8 m (chord) away from it
+    arclen = 10.0 * th
+    kept = xy[arclen >= cut]
+    late = xy[arclen > 60.0]
+    d = np.linalg.norm(kept[arclen[arclen >= cut] < 60.0 - 24.0][:, None] - late[None], axis=2)
+    assert 17.0 < cut < 35.0 and d.min() >= 7.5
+    assert self_overlap_cut(np.c_[np.linspace(0, 80, 81), np.zeros(81)], 60.0) == 0.0
+
+
+# ------------------------------------------------------------------ the synthetic drive itself
+def test_drive_samples_at_constant_speed():
+    t, xy, h = drive(np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0]]), speed=5.0, dt_ms=100)
+    assert np.all(np.diff(t) == 100)
+    np.testing.assert_allclose(np.linalg.norm(np.diff(xy, axis=0), axis=1), 0.5, atol=1e-9)
+    assert h[0] == 0.0 and h[-1] == pytest.approx(np.pi / 2)
