@@ -128,3 +128,29 @@ def ring_map(path: Path, radius: float = 15.0, n: int = 6) -> tuple[Path, dict[s
     r3 = b.rule("ring2", "e3")
     b.write(path)
     return path, {k: v.id for k, v in b.lanelets.items()}, {"e0": r0.id, "e3": r3.id}
+
+
+def fan_map(path: Path) -> tuple[Path, dict[str, int], int]:
+    """A straight main road along +x (y = 0) and a ramp whose yield lanelet fans out into two branches.
+
+    main: m0 [-80, -40], m1 [-40, -10], m2 [-10, 0], then o1 [0, 15], o2 [15, 30], o3 [30, 60];
+    ramp: r0 from (-30, -40) to (-15, -20), y (yield) from (-15, -20) to (-10, -13); branch a from there to
+    (0, 0) (joins o1), branch b from there straight to (15, 0) (joins o2; 7.8 m from (0, 0)).
+    The rule: y yields to m2, stop line across y's end.  Returns (file, {name: lanelet id}, rule id).
+    """
+    b = Builder()
+    sec = {x: b.section((x, 0.0), 0.0) for x in (-80, -40, -10, 0, 15, 30, 60)}
+    for name, (x0, x1) in {"m0": (-80, -40), "m1": (-40, -10), "m2": (-10, 0), "o1": (0, 15), "o2": (15, 30),
+                           "o3": (30, 60)}.items():
+        b.lanelet(name, sec[x0], sec[x1])
+    h_ramp = np.arctan2(20.0, 15.0)
+    r_start = b.section((-30.0, -40.0), h_ramp)
+    r_mid = b.section((-15.0, -20.0), h_ramp)
+    fork = b.section((-10.0, -13.0), np.arctan2(7.0, 5.0))
+    b.lanelet("r0", r_start, r_mid)
+    b.lanelet("y", r_mid, fork)
+    b.lanelet("a", fork, sec[0])
+    b.lanelet("b", fork, sec[15])
+    rule = b.rule("m2", "y", stop_xy=[(-12.5, -11.0), (-7.5, -15.0)])
+    b.write(path)
+    return path, {k: v.id for k, v in b.lanelets.items()}, rule.id

@@ -103,9 +103,12 @@ def test_ln_zones_per_yield_and_row_pair():
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         zones = conflicts_from_map(load_lanelet_map(LN))
-    assert len(zones) == 16
+    # 16 (yield, right-of-way) pairs, plus the right-turn branches of yield lanelets 30027 and 30093 straight
+    # into the outer ring lane, which no pair's merging path follows (zones of their own)
+    assert len(zones) == 18
     assert {z.rule_id for z in zones} == {50001, 50002, 50003, 50004, 50005}
-    assert "rule_50002_30093_30048" in {z.id for z in zones}
+    ids = {z.id for z in zones}
+    assert {"rule_50002_30093_30048", "rule_50001_30027_30085_30045", "rule_50002_30093_30076_30032"} <= ids
     skipped = sorted(str(w.message) for w in caught if issubclass(w.category, SceneWarning))
     assert len(skipped) == 2 and all("yield lanelet 30060" in m for m in skipped)
     for z in zones:

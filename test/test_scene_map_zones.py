@@ -7,9 +7,11 @@ out, a kinked stub at a map's edge), and every roundabout map of the INTERACTION
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
-from scene_test_maps import ring_map
+from scene_test_maps import fan_map, ring_map
 
 from cpt_predictor.scene import Scene
 from cpt_predictor.scene.lanelet_paths import LaneletTopology, self_overlap_cut
@@ -62,6 +64,25 @@ def test_self_overlap_cut_on_a_circle():
     d = np.linalg.norm(kept[arclen[arclen >= cut] < 60.0 - 24.0][:, None] - late[None], axis=2)
     assert 17.0 < cut < 35.0 and d.min() >= 7.5
     assert self_overlap_cut(np.c_[np.linspace(0, 80, 81), np.zeros(81)], 60.0) == 0.0
+
+
+# ------------------------------------------------------------------ a yield lanelet that fans out
+def test_fan_out_branch_gets_its_own_zone(tmp_path):
+    f, ids, rule = fan_map(tmp_path / "fan.osm")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        scene = Scene.from_map(f)
+    assert [z.id for z in scene.zones] == [f"rule_{rule}", f"rule_{rule}_{ids['y']}_{ids['m2']}_{ids['b']}"]
+    main, extra = scene.zones
+    np.testing.assert_allclose(main.point, [0.0, 0.0], atol=1e-6)
+    np.testing.assert_allclose(extra.point, [15.0, 0.0], atol=1e-6)
+    assert ids["a"] in main.merging.lanelet_ids and ids["b"] in extra.merging.lanelet_ids
+    assert extra.stop_line_s is not None and extra.stop_line_s < main.stop_line_s < 0
+    rep = check_map(scene.lanelet_map, scene.zones)
+    assert _stop_line_notes_only(rep.problems) == []
+    via_b = next(k for k, r in enumerate(rep.routes) if ids["b"] in r)
+    assert [(h.zone_id, h.role) for h in rep.hits_of(via_b)] == [(extra.id, "merging")]
+    assert rep.hits_of(via_b)[0].s_start <= -39.0
 
 
 # ------------------------------------------------------------------ the synthetic drive itself

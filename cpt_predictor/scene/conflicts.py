@@ -524,7 +524,10 @@ def conflicts_from_map(
     exactly ``before`` / ``after`` m around the conflict point; ``point`` is the conflict point of the
     unsmoothed centerlines and ``s = 0`` on each path is its projection.  The zone id is
     ``rule_<id>``, or ``rule_<id>_<yield>_<row>`` when a rule has several pairs.  Pairs whose paths
-    never meet within ``search_ahead`` are skipped with a :class:`SceneWarning`.
+    never meet within ``search_ahead`` are skipped with a :class:`SceneWarning`.  A yield lanelet
+    whose successors fan out into branches that none of its zones' merging paths follows to the
+    conflict point (a right-turn lane straight into the outer ring lane) gets, per such branch and
+    right-of-way lanelet whose paths meet, a zone ``rule_<id>_<yield>_<row>_<branch>`` of its own.
     On a ring too small for ``before_circulating + after`` the circulating path follows the ring past
     the conflict point and starts where its part before the conflict point would come within
     :data:`~cpt_predictor.scene.lanelet_paths.SELF_OVERLAP_CLEARANCE` of that part.

@@ -276,20 +276,80 @@ def zones_from_right_of_way(
         stop = rule.stopLine
         stop_xy = None if stop is None else np.array([[p.x, p.y] for p in stop], dtype=float)
         pairs = [(y, r) for y in yields for r in rows]
-        for y, r in pairs:
-            zid = f"rule_{rule.id}" if len(pairs) == 1 else f"rule_{rule.id}_{y.id}_{r.id}"
-            zone = _pair_zone(topo, zid, rule.id, y, r, stop_xy, before_merging=before_merging,
-                              before_circulating=before_circulating, after=after, search_ahead=search_ahead,
-                              merge_tolerance=merge_tolerance, merge_length=merge_length, extend=extend,
-                              smoothing=smoothing, min_radius=min_radius)
-            if zone is not None:
-                zones.append(zone)
+        options = dict(before_merging=before_merging, before_circulating=before_circulating, after=after,
+                       search_ahead=search_ahead, merge_tolerance=merge_tolerance, merge_length=merge_length,
+                       extend=extend, smoothing=smoothing, min_radius=min_radius)
+        for y in yields:
+            of_y = []
+            for r in rows:
+                zid = f"rule_{rule.id}" if len(pairs) == 1 else f"rule_{rule.id}_{y.id}_{r.id}"
+                zone = _pair_zone(topo, zid, rule.id, y, r, stop_xy, **options)
+                if zone is not None:
+                    of_y.append(zone)
+            # a yield lanelet that fans out (DR_CHN_Roundabout_LN: a right-turn lane straight into the outer
+            # ring lane) has branches its zones' merging paths do not follow: those get zones of their own
+            extra = []
+            for branch in _uncovered_branches(topo, y, of_y):
+                for r in rows:
+                    zid = f"rule_{rule.id}_{y.id}_{r.id}_{branch.id}"
+                    zone = _pair_zone(topo, zid, rule.id, y, r, stop_xy, first=branch, quiet=True, **options)
+                    same = [z for z in of_y + extra if z.merging.lanelet_ids == zone.merging.lanelet_ids
+                            and z.circulating.lanelet_ids == zone.circulating.lanelet_ids] if zone else []
+                    if zone is not None and not same:
+                        extra.append(zone)
+            zones.extend(of_y + extra)
     return zones
+
+
+#: A branch after a yield lanelet is followed by a zone's merging path if it passes within this distance (m)
+#: of the path's conflict point and of its point BRANCH_CHECK_BEFORE m before it (the merging assignment's
+#: lateral tolerance, :data:`cpt_predictor.scene.assignment.DEFAULT_LATERAL_TOL`).
+BRANCH_TOLERANCE = 1.75
+BRANCH_CHECK_BEFORE = 10.0
+
+
+def _uncovered_branches(topo: LaneletTopology, y, zones: list[ConflictZone]) -> list:  # noqa: ANN001
+    """Successors of yield lanelet ``y`` whose chains no zone's merging path follows up to its conflict point."""
+    if not zones:
+        return []
+    out = []
+    for branch in topo.following(y):
+        tails = topo.forward_tree(branch, DEFAULT_BRANCH_LOOKAHEAD, exclude=[y.id])
+        covered = False
+        for tail in tails:
+            xy = _chain([y, branch] + tail)[0]
+            for z in zones:
+                pts = z.merging.point_at(np.array([-BRANCH_CHECK_BEFORE, 0.0]))
+                if all(_distance_to_polyline(p, xy) <= BRANCH_TOLERANCE for p in pts):
+                    covered = True
+                    break
+            if covered:
+                break
+        if not covered:
+            out.append(branch)
+    return out
+
+
+#: How far (m) past a branch lanelet its chains are followed when checking coverage.
+DEFAULT_BRANCH_LOOKAHEAD = 30.0
+
+
+def _distance_to_polyline(p: NDArray, xy: NDArray) -> float:
+    a, b = xy[:-1], xy[1:]
+    ab = b - a
+    t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12), 0.0, 1.0)
+    return float(np.min(np.linalg.norm(a + t[:, None] * ab - p, axis=1)))
 
 
 def _pair_zone(topo: LaneletTopology, zid: str, rule_id: int, y, r, stop_xy, *, before_merging: float,  # noqa: ANN001
                before_circulating: float, after: float, search_ahead: float, merge_tolerance: float,
-               merge_length: float, extend: bool, smoothing: float, min_radius: float) -> ConflictZone | None:
+               merge_length: float, extend: bool, smoothing: float, min_radius: float, first=None,  # noqa: ANN001
+               quiet: bool = False) -> ConflictZone | None:
+    """The zone of yield lanelet ``y`` and right-of-way lanelet ``r`` (None if their paths never meet).
+
+    With ``first`` only the merging chains that continue ``y`` with ``first`` are searched; ``quiet``
+    skips the warning for paths that never meet.
+    """
     a_back = topo.backward_chain(y, before_merging, circulating=False)
     b_back = topo.backward_chain(r, before_circulating, circulating=True)
     # circulating pieces: every lanelet of b_back + r + its successor tree, with its offset along its chain
@@ -305,11 +365,15 @@ def _pair_zone(topo: LaneletTopology, zid: str, rule_id: int, y, r, stop_xy, *, 
                 b_pieces.append((topo._xy[ll.id], float(starts[k]), chain[:k + 1]))
     best = None
     for tail in topo.forward_tree(y, search_ahead, exclude=[ll.id for ll in a_back]):
+        if first is not None and (not tail or tail[0].id != first.id):
+            continue
         la = a_back + [y] + tail
         geo = first_conflict(_chain(la)[0], [(xy, s0) for xy, s0, _ in b_pieces], merge_tolerance, merge_length)
         if geo is not None and (best is None or (geo.s_merging, geo.s_circulating) < best[0][:2]):
             best = ((geo.s_merging, geo.s_circulating), geo, la)
     if best is None:
+        if quiet:
+            return None
         _warn(f"RightOfWay {rule_id}: the paths of yield lanelet {y.id} and right-of-way lanelet {r.id} never meet "
               f"within {search_ahead} m; zone {zid} skipped")
         return None
