@@ -16,6 +16,7 @@ from scene_test_maps import fan_map, ring_map
 from cpt_predictor.scene import Scene
 from cpt_predictor.scene.lanelet_paths import LaneletTopology, self_overlap_cut
 from cpt_predictor.scene.map_check import check_map, drive, expected_routes
+from cpt_predictor.scene.polylines import extended_straight, start_direction
 
 
 def _stop_line_notes_only(problems: list[str]) -> list[str]:
@@ -83,6 +84,19 @@ def test_fan_out_branch_gets_its_own_zone(tmp_path):
     via_b = next(k for k, r in enumerate(rep.routes) if ids["b"] in r)
     assert [(h.zone_id, h.role) for h in rep.hits_of(via_b)] == [(extra.id, "merging")]
     assert rep.hits_of(via_b)[0].s_start <= -39.0
+
+
+# ------------------------------------------------------------------ the straight extension at a map's edge
+def test_start_direction_ignores_a_kinked_first_segment():
+    straight = np.array([[0.0, 0.0], [1.0, 0.2], [10.0, 2.0]])
+    u = start_direction(straight)
+    np.testing.assert_array_equal(u, (straight[1] - straight[0]) / np.linalg.norm(straight[1] - straight[0]))
+    stub = np.array([[0.0, 0.0], [0.6, 0.5], [1.0, 0.2], [2.0, 0.1], [3.0, 0.1], [10.0, 0.0]])  # 40 deg kink
+    u = start_direction(stub)
+    assert abs(np.degrees(np.arctan2(u[1], u[0]))) < 5.0
+    xy, s_cp = extended_straight(stub, 5.0, 30.0, 0.0)
+    assert s_cp == pytest.approx(30.0)
+    assert abs(xy[0, 1]) < 2.5 and xy[0, 0] == pytest.approx(-25.0, abs=0.5)
 
 
 # ------------------------------------------------------------------ the synthetic drive itself

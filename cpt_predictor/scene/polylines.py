@@ -98,6 +98,29 @@ def cut_polyline(xy: NDArray, s_from: float, s_to: float) -> NDArray:
     return np.vstack([ends[:1], xy[inner], ends[1:]])
 
 
+#: The straight extension before a path's start follows its first segment, unless that deviates by more
+#: than EXTENSION_MAX_DEVIATION (rad) from the chord over the first EXTENSION_DIRECTION_SPAN m: then the chord
+#: (a hand-drawn stub lanelet at a map's edge, as the west entry of DR_USA_Roundabout_EP, starts with a
+#: short segment 35 degrees off the road).
+EXTENSION_DIRECTION_SPAN = 3.0
+EXTENSION_MAX_DEVIATION = np.radians(10.0)
+
+
+def start_direction(xy: NDArray) -> NDArray:
+    """Unit direction in which a polyline starts (see :data:`EXTENSION_DIRECTION_SPAN`)."""
+    xy = np.asarray(xy, dtype=float)
+    u = xy[1] - xy[0]
+    u = u / np.linalg.norm(u)
+    arclen = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
+    span = min(EXTENSION_DIRECTION_SPAN, float(arclen[-1]))
+    end = np.array([np.interp(span, arclen, xy[:, 0]), np.interp(span, arclen, xy[:, 1])])
+    chord = end - xy[0]
+    n = float(np.linalg.norm(chord))
+    if n > 1e-9 and float(np.dot(u, chord / n)) < np.cos(EXTENSION_MAX_DEVIATION):
+        return chord / n
+    return u
+
+
 def extended_straight(xy: NDArray, s_cp: float, before: float, after: float) -> tuple[NDArray, float]:
     """``(xy, s_cp)`` extended straight to cover ``before`` m before and ``after`` m past arc length ``s_cp``.
 
@@ -106,8 +129,7 @@ def extended_straight(xy: NDArray, s_cp: float, before: float, after: float) -> 
     xy = np.asarray(xy, dtype=float)
     length = float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1)))
     if s_cp < before:
-        u = xy[1] - xy[0]
-        u = u / np.linalg.norm(u)
+        u = start_direction(xy)
         ext = before - s_cp
         xy = np.vstack([xy[0] - ext * u, xy])
         s_cp += ext
