@@ -8,6 +8,7 @@ out, a kinked stub at a map's edge), and every roundabout map of the INTERACTION
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,8 +16,10 @@ from scene_test_maps import fan_map, ring_map
 
 from cpt_predictor.scene import Scene
 from cpt_predictor.scene.lanelet_paths import LaneletTopology, self_overlap_cut
-from cpt_predictor.scene.map_check import check_map, drive, expected_routes
+from cpt_predictor.scene.map_check import check_map, drive, expected_routes, lanelet_routes, ring_entries, route_xy
 from cpt_predictor.scene.polylines import extended_straight, start_direction
+
+MAPS = Path(__file__).resolve().parents[2] / "shared" / "data" / "interaction" / "maps"
 
 
 def _stop_line_notes_only(problems: list[str]) -> list[str]:
@@ -105,3 +108,66 @@ def test_drive_samples_at_constant_speed():
     assert np.all(np.diff(t) == 100)
     np.testing.assert_allclose(np.linalg.norm(np.diff(xy, axis=0), axis=1), 0.5, atol=1e-9)
     assert h[0] == 0.0 and h[-1] == pytest.approx(np.pi / 2)
+
+
+# ------------------------------------------------------------------ the INTERACTION roundabouts
+ROUNDABOUTS = {
+    # map: number of zones
+    "DR_USA_Roundabout_FT": 7,
+    "DR_CHN_Roundabout_LN": 18,
+    "DR_USA_Roundabout_EP": 7,
+    "DR_USA_Roundabout_SR": 4,
+}
+#: EP's west entry is a 2.7 m stub lanelet at the map's edge: 8.8 m of map before its conflict point.
+ALLOWED = {"DR_USA_Roundabout_EP": ["zone rule_50002: the map covers only 8.8 m of the merging path before the "
+                                    "conflict point"]}
+
+
+@pytest.fixture(scope="module", params=sorted(ROUNDABOUTS))
+def roundabout(request):
+    path = MAPS / f"{request.param}.osm"
+    if not path.exists():
+        pytest.skip(f"{path} is absent (the INTERACTION maps are expected in ../shared/data/interaction/maps)")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        scene = Scene.from_map(path)
+    return request.param, scene
+
+
+def test_every_entry_and_every_route_is_assigned_as_expected(roundabout):
+    name, scene = roundabout
+    import lanelet2
+
+    assert len(scene.zones) == ROUNDABOUTS[name]
+    # every yield lanelet of every RightOfWay rule gets a zone (all maps: each rule has yield lanelets)
+    yields = {ll.id for r in scene.lanelet_map.regulatoryElementLayer if isinstance(r, lanelet2.core.RightOfWay)
+              for ll in r.yieldLanelets()}
+    assert yields <= {i for z in scene.zones for i in z.merging.lanelet_ids}
+    # synthetic vehicles along every route, starting 30 m before the map (checks the straight extensions too)
+    rep = check_map(scene.lanelet_map, scene.zones, source=name, lead_in=30.0)
+    assert rep.problems == ALLOWED.get(name, [])
+    # every entry into the ring has routes, and every route through an entry is a target somewhere
+    topo = LaneletTopology(scene.lanelet_map)
+    assert ring_entries(topo) == rep.entries and rep.entries
+    for e in rep.entries:
+        ks = rep.routes_through(e)
+        assert ks and all(rep.hits_of(k, "merging") for k in ks)
+    # every zone has targets from 20 m or more and interacting vehicles from 35 m or more before its CP
+    for z in scene.zones:
+        m = [h.s_start for h in rep.hits if h.zone_id == z.id and h.role == "merging"]
+        c = [h.s_start for h in rep.hits if h.zone_id == z.id and h.role == "circulating"]
+        assert m and min(m) <= -20.0, (z.id, m)
+        assert c and min(c) <= -35.0, (z.id, c)
+
+
+def test_routes_without_lead_in_reach_every_zone_the_map_allows(roundabout):
+    name, scene = roundabout
+    rep = check_map(scene.lanelet_map, scene.zones, source=name)
+    allowed = ALLOWED.get(name, []) + ([
+        "ring entry lanelet 30031: route 43 (30056, 30031, 30000, 30022, 30043) approaches no zone as target",
+        "zone rule_50002: no route approaches its merging path",
+    ] if name == "DR_USA_Roundabout_EP" else [])
+    assert sorted(rep.problems) == sorted(allowed)
+    topo = LaneletTopology(scene.lanelet_map)
+    assert rep.routes == lanelet_routes(topo)
+    assert all(len(route_xy(topo, r)) >= 2 for r in rep.routes)
