@@ -215,7 +215,8 @@ def solve_batch(
     ``s_hist`` (P, 3) history positions ending now; ``theta`` (P, M) per-problem weights (set the
     proximity weight to 0 when the interacting vehicle is absent); ``s_I`` (P, N) the interacting
     vehicle's positions at steps 1..N (finite; ignored where its weight is 0); ``bound`` (P,) upper
-    bound on every s_k (``>= NO_BOUND``: none); ``x0`` (P, N) a strictly feasible start.
+    bound on every s_k, or (P, N) one bound per step (``>= NO_BOUND``: none); ``x0`` (P, N) a strictly
+    feasible start.
     """
     x = np.array(x0, dtype=float, order="C")
     P, n = x.shape
@@ -227,7 +228,8 @@ def solve_batch(
     affine_rows(*st.offset, _inputs(s_hist, s_I), st.ec, e)
     a0 = np.einsum("pi,ik->pk", s_hist, st.AhT)  # accelerations at x = 0
     bound = np.minimum(np.asarray(bound, dtype=float), NO_BOUND)
-    d = np.concatenate([a0 + float(decel_max), float(accel_max) - a0, np.repeat(bound[:, None], n, axis=1)], axis=1)
+    bound = np.broadcast_to(bound[:, None] if bound.ndim == 1 else bound, (P, n))
+    d = np.concatenate([a0 + float(decel_max), float(accel_max) - a0, bound], axis=1)
     slack = d - np.einsum("pi,gi->pg", x, st.C)
     if np.any(slack <= 0.0):
         bad = int(np.nonzero((slack <= 0.0).any(axis=1))[0][0])

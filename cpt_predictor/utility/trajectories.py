@@ -174,12 +174,16 @@ def pair_utilities(
     accel_max: float | None = None,
     margin: float = CONFLICT_MARGIN_M,
     clearance: float = CLEARANCE_M,
+    yield_until_s: ArrayLike | None = None,
 ) -> PairUtilities:
     """The three Assumption-2 utilities of B pair-frames (see the module docstring for the definitions).
 
     ``s_hist_T`` (B, K >= 3): the target's positions at ``model.dt`` spacing ending now (only the last
     three are used); ``s_I``, ``v_I`` (B,): the interacting vehicle's position and speed now;
     ``stop_line_s`` (B,): the target's stop line (nan: the conflict point minus ``margin``).
+    ``yield_until_s`` (B,): how long (s) the yield trajectory must stay behind its bound (the time the
+    interacting vehicle needs to clear the conflict zone; the interactive model's "let I go first"),
+    free afterwards; ``None``: the whole horizon (the paper's Fig. 6 b).
     """
     hist = np.asarray(s_hist_T, dtype=float)
     if hist.ndim == 1:
@@ -210,6 +214,11 @@ def pair_utilities(
     theta = np.asarray(model.theta, dtype=float)
     theta_pass = np.where(np.asarray(model.features) == "proximity", 0.0, theta)
     yield_bound, x_yield0 = _yield_start(s0, v0, bound, n, dt, decel)
+    yield_bounds = np.repeat(yield_bound[:, None], n, axis=1)
+    if yield_until_s is not None:
+        until = _column("yield_until_s", yield_until_s, B)
+        held = np.arange(1, n + 1)[None, :] * dt < until[:, None]
+        yield_bounds = np.where(held, yield_bounds, NO_BOUND)
 
     # Two starts for the passing problem (the objective is not concave and its local maxima differ by
     # whole utility units): the constant-speed extrapolation and the linear-quadratic tracking
@@ -222,7 +231,7 @@ def pair_utilities(
         np.concatenate([hist, hist, hist]),
         np.concatenate([np.tile(theta_pass, (2 * B, 1)), np.tile(theta, (B, 1))]),
         np.concatenate([s_I_traj, s_I_traj, s_I_traj]),
-        np.concatenate([np.full(2 * B, NO_BOUND), yield_bound]),
+        np.concatenate([np.full((2 * B, n), NO_BOUND), yield_bounds]),
         np.concatenate([x_const, x_lq, x_yield0]),
         decel,
         accel,
