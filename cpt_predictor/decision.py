@@ -52,6 +52,8 @@ class CptParameters:
     u0: float = 0.0
     temperature: float = 1.0
     weighting: Weighting = Weighting.RANK_DEPENDENT
+    #: alternative-specific constant of yielding, added to V(a_y) (the interactive model; 0 in the paper)
+    asc_yield: float = 0.0
 
     @classmethod
     def expected_utility(cls, temperature: float = 1.0) -> CptParameters:
@@ -171,3 +173,152 @@ def decide(
     p_pass = prob_pass_from_values(v_p, v_y, params.temperature)
     p_iy_arr = np.broadcast_to(np.asarray(p_iy, dtype=float), np.shape(p_pass))
     return PassYieldDecision(p_pass=p_pass, v_pass=v_p, v_yield=v_y, p_interacting_yields=p_iy_arr)
+
+
+# --- the interactive model (issue 11): outcome utilities with interaction terms, a belief model ---------
+
+#: The belief model's inputs are scaled by these (s, m, m/s) so that its coefficients are comparable.
+BELIEF_GAP_CLIP_S = 10.0
+BELIEF_DIST_SCALE_M = 10.0
+BELIEF_SPEED_SCALE_MPS = 5.0
+
+
+@dataclass(frozen=True)
+class InteractionParameters:
+    """What the interactive model learns from labelled decisions, beside the CPT parameters.
+
+    * ``wait_weight`` (<= 0): utility per second the target is held back by letting I go first;
+    * ``occupancy_weight`` (<= 0): utility per second T is in the conflict zone within ``headway_s`` of a
+      non-yielding I (the critical headway of gap acceptance: T's zone time against I's, widened by it);
+    * ``wait_headway_s``: T may go this long after I has left the zone (the follow-up headway);
+    * the belief model p_Iy = sigmoid(b0 + b_gap gap + b_dT d_T/10 + b_vT v_T/5 + b_dI d_I/10 + b_vI v_I/5),
+      gap = t_I - t_T the arrival-time gap at the conflict point (T along its passing optimum, I at
+      constant speed; clipped to +-10 s), d the distances (m) and v the speeds (m/s) of both: what a driver
+      sees.  The paper approximates p_Iy by the TTC gap alone (b_gap = 1 on TTCs, eq.
+      probability_approximation) and lists it among the unknowns to learn.
+    """
+
+    wait_weight: float = -1.0
+    occupancy_weight: float = -10.0
+    headway_s: float = 1.0
+    wait_headway_s: float = 0.0
+    belief_intercept: float = 0.0
+    belief_gap: float = 1.0
+    belief_d_target: float = 0.0
+    belief_v_target: float = 0.0
+    belief_d_interacting: float = 0.0
+    belief_v_interacting: float = 0.0
+
+
+def belief_interacting_yields(
+    t_target: ArrayLike,
+    t_interacting: ArrayLike,
+    d_target: ArrayLike,
+    v_target: ArrayLike,
+    d_interacting: ArrayLike,
+    v_interacting: ArrayLike,
+    params: InteractionParameters,
+) -> FloatArray:
+    """p_Iy of the interactive model's belief (see :class:`InteractionParameters`); always in (0, 1)."""
+    gap = np.clip(np.asarray(t_interacting, dtype=float) - np.asarray(t_target, dtype=float),
+                  -BELIEF_GAP_CLIP_S, BELIEF_GAP_CLIP_S)
+    z = (params.belief_intercept + params.belief_gap * gap
+         + params.belief_d_target * np.asarray(d_target, dtype=float) / BELIEF_DIST_SCALE_M
+         + params.belief_v_target * np.asarray(v_target, dtype=float) / BELIEF_SPEED_SCALE_MPS
+         + params.belief_d_interacting * np.asarray(d_interacting, dtype=float) / BELIEF_DIST_SCALE_M
+         + params.belief_v_interacting * np.asarray(v_interacting, dtype=float) / BELIEF_SPEED_SCALE_MPS)
+    return expit(z)
+
+
+@dataclass(frozen=True)
+class ZoneTimes:
+    """When T and I enter and leave the conflict zone (s from now, capped at the lookahead ``lookahead_s``).
+
+    ``target_*`` along T's passing optimum, ``brake_*`` along its commit-then-brake trajectory,
+    ``interacting_*`` for I at constant speed (:func:`cpt_predictor.utility.outcomes.pair_outcomes`).
+    """
+
+    target_in: FloatArray
+    target_out: FloatArray
+    brake_in: FloatArray
+    brake_out: FloatArray
+    interacting_in: FloatArray
+    interacting_out: FloatArray
+    lookahead_s: FloatArray | float
+
+
+def shared_zone_time(t_in: ArrayLike, t_out: ArrayLike, zones: ZoneTimes, headway_s: float) -> FloatArray:
+    """Seconds T spends in the zone ([t_in, t_out]) within ``headway_s`` of I's zone time (0 if T never enters)."""
+    t_in, t_out = np.asarray(t_in, dtype=float), np.asarray(t_out, dtype=float)
+    lo = np.maximum(t_in, zones.interacting_in - headway_s)
+    hi = np.minimum(t_out, zones.interacting_out + headway_s)
+    return np.where(t_in < zones.lookahead_s, np.maximum(hi - lo, 0.0), 0.0)
+
+
+def waiting_time(zones: ZoneTimes, wait_headway_s: float) -> FloatArray:
+    """How long yielding holds T back: from its arrival at its bound until I has left the zone plus the headway."""
+    return np.clip(zones.interacting_out + wait_headway_s - zones.target_in, 0.0, zones.lookahead_s)
+
+
+@dataclass(frozen=True)
+class OutcomeUtilities:
+    """The three outcome utilities of the interactive model (utility units)."""
+
+    pass_yield: FloatArray  # T passes, I yields: the free-driving optimum
+    pass_noyield: FloatArray  # T set off, I does not yield: the better of braking after t_r or carrying on
+    yield_: FloatArray  # T lets I go first: the held-back optimum and its wait
+
+
+def interactive_outcome_utilities(
+    u_pass: ArrayLike,
+    u_yield_path: ArrayLike,
+    u_brake_path: ArrayLike,
+    zones: ZoneTimes,
+    params: InteractionParameters,
+) -> OutcomeUtilities:
+    """u(pass | I yields), u(pass | I does not yield), u(yield) of the interactive model.
+
+    With wait = :func:`waiting_time` and the zone-sharing times of :func:`shared_zone_time`:
+    u_y = u(xi_T,y) + w_wait wait;  u_ny = max(u(xi_T,brake) + w_wait wait + w_occ shared_brake,
+    u(xi*_T,p) + w_occ shared_pass);  u_py = u(xi*_T,p)  (see :mod:`cpt_predictor.utility.outcomes`).
+    A failed pass that clears the zone a headway before I arrives shares nothing: it is the passing outcome.
+    """
+    u_pass = np.asarray(u_pass, dtype=float)
+    wait = params.wait_weight * waiting_time(zones, params.wait_headway_s)
+    shared_brake = shared_zone_time(zones.brake_in, zones.brake_out, zones, params.headway_s)
+    shared_pass = shared_zone_time(zones.target_in, zones.target_out, zones, params.headway_s)
+    brake = np.asarray(u_brake_path, dtype=float) + wait + params.occupancy_weight * shared_brake
+    carry_on = u_pass + params.occupancy_weight * shared_pass
+    return OutcomeUtilities(
+        pass_yield=u_pass,
+        pass_noyield=np.maximum(brake, carry_on),
+        yield_=np.asarray(u_yield_path, dtype=float) + wait,
+    )
+
+
+def decide_outcomes(
+    u_pass_yield: ArrayLike,
+    u_pass_noyield: ArrayLike,
+    u_yield: ArrayLike,
+    p_iy: ArrayLike,
+    params: CptParameters,
+    reference: ArrayLike = 0.0,
+) -> PassYieldDecision:
+    """Pr(a_p) with the alternative-specific constant and outcomes measured from ``reference``.
+
+    V(a_p) = V{(u_py - r, p_Iy), (u_ny - r, 1 - p_Iy)} (rank-dependent, eq. CPT), V(a_y) = v(u_y - r) + ASC_y,
+    Pr(a_p) = sigmoid((V(a_p) - V(a_y)) / T) (Train 2009, section 2.5, for the constant).  The interactive
+    model's reference r is the free-driving utility u(xi*_T,p): outcomes are gains or losses against
+    driving on as if alone (the status quo), so the value function's u0 is an offset from it.
+    """
+    from cpt_predictor.prospect import two_outcome_value
+
+    r = np.asarray(reference, dtype=float)
+    p = np.clip(np.asarray(p_iy, dtype=float), 0.0, 1.0)
+    v_p = two_outcome_value(np.asarray(u_pass_yield, dtype=float) - r, np.asarray(u_pass_noyield, dtype=float) - r,
+                            p, params.u0, params.alpha, params.beta, params.lam, params.gamma, params.delta)
+    v_y = value(np.asarray(u_yield, dtype=float) - r, params.u0, params.alpha, params.beta, params.lam)
+    v_y = v_y + params.asc_yield
+    p_pass = prob_pass_from_values(v_p, v_y, params.temperature)
+    return PassYieldDecision(p_pass=p_pass, v_pass=v_p, v_yield=v_y,
+                             p_interacting_yields=np.broadcast_to(p, np.shape(p_pass)))

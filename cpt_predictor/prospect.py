@@ -129,3 +129,39 @@ def expected_utility(u: ArrayLike, p: ArrayLike) -> FloatArray:
     """
     u = np.asarray(u, dtype=float)
     return np.sum(u * np.asarray(p, dtype=float), axis=-1)
+
+
+def two_outcome_value(
+    u1: ArrayLike,
+    u2: ArrayLike,
+    p1: ArrayLike,
+    u0: float = 0.0,
+    alpha: float = 1.0,
+    beta: float = 1.0,
+    lam: float = 1.0,
+    gamma: float = 1.0,
+    delta: float = 1.0,
+) -> FloatArray:
+    """V of the prospect {(u1, p1), (u2, 1 - p1)}, eq. ``CPT``: :func:`prospect_value` in closed form.
+
+    With the better outcome h (probability p_h) and the worse one l (eqs. decision_weight_1..3):
+
+    * both gains:  V = v(h) w+(p_h) + v(l) (1 - w+(p_h))
+    * both losses: V = v(l) w-(1 - p_h) + v(h) (1 - w-(1 - p_h))
+    * mixed:       V = v(h) w+(p_h) + v(l) w-(1 - p_h)
+
+    The same numbers as :func:`prospect_value` (tested), several times faster on large batches: the
+    trainer evaluates it thousands of times.
+    """
+    a, b = np.broadcast_arrays(np.asarray(u1, dtype=float), np.asarray(u2, dtype=float))
+    p = np.clip(np.broadcast_to(np.asarray(p1, dtype=float), a.shape), 0.0, 1.0)
+    first_better = a >= b
+    hi, lo = np.where(first_better, a, b), np.where(first_better, b, a)
+    p_hi = np.where(first_better, p, 1.0 - p)
+    v_hi, v_lo = value(hi, u0, alpha, beta, lam), value(lo, u0, alpha, beta, lam)
+    w_plus = weight(p_hi, gamma)
+    w_minus = weight(1.0 - p_hi, delta)
+    gains = v_hi * w_plus + v_lo * (1.0 - w_plus)
+    losses = v_lo * w_minus + v_hi * (1.0 - w_minus)
+    mixed = v_hi * w_plus + v_lo * w_minus
+    return np.where(lo >= u0, gains, np.where(hi <= u0, losses, mixed))
