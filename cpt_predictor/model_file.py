@@ -41,10 +41,13 @@ from typing import Any
 
 import yaml
 
-from cpt_predictor.decision import CptParameters, Weighting
+from cpt_predictor.decision import CptParameters, InteractionParameters, Weighting
 
 SCHEMA_NAME = "cpt_predictor/params"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+#: Versions this build reads (1: the paper's model only, without the keys version 2 added).
+READABLE_VERSIONS = (1, 2)
+MODEL_KINDS = ("paper", "interactive")
 KNOWN_FEATURES = ("speed", "acceleration", "jerk", "proximity")
 
 
@@ -63,6 +66,13 @@ class UtilityModel:
     horizon: int = 30
     dt: float = 0.1
     decel_max: float = 6.0
+    #: the interactive model's commitment time before a failed pass can brake (s) and lookahead of its
+    #: wait / zone-sharing times (s); unused by the paper's model
+    reaction_time_s: float = 1.0
+    lookahead_s: float = 10.0
+    #: ``paper``: the three Assumption-2 utilities of the paper; ``interactive``: the outcome trajectories of
+    #: :mod:`cpt_predictor.utility.outcomes` (let I go first, commitment, zone sharing)
+    outcomes: str = "paper"
 
 
 @dataclass(frozen=True)
@@ -77,11 +87,21 @@ class Provenance:
 
 @dataclass(frozen=True)
 class ModelFile:
-    """A loaded, validated parameter file."""
+    """A loaded, validated parameter file.
+
+    ``interaction`` None is the paper's model (preset ``paper``); otherwise the interactive model
+    (preset ``interactive``, ``utility.outcomes == "interactive"``).
+    """
 
     cpt: CptParameters
     utility: UtilityModel
     provenance: Provenance
+    interaction: InteractionParameters | None = None
+
+    @property
+    def kind(self) -> str:
+        """``paper`` or ``interactive``."""
+        return "paper" if self.interaction is None else "interactive"
 
 
 # --- validation helpers -------------------------------------------------------------------
@@ -129,19 +149,32 @@ _TOP_KEYS = ("schema", "version", "cpt", "utility", "provenance")
 _CPT_KEYS = ("alpha", "beta", "lambda", "gamma", "delta", "u0", "temperature", "weighting")
 _UTILITY_KEYS = ("features", "theta", "scales", "v_traffic", "horizon", "dt", "decel_max")
 _PROVENANCE_KEYS = ("data", "date", "command", "metrics")
+# version 2 adds these (``interaction`` only for the interactive model)
+_TOP_KEYS_V2 = ("schema", "version", "model", "cpt", "utility", "provenance")
+_CPT_KEYS_V2 = (*_CPT_KEYS, "asc_yield")
+_UTILITY_KEYS_V2 = (*_UTILITY_KEYS, "reaction_time_s", "lookahead_s")
+_INTERACTION_KEYS = ("wait_weight", "occupancy_weight", "headway_s", "wait_headway_s", "belief")
+_BELIEF_KEYS = ("intercept", "gap", "d_target", "v_target", "d_interacting", "v_interacting")
 
 
 def parse_model(doc: Any) -> ModelFile:
     """The :class:`ModelFile` of an already-parsed YAML document, validated."""
     if not isinstance(doc, dict):
         raise ModelFileError(f"the document must be a mapping, got {type(doc).__name__}")
-    _check_keys(doc, _TOP_KEYS, "")
-    if doc["schema"] != SCHEMA_NAME:
-        raise ModelFileError(f"schema = {doc['schema']!r}, expected {SCHEMA_NAME!r}")
-    if doc["version"] != SCHEMA_VERSION:
-        raise ModelFileError(f"version = {doc['version']!r} is not supported (this build reads {SCHEMA_VERSION})")
+    if doc.get("schema") != SCHEMA_NAME:
+        raise ModelFileError(f"schema = {doc.get('schema')!r}, expected {SCHEMA_NAME!r}")
+    version = doc.get("version")
+    if isinstance(version, bool) or version not in READABLE_VERSIONS:
+        raise ModelFileError(f"version = {version!r} is not supported (this build reads "
+                             f"{', '.join(map(str, READABLE_VERSIONS))})")
+    v2 = version == 2
+    kind = doc.get("model", "paper") if v2 else "paper"
+    if kind not in MODEL_KINDS:
+        raise ModelFileError(f"model = {kind!r} is outside its allowed range {{{', '.join(MODEL_KINDS)}}}")
+    top = _TOP_KEYS_V2 + (("interaction",) if kind == "interactive" else ()) if v2 else _TOP_KEYS
+    _check_keys(doc, top, "")
 
-    c = _section(doc, "cpt", _CPT_KEYS)
+    c = _section(doc, "cpt", _CPT_KEYS_V2 if v2 else _CPT_KEYS)
     unit = (0.0, 1.0, True, "(0, 1]")
     weighting = c["weighting"]
     if weighting not in {w.value for w in Weighting}:
@@ -158,9 +191,10 @@ def parse_model(doc: Any) -> ModelFile:
         u0=_number(c, "u0", "cpt"),
         temperature=_in_range(c, "temperature", "cpt", 0.0, None, True, "(0, inf)"),
         weighting=Weighting(weighting),
+        asc_yield=_number(c, "asc_yield", "cpt") if v2 else 0.0,
     )
 
-    u = _section(doc, "utility", _UTILITY_KEYS)
+    u = _section(doc, "utility", _UTILITY_KEYS_V2 if v2 else _UTILITY_KEYS)
     features = u["features"]
     if not isinstance(features, list) or not features or any(f not in KNOWN_FEATURES for f in features):
         raise ModelFileError(
@@ -191,7 +225,11 @@ def parse_model(doc: Any) -> ModelFile:
         horizon=horizon,
         dt=_in_range(u, "dt", "utility", 0.0, 1.0, True, "(0, 1] s"),
         decel_max=_in_range(u, "decel_max", "utility", 0.0, None, True, "(0, inf) m/s^2"),
+        reaction_time_s=_in_range(u, "reaction_time_s", "utility", 0.0, 5.0, False, "[0, 5] s") if v2 else 1.0,
+        lookahead_s=_in_range(u, "lookahead_s", "utility", 0.0, 60.0, True, "(0, 60] s") if v2 else 10.0,
+        outcomes=kind,
     )
+    interaction = _interaction(doc["interaction"]) if kind == "interactive" else None
 
     pv = _section(doc, "provenance", _PROVENANCE_KEYS)
     metrics = pv["metrics"]
@@ -203,7 +241,26 @@ def parse_model(doc: Any) -> ModelFile:
         command=str(pv["command"]),
         metrics={str(k): _number(metrics, k, "provenance.metrics") for k in metrics},
     )
-    return ModelFile(cpt=cpt, utility=utility, provenance=provenance)
+    return ModelFile(cpt=cpt, utility=utility, provenance=provenance, interaction=interaction)
+
+
+def _interaction(sec: Any) -> InteractionParameters:
+    """The ``interaction`` section of an interactive model (version 2)."""
+    if not isinstance(sec, dict):
+        raise ModelFileError(f"interaction must be a mapping, got {type(sec).__name__}")
+    _check_keys(sec, _INTERACTION_KEYS, "interaction")
+    belief = sec["belief"]
+    if not isinstance(belief, dict):
+        raise ModelFileError(f"interaction.belief must be a mapping, got {type(belief).__name__}")
+    _check_keys(belief, _BELIEF_KEYS, "interaction.belief")
+    b = {k: _number(belief, k, "interaction.belief") for k in _BELIEF_KEYS}
+    return InteractionParameters(
+        wait_weight=_in_range(sec, "wait_weight", "interaction", None, 0.0, False, "(-inf, 0]"),
+        occupancy_weight=_in_range(sec, "occupancy_weight", "interaction", None, 0.0, False, "(-inf, 0]"),
+        headway_s=_in_range(sec, "headway_s", "interaction", 0.0, 60.0, False, "[0, 60] s"),
+        wait_headway_s=_in_range(sec, "wait_headway_s", "interaction", -60.0, 60.0, False, "[-60, 60] s"),
+        **{f"belief_{k}": v for k, v in b.items()},
+    )
 
 
 def load_model(path: str | Path) -> ModelFile:
@@ -226,9 +283,10 @@ def load_model(path: str | Path) -> ModelFile:
 def model_to_dict(model: ModelFile) -> dict[str, Any]:
     """The YAML document of a :class:`ModelFile` (the inverse of :func:`parse_model`)."""
     c, u, pv = model.cpt, model.utility, model.provenance
-    return {
+    doc: dict[str, Any] = {
         "schema": SCHEMA_NAME,
         "version": SCHEMA_VERSION,
+        "model": model.kind,
         "cpt": {
             "alpha": float(c.alpha),
             "beta": float(c.beta),
@@ -238,6 +296,7 @@ def model_to_dict(model: ModelFile) -> dict[str, Any]:
             "u0": float(c.u0),
             "temperature": float(c.temperature),
             "weighting": Weighting(c.weighting).value,
+            "asc_yield": float(c.asc_yield),
         },
         "utility": {
             "features": list(u.features),
@@ -247,14 +306,26 @@ def model_to_dict(model: ModelFile) -> dict[str, Any]:
             "horizon": int(u.horizon),
             "dt": float(u.dt),
             "decel_max": float(u.decel_max),
-        },
-        "provenance": {
-            "data": pv.data,
-            "date": pv.date,
-            "command": pv.command,
-            "metrics": {k: float(v) for k, v in pv.metrics.items()},
+            "reaction_time_s": float(u.reaction_time_s),
+            "lookahead_s": float(u.lookahead_s),
         },
     }
+    if model.interaction is not None:
+        i = model.interaction
+        doc["interaction"] = {
+            "wait_weight": float(i.wait_weight),
+            "occupancy_weight": float(i.occupancy_weight),
+            "headway_s": float(i.headway_s),
+            "wait_headway_s": float(i.wait_headway_s),
+            "belief": {k: float(getattr(i, f"belief_{k}")) for k in _BELIEF_KEYS},
+        }
+    doc["provenance"] = {
+        "data": pv.data,
+        "date": pv.date,
+        "command": pv.command,
+        "metrics": {k: float(v) for k, v in pv.metrics.items()},
+    }
+    return doc
 
 
 def save_model(model: ModelFile, path: str | Path) -> None:
@@ -266,15 +337,24 @@ def save_model(model: ModelFile, path: str | Path) -> None:
 
 def default_model_path() -> Path:
     """The shipped parameter file: ``config/cpt_params.yaml`` (source tree or installed share/)."""
+    return _shipped("cpt_params.yaml")
+
+
+def paper_model_path() -> Path:
+    """The shipped preset ``paper``: the paper's exact model, ``config/cpt_params_paper.yaml``."""
+    return _shipped("cpt_params_paper.yaml")
+
+
+def _shipped(name: str) -> Path:
     here = Path(__file__).resolve().parent
-    candidates = [here.parent / "config" / "cpt_params.yaml"]
+    candidates = [here.parent / "config" / name]
     try:
         from ament_index_python.packages import get_package_share_directory
 
-        candidates.append(Path(get_package_share_directory("cpt_predictor")) / "config" / "cpt_params.yaml")
+        candidates.append(Path(get_package_share_directory("cpt_predictor")) / "config" / name)
     except Exception:  # noqa: BLE001 - not in a ROS workspace: the source tree is all there is
         pass
     for c in candidates:
         if c.is_file():
             return c
-    raise ModelFileError("cannot find the shipped config/cpt_params.yaml; pass --model PARAMS.yaml")
+    raise ModelFileError(f"cannot find the shipped config/{name}; pass --model PARAMS.yaml")

@@ -184,7 +184,7 @@ def predict_tracks(
     prediction = None
     if results:
         inputs = PairInputs.concat([r.result() if isinstance(r, Future) else r for r in results])
-        prediction = predict_from_inputs(inputs, model.cpt)
+        prediction = predict_from_inputs(inputs, model.cpt, model.interaction)
         ok = np.isfinite(prediction.p_pass)
         if not ok.all():
             rejected["utility_failed"] += int((~ok).sum())
@@ -225,7 +225,7 @@ def predict_batches(
         inputs = [pair_inputs(w, model.utility) for w in parts]
     else:
         inputs = [f.result() for f in [executor.submit(pair_inputs, w, model.utility) for w in parts]]
-    return predict_from_inputs(PairInputs.concat(inputs), model.cpt)
+    return predict_from_inputs(PairInputs.concat(inputs), model.cpt, model.interaction)
 
 
 def format_float(x: float) -> str:

@@ -17,7 +17,17 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from cpt_predictor.decision import CptParameters, decide, prob_interacting_yields, time_to_conflict
+from cpt_predictor.decision import (
+    CptParameters,
+    InteractionParameters,
+    ZoneTimes,
+    belief_interacting_yields,
+    decide,
+    decide_outcomes,
+    interactive_outcome_utilities,
+    prob_interacting_yields,
+    time_to_conflict,
+)
 from cpt_predictor.model_file import ModelFile, UtilityModel
 from cpt_predictor.prospect import FloatArray
 
@@ -67,7 +77,14 @@ _WINDOW_FIELDS = (*_SERIES_FIELDS, "stop_line_s")
 
 @dataclass(frozen=True)
 class PairInputs:
-    """What the CPT decision needs of each pair, independent of the CPT parameters."""
+    """What the CPT decision needs of each pair, independent of the CPT parameters.
+
+    The paper's model uses the first eight fields.  The interactive model (``utility.outcomes:
+    interactive``) reads ``u_pass_yield`` as the free-driving optimum, ``u_pass_noyield`` as the
+    commit-then-brake trajectory's utility and ``u_yield`` as the let-I-go-first optimum's, without
+    their interaction terms, plus the optional fields below (NaN where not computed); its decision
+    weights them (:func:`cpt_predictor.decision.interactive_outcome_utilities`).
+    """
 
     u_pass_yield: FloatArray
     u_pass_noyield: FloatArray
@@ -77,6 +94,24 @@ class PairInputs:
     p_interacting_yields: FloatArray
     s_target: FloatArray
     s_interacting: FloatArray
+    v_target: FloatArray | None = None
+    v_interacting: FloatArray | None = None
+    t_target: FloatArray | None = None
+    t_interacting: FloatArray | None = None
+    t_target_in: FloatArray | None = None
+    t_target_out: FloatArray | None = None
+    t_brake_in: FloatArray | None = None
+    t_brake_out: FloatArray | None = None
+    t_interacting_in: FloatArray | None = None
+    t_interacting_out: FloatArray | None = None
+    lookahead_s: FloatArray | None = None
+
+    def __post_init__(self) -> None:
+        """Optional fields left out are NaN columns of the batch's length."""
+        n = np.shape(self.u_yield)[0]
+        for name in _OPTIONAL_INPUTS:
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.full(n, np.nan))
 
     @property
     def valid(self) -> np.ndarray:
@@ -91,6 +126,11 @@ class PairInputs:
     def concat(cls, parts: list[PairInputs]) -> PairInputs:
         """Inputs of several batches, in order."""
         return cls(**{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(cls)})
+
+
+#: The fields of :class:`PairInputs` only the interactive model needs.
+_ZONE_TIMES = ("t_target_in", "t_target_out", "t_brake_in", "t_brake_out", "t_interacting_in", "t_interacting_out")
+_OPTIONAL_INPUTS = ("v_target", "v_interacting", "t_target", "t_interacting", *_ZONE_TIMES, "lookahead_s")
 
 
 @dataclass(frozen=True)
@@ -141,62 +181,105 @@ def pair_inputs(windows: PairWindows, utility: UtilityModel) -> PairInputs:
     interacting vehicle's last position and speed (its non-yielding trajectory keeps that
     speed, as in the paper's Fig. 6c).
     """
-    from cpt_predictor.utility import pair_utilities
-
     s_T_now, s_I_now = windows.s_T[:, -1], windows.s_I[:, -1]
     ttc_T = time_to_conflict(s_T_now, windows.v_T[:, -1])
     ttc_I = time_to_conflict(s_I_now, windows.v_I[:, -1])
     s_hist = positions_from_speed(windows.s_T, windows.v_T, utility.dt)
     v_I_now = windows.v_I[:, -1]
+    interactive = utility.outcomes == "interactive"
+    names = _INTERACTIVE_COLUMNS if interactive else _PAPER_COLUMNS
+    solve = _outcome_columns if interactive else _paper_columns
     try:
-        u = pair_utilities(s_hist, s_I_now, v_I_now, windows.stop_line_s, utility)
-        cols = [np.asarray(x, dtype=float) for x in (u.u_pass_yield, u.u_pass_noyield, u.u_yield)]
+        cols = solve(s_hist, s_I_now, v_I_now, windows.stop_line_s, utility)
     except (ValueError, np.linalg.LinAlgError, FloatingPointError):
         # One bad pair must not cost the others: solve pair by pair, NaN where a pair fails
         # (callers drop non-finite rows and count them).
-        cols = [np.full(len(windows), np.nan) for _ in range(3)]
+        cols = {k: np.full(len(windows), np.nan) for k in names}
         for i in range(len(windows)):
             try:
-                ui = pair_utilities(s_hist[i:i + 1], s_I_now[i:i + 1], v_I_now[i:i + 1],
-                                    windows.stop_line_s[i:i + 1], utility)
+                one = solve(s_hist[i:i + 1], s_I_now[i:i + 1], v_I_now[i:i + 1], windows.stop_line_s[i:i + 1], utility)
             except (ValueError, np.linalg.LinAlgError, FloatingPointError):
                 continue
-            for c, x in zip(cols, (ui.u_pass_yield, ui.u_pass_noyield, ui.u_yield), strict=True):
-                c[i] = float(np.asarray(x)[0])
+            for k in names:
+                cols[k][i] = float(one[k][0])
     return PairInputs(
-        u_pass_yield=cols[0],
-        u_pass_noyield=cols[1],
-        u_yield=cols[2],
         ttc_target=ttc_T,
         ttc_interacting=ttc_I,
         p_interacting_yields=prob_interacting_yields(ttc_T, ttc_I),
         s_target=s_T_now.copy(),
         s_interacting=s_I_now.copy(),
+        v_target=windows.v_T[:, -1].copy(),
+        v_interacting=v_I_now.copy(),
+        **cols,
     )
 
 
-def predict_from_inputs(inputs: PairInputs, cpt: CptParameters) -> PairPrediction:
-    """Pr(a_p) of the CPT model on precomputed inputs (eqs. decision_making_formulation_1/2, soft-max-1)."""
-    d = decide(inputs.u_pass_yield, inputs.u_pass_noyield, inputs.u_yield, inputs.p_interacting_yields, cpt)
+_PAPER_COLUMNS = ("u_pass_yield", "u_pass_noyield", "u_yield")
+_INTERACTIVE_COLUMNS = (*_PAPER_COLUMNS, "t_target", "t_interacting", *_ZONE_TIMES, "lookahead_s")
+
+
+def _paper_columns(s_hist: FloatArray, s_I: FloatArray, v_I: FloatArray, stop_line_s: FloatArray,
+                   utility: UtilityModel) -> dict[str, FloatArray]:
+    """The paper's three Assumption-2 utilities (:func:`cpt_predictor.utility.pair_utilities`)."""
+    from cpt_predictor.utility import pair_utilities
+
+    u = pair_utilities(s_hist, s_I, v_I, stop_line_s, utility)
+    return {k: np.asarray(getattr(u, k), dtype=float) for k in _PAPER_COLUMNS}
+
+
+def _outcome_columns(s_hist: FloatArray, s_I: FloatArray, v_I: FloatArray, stop_line_s: FloatArray,
+                     utility: UtilityModel) -> dict[str, FloatArray]:
+    """The interactive model's outcome components (:func:`cpt_predictor.utility.outcomes.pair_outcomes`)."""
+    from cpt_predictor.utility.outcomes import pair_outcomes
+
+    o = pair_outcomes(s_hist, s_I, v_I, stop_line_s, utility)
+    return {
+        "u_pass_yield": o.u_pass, "u_pass_noyield": o.u_brake_path, "u_yield": o.u_yield_path,
+        **{k: getattr(o, k) for k in ("t_target", "t_interacting", *_ZONE_TIMES)},
+        "lookahead_s": np.full(len(o.u_pass), o.lookahead_s),
+    }
+
+
+def predict_from_inputs(
+    inputs: PairInputs, cpt: CptParameters, interaction: InteractionParameters | None = None
+) -> PairPrediction:
+    """Pr(a_p) of the CPT model on precomputed inputs (eqs. decision_making_formulation_1/2, soft-max-1).
+
+    ``interaction`` None: the paper's model on its three utilities and the TTC p_Iy.  Otherwise the
+    interactive model: the outcome utilities of :func:`~cpt_predictor.decision.interactive_outcome_utilities`,
+    the learned belief p_Iy, and outcomes measured from the free-driving utility
+    (:func:`~cpt_predictor.decision.decide_outcomes`); the prediction reports those outcome utilities.
+    """
+    if interaction is None:
+        u_py, u_pny, u_y, p_iy = inputs.u_pass_yield, inputs.u_pass_noyield, inputs.u_yield, inputs.p_interacting_yields
+        d = decide(u_py, u_pny, u_y, p_iy, cpt)
+    else:
+        zones = ZoneTimes(*(getattr(inputs, k) for k in _ZONE_TIMES), lookahead_s=inputs.lookahead_s)
+        out = interactive_outcome_utilities(inputs.u_pass_yield, inputs.u_yield, inputs.u_pass_noyield, zones,
+                                            interaction)
+        u_py, u_pny, u_y = out.pass_yield, out.pass_noyield, out.yield_
+        p_iy = belief_interacting_yields(inputs.t_target, inputs.t_interacting, -inputs.s_target, inputs.v_target,
+                                         -inputs.s_interacting, inputs.v_interacting, interaction)
+        d = decide_outcomes(u_py, u_pny, u_y, p_iy, cpt, reference=u_py)
     return PairPrediction(
         p_pass=d.p_pass,
         p_yield=d.p_yield,
         v_pass=d.v_pass,
         v_yield=d.v_yield,
-        p_interacting_yields=inputs.p_interacting_yields,
+        p_interacting_yields=np.asarray(p_iy, dtype=float),
         ttc_target=inputs.ttc_target,
         ttc_interacting=inputs.ttc_interacting,
         s_target=inputs.s_target,
         s_interacting=inputs.s_interacting,
-        u_pass_yield=inputs.u_pass_yield,
-        u_pass_noyield=inputs.u_pass_noyield,
-        u_yield=inputs.u_yield,
+        u_pass_yield=np.asarray(u_py, dtype=float),
+        u_pass_noyield=np.asarray(u_pny, dtype=float),
+        u_yield=np.asarray(u_y, dtype=float),
     )
 
 
 def predict_windows(windows: PairWindows, model: ModelFile) -> PairPrediction:
     """The full prediction of B pairs from their history windows and a parameter file."""
-    return predict_from_inputs(pair_inputs(windows, model.utility), model.cpt)
+    return predict_from_inputs(pair_inputs(windows, model.utility), model.cpt, model.interaction)
 
 
 def explain(row: dict[str, float], target_id: object = "target", interacting_id: object = "other") -> str:

@@ -15,6 +15,7 @@ from cpt_predictor.model_file import (
     default_model_path,
     load_model,
     model_to_dict,
+    paper_model_path,
     parse_model,
     save_model,
 )
@@ -31,6 +32,56 @@ def test_shipped_file_loads_and_is_the_default():
     assert default_model_path() == SHIPPED
     assert 0 < model.cpt.alpha <= 1 and 0 < model.cpt.gamma <= 1
     assert model.utility.features == ("speed", "acceleration", "jerk", "proximity")
+
+
+def test_the_shipped_files_are_the_interactive_model_and_the_paper_preset():
+    model = load_model(SHIPPED)
+    assert model.kind == "interactive" and model.utility.outcomes == "interactive"
+    assert model.interaction is not None and model.interaction.wait_weight <= 0
+    paper = load_model(paper_model_path())
+    assert paper.kind == "paper" and paper.interaction is None and paper.cpt.asc_yield == 0.0
+
+
+def test_a_version_1_file_loads_as_the_paper_model(tmp_path):
+    doc = model_to_dict(load_model(paper_model_path()))
+    doc["version"] = 1
+    for key in ("model",):
+        del doc[key]
+    del doc["cpt"]["asc_yield"]
+    for key in ("reaction_time_s", "lookahead_s"):
+        del doc["utility"][key]
+    path = tmp_path / "v1.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    model = load_model(path)
+    assert model.kind == "paper" and model.utility == load_model(paper_model_path()).utility
+    doc["cpt"]["asc_yield"] = 1.0  # a version-2 key in a version-1 file is unknown there
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ModelFileError, match="unknown key cpt.asc_yield"):
+        load_model(path)
+
+
+def test_interactive_round_trip_and_its_keys_are_checked(tmp_path):
+    model = load_model(SHIPPED)
+    path = tmp_path / "m.yaml"
+    save_model(model, path)
+    assert load_model(path) == model
+    for key, val, message in [
+        ("interaction.wait_weight", 1.0, r"interaction\.wait_weight = 1\.0 is outside its allowed range"),
+        ("interaction.headway_s", -1.0, r"interaction\.headway_s = -1\.0 is outside"),
+        ("interaction.belief.gap", "x", r"interaction\.belief\.gap = 'x' must be a finite number"),
+        ("utility.reaction_time_s", 9.0, r"utility\.reaction_time_s = 9\.0 is outside"),
+        ("model", "lstm", r"model = 'lstm' is outside its allowed range"),
+    ]:
+        doc = good_doc()
+        _set(doc, key, val)
+        path.write_text(yaml.safe_dump(doc))
+        with pytest.raises(ModelFileError, match=message):
+            load_model(path)
+    doc = good_doc()
+    del doc["interaction"]
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ModelFileError, match="missing key interaction"):
+        load_model(path)
 
 
 def test_round_trip(tmp_path):
@@ -85,7 +136,7 @@ def _set(doc, dotted, val):
         ("utility.features", ["speed", "comfort", "jerk", "proximity"], r"utility\.features = .* drawn from"),
         ("utility.features", ["speed", "speed", "jerk", "proximity"], r"names a feature twice"),
         ("schema", "something/else", r"schema = 'something/else', expected 'cpt_predictor/params'"),
-        ("version", 2, r"version = 2 is not supported"),
+        ("version", 3, r"version = 3 is not supported"),
         ("provenance.metrics", [1, 2], r"provenance\.metrics = \[1, 2\] must be a mapping"),
     ],
 )

@@ -3,10 +3,12 @@
 import numpy as np
 import pytest
 
+from cpt_predictor.decision import belief_interacting_yields
 from cpt_predictor.model_file import load_model
 from cpt_predictor.pair_model import PairWindows, explain, pair_inputs, positions_from_speed, predict_windows
 
 MODEL = load_model("config/cpt_params.yaml")
+PAPER = load_model("config/cpt_params_paper.yaml")
 
 
 def windows(n=12, seed=0):
@@ -45,7 +47,13 @@ def test_prediction_fields_are_consistent():
     np.testing.assert_allclose(p.p_pass + p.p_yield, 1.0)
     np.testing.assert_allclose(p.s_target, w.s_T[:, -1])
     inputs = pair_inputs(w, MODEL.utility)
-    np.testing.assert_allclose(inputs.p_interacting_yields, p.p_interacting_yields)
+    i = MODEL.interaction
+    belief = belief_interacting_yields(inputs.t_target, inputs.t_interacting, -inputs.s_target, inputs.v_target,
+                                       -inputs.s_interacting, inputs.v_interacting, i)
+    np.testing.assert_allclose(belief, p.p_interacting_yields)
+    paper = predict_windows(w, PAPER)
+    np.testing.assert_allclose(pair_inputs(w, PAPER.utility).p_interacting_yields, paper.p_interacting_yields)
+    assert np.all(np.isnan(pair_inputs(w, PAPER.utility).t_brake_in))  # the paper's inputs leave them out
     text = explain(p.row(0), 12, 7)
     assert "Vehicle 12" in text and "P(pass) = " in text
 
