@@ -13,12 +13,12 @@ eq. functional_form_w stops being monotone (Tversky & Kahneman 1992), which the 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 from scipy.optimize import minimize
 
-from cpt_predictor.decision import CptParameters
+from cpt_predictor.decision import CptParameters, InteractionParameters, belief_interacting_yields
 from cpt_predictor.pair_model import PairInputs, predict_from_inputs
 
 PAPER_FREE = ("alpha", "gamma")
@@ -101,3 +101,132 @@ def fit_cpt(
             best = res
     assert best is not None
     return CptFit(params_of(best.x), float(best.fun), len(y), bool(best.success), str(best.message))
+
+
+# --- the interactive model: CPT parameters, the ASC, the interaction weights and the belief, jointly ------
+
+#: The interactive model's parameters fitted by default: the interaction weights, the belief model, the
+#: ASC and the temperature (stage 1, expected utility), then alpha, gamma and delta (stage 2).
+BELIEF_FREE = ("belief_intercept", "belief_gap", "belief_d_target", "belief_v_target", "belief_d_interacting",
+               "belief_v_interacting")
+INTERACTION_FREE = ("wait_weight", "occupancy_weight", "headway_s", "wait_headway_s", *BELIEF_FREE)
+INTERACTIVE_EUT_FREE = (*INTERACTION_FREE, "asc_yield", "temperature")
+INTERACTIVE_CPT_FREE = (*INTERACTIVE_EUT_FREE, "alpha", "beta", "gamma", "delta", "u0")
+
+#: Bounds of the interactive model's parameters (utility units, seconds, belief log-odds).
+INTERACTIVE_BOUNDS: dict[str, tuple[float, float]] = {
+    **BOUNDS,
+    "temperature": (0.05, 1000.0),
+    "u0": (-200.0, 200.0),
+    "asc_yield": (-1000.0, 1000.0),
+    "wait_weight": (-200.0, 0.0),
+    "occupancy_weight": (-1000.0, 0.0),
+    "headway_s": (0.0, 10.0),
+    "wait_headway_s": (-5.0, 10.0),
+    **{k: (-100.0, 100.0) for k in INTERACTION_FREE if k.startswith("belief_")},
+}
+
+
+@dataclass(frozen=True)
+class InteractiveFit:
+    """The fitted CPT and interaction parameters of the interactive model, and how the fit went."""
+
+    params: CptParameters
+    interaction: InteractionParameters
+    loss: float
+    n_frames: int
+    converged: bool
+    message: str
+
+
+def interactive_log_loss(inputs: PairInputs, label_pass: np.ndarray, cpt: CptParameters,
+                         interaction: InteractionParameters) -> float:
+    """Mean binary cross-entropy of the interactive model's Pr(a_p) (computed from the margin, stably)."""
+    pred = predict_from_inputs(inputs, cpt, interaction)
+    margin = (pred.v_pass - pred.v_yield) / cpt.temperature
+    y = np.asarray(label_pass, dtype=bool)
+    return float(np.mean(np.where(y, np.logaddexp(0.0, -margin), np.logaddexp(0.0, margin))))
+
+
+def fit_interactive(
+    inputs: PairInputs,
+    label_pass: np.ndarray,
+    base: CptParameters | None = None,
+    interaction: InteractionParameters | None = None,
+    stages: tuple[tuple[str, ...], ...] = (INTERACTIVE_EUT_FREE, INTERACTIVE_CPT_FREE),
+    max_iter: int = 400,
+    start_belief: bool = True,
+) -> InteractiveFit:
+    """Minimise :func:`interactive_log_loss` by L-BFGS-B, stage by stage, each from the previous optimum.
+
+    Parameters named in a stage are free (CPT ones from :class:`CptParameters`, the others from
+    :class:`InteractionParameters`); the rest stay at ``base`` / ``interaction``.  The default stages fit
+    expected utility first, then the CPT curvature and weighting from there.  With ``start_belief`` the
+    belief's coefficients start from :func:`fit_belief` (the rational-expectations belief).
+    """
+    cpt = base or CptParameters()
+    inter = interaction or InteractionParameters()
+    y = np.asarray(label_pass, dtype=bool)
+    if len(y) != len(inputs.u_yield):
+        raise ValueError(f"{len(y)} labels for {len(inputs.u_yield)} frames")
+    if len(y) == 0:
+        raise ValueError("cannot fit the interactive model on zero frames")
+    if start_belief:
+        free_belief = tuple(k for k in BELIEF_FREE if any(k in st for st in stages))
+        inter = fit_belief(inputs, y, inter, free_belief)
+    inter_names = {f.name for f in fields(InteractionParameters)}
+    cpt_names = {f.name for f in fields(CptParameters)} - {"weighting"}
+    for stage in stages:
+        unknown = [k for k in stage if k not in inter_names | cpt_names]
+        if unknown:
+            raise ValueError(f"unknown parameter {unknown[0]!r} of the interactive model")
+    res = None
+    for stage in stages:
+        bounds = [INTERACTIVE_BOUNDS[k] for k in stage]
+
+        def split(x: np.ndarray, stage: tuple[str, ...] = stage, cpt: CptParameters = cpt,
+                  inter: InteractionParameters = inter) -> tuple[CptParameters, InteractionParameters]:
+            vals = dict(zip(stage, (float(v) for v in x), strict=True))
+            return (replace(cpt, **{k: v for k, v in vals.items() if k in cpt_names}),
+                    replace(inter, **{k: v for k, v in vals.items() if k in inter_names}))
+
+        def objective(x: np.ndarray, split=split) -> float:  # noqa: ANN001
+            return interactive_log_loss(inputs, y, *split(x))
+
+        x0 = np.array([float(getattr(cpt if k in cpt_names else inter, k)) for k in stage])
+        x0 = np.clip(x0, [b[0] for b in bounds], [b[1] for b in bounds])
+        res = minimize(objective, x0, method="L-BFGS-B", bounds=bounds, options={"maxiter": max_iter})
+        cpt, inter = split(res.x)
+    assert res is not None
+    return InteractiveFit(cpt, inter, float(res.fun), len(y), bool(res.success), str(res.message))
+
+
+def fit_belief(inputs: PairInputs, label_pass: np.ndarray, interaction: InteractionParameters,
+               free: tuple[str, ...] = BELIEF_FREE) -> InteractionParameters:
+    """The belief's coefficients by logistic regression of who went first: p_Iy = Pr(T passes first).
+
+    I lets T go first exactly when T passes, so a driver whose belief matches the traffic it meets (rational
+    expectations) has this p_Iy.  The interactive model's fit starts from it.
+    """
+    if not free:
+        return interaction
+    y = np.asarray(label_pass, dtype=bool)
+    names = list(free)
+
+    def loss(x: np.ndarray) -> float:
+        inter = replace(interaction, **dict(zip(names, (float(v) for v in x), strict=True)))
+        z = logit_belief(inputs, inter)
+        return float(np.mean(np.where(y, np.logaddexp(0.0, -z), np.logaddexp(0.0, z))))
+
+    x0 = np.array([float(getattr(interaction, k)) for k in names])
+    res = minimize(loss, x0, method="L-BFGS-B", bounds=[INTERACTIVE_BOUNDS[k] for k in names])
+    return replace(interaction, **dict(zip(names, (float(v) for v in res.x), strict=True)))
+
+
+def logit_belief(inputs: PairInputs, interaction: InteractionParameters) -> np.ndarray:
+    """The belief's log-odds logit(p_Iy) of every frame."""
+    from scipy.special import logit
+
+    p = belief_interacting_yields(inputs.t_target, inputs.t_interacting, -inputs.s_target, inputs.v_target,
+                                  -inputs.s_interacting, inputs.v_interacting, interaction)
+    return logit(np.clip(p, 1e-12, 1.0 - 1e-12))

@@ -275,7 +275,7 @@ def fit_proximity_weight(
 
 def success_and_log_loss(inputs: PairInputs, label_pass: np.ndarray, model: ModelFile) -> dict[str, float]:
     """Training-set success rate and mean log loss of a model on precomputed inputs."""
-    p = np.clip(predict_from_inputs(inputs, model.cpt).p_pass, 1e-15, 1 - 1e-15)
+    p = np.clip(predict_from_inputs(inputs, model.cpt, model.interaction).p_pass, 1e-15, 1 - 1e-15)
     y = np.asarray(label_pass, dtype=bool)
     return {
         "train_success_rate": float(np.mean((p > 0.5) == y)),
@@ -283,11 +283,52 @@ def success_and_log_loss(inputs: PairInputs, label_pass: np.ndarray, model: Mode
     }
 
 
+#: Candidate reaction (commitment) times of the interactive model's failed pass (s; Green 2000: 0.75-1.5 s).
+REACTION_TIME_GRID = (0.75, 1.0, 1.5)
+
+
+def interactive_utility(utility: UtilityModel) -> UtilityModel:
+    """``utility`` for the interactive model: its outcome trajectories, and no proximity term (the zone
+    sharing term of the failed pass replaces it)."""
+    theta = tuple(0.0 if f == "proximity" else float(t) for f, t in zip(utility.features, utility.theta, strict=True))
+    return replace(utility, outcomes="interactive", theta=theta)
+
+
+def fit_reaction_time(
+    frames: FrameSet,
+    utility: UtilityModel,
+    grid: Sequence[float] = REACTION_TIME_GRID,
+    n_frames: int = PROXIMITY_FRAMES,
+    executor: Executor | None = None,
+    seed: int = 0,
+) -> tuple[UtilityModel, dict[float, float]]:
+    """The reaction time of ``grid`` whose interactive model (expected-utility stage) has the lowest log loss
+    on a seeded subsample of the labelled frames (as the proximity weight of the paper's model)."""
+    from cpt_predictor.cpt_fit import INTERACTIVE_EUT_FREE, fit_interactive
+
+    if not grid:
+        return utility, {}
+    rng = np.random.default_rng(seed)
+    idx = np.sort(rng.choice(len(frames), min(n_frames, len(frames)), replace=False))
+    sub = frames.subset(idx)
+    ex = executor or _Serial()
+    futures = {float(t): _submit_frame_inputs(sub, replace(utility, reaction_time_s=float(t)), ex, PROXIMITY_CHUNK)
+               for t in grid}
+    losses: dict[float, float] = {}
+    for t, fs in futures.items():
+        inputs = PairInputs.concat([f.result() for f in fs])
+        ok = np.flatnonzero(inputs.valid)
+        losses[t] = fit_interactive(inputs.subset(ok), sub.label_pass[ok], stages=(INTERACTIVE_EUT_FREE,)).loss
+    best = min(losses, key=losses.__getitem__)
+    return replace(utility, reaction_time_s=best), losses
+
+
 def train(
     map_path: str,
     track_paths: Sequence[str],
     base: ModelFile,
     free: tuple[str, ...] = PAPER_FREE,
+    kind: str = "paper",
     learn_theta: bool = True,
     proximity_grid: Sequence[float] = PROXIMITY_GRID,
     workers: int | None = None,
@@ -296,7 +337,18 @@ def train(
     progress: Progress = _no_progress,
     params: CaseParams | None = None,
 ) -> TrainingResult:
-    """The whole hierarchy: data -> theta (IOC) -> utilities -> CPT parameters -> a parameter file."""
+    """The whole hierarchy: data -> theta (IOC) -> utilities -> CPT parameters -> a parameter file.
+
+    ``kind`` ``paper``: the paper's model, ``free`` its fitted CPT parameters, the proximity weight by grid.
+    ``interactive``: the interactive model; ``free`` is ignored: the reaction time by grid
+    (:func:`fit_reaction_time`), then the interaction weights, the belief, the ASC, the temperature and
+    alpha, gamma, delta (:func:`cpt_predictor.cpt_fit.fit_interactive`).
+    """
+    from cpt_predictor.cpt_fit import INTERACTIVE_CPT_FREE, fit_interactive
+
+    if kind not in ("paper", "interactive"):
+        raise ValueError(f"kind = {kind!r}: a model is 'paper' or 'interactive'")
+    interactive = kind == "interactive"
     seconds: dict[str, float] = {}
     t0 = time.perf_counter()
     executor = make_executor(workers, scheduler)
@@ -307,9 +359,14 @@ def train(
         utility, ioc = (fit_utility(data.segments, base.utility) if learn_theta else (base.utility, None))
         seconds["ioc"] = time.perf_counter() - t
         t = time.perf_counter()
-        utility, proximity_losses = fit_proximity_weight(data.frames, utility, base.cpt, free, proximity_grid,
-                                                         executor=executor)
-        seconds["proximity"] = time.perf_counter() - t
+        if interactive:
+            utility, proximity_losses = fit_reaction_time(data.frames, interactive_utility(utility), executor=executor)
+            seconds["reaction_time"] = time.perf_counter() - t
+        else:
+            utility = replace(utility, outcomes="paper")
+            utility, proximity_losses = fit_proximity_weight(data.frames, utility, base.cpt, free, proximity_grid,
+                                                             executor=executor)
+            seconds["proximity"] = time.perf_counter() - t
         progress("proximity", 1, 1)
         t = time.perf_counter()
         inputs = frame_inputs(data.frames, utility, executor, progress=progress)
@@ -321,11 +378,18 @@ def train(
     if not ok.all():  # frames whose utilities failed are left out of the fit (and of the metrics)
         inputs = inputs.subset(np.flatnonzero(ok))
         data.frames = data.frames.subset(np.flatnonzero(ok))
-    fit = fit_cpt(inputs, data.frames.label_pass, base.cpt, free=free)
+    interaction = None
+    if interactive:
+        ifit = fit_interactive(inputs, data.frames.label_pass, replace(base.cpt, asc_yield=0.0))
+        fit = CptFit(ifit.params, ifit.loss, ifit.n_frames, ifit.converged, ifit.message)
+        interaction = ifit.interaction
+        free = INTERACTIVE_CPT_FREE
+    else:
+        fit = fit_cpt(inputs, data.frames.label_pass, base.cpt, free=free)
     seconds["cpt_fit"] = time.perf_counter() - t
     seconds["total"] = time.perf_counter() - t0
     labels = data.frames.label_pass
-    model = ModelFile(cpt=fit.params, utility=utility, provenance=Provenance())
+    model = ModelFile(cpt=fit.params, utility=utility, provenance=Provenance(), interaction=interaction)
     metrics = {
         "cases": float(len(data.cases)),
         "frames": float(len(data.frames)),
@@ -338,8 +402,10 @@ def train(
     provenance = Provenance(
         data=f"{len(track_paths)} track files of {', '.join(names)} ({data.n_rows} rows; map {Path(map_path).name}); "
              f"{len(data.cases)} interaction cases, {len(data.frames)} frames; theta by IOC on "
-             f"{metrics['segments_used']:.0f} decision-free merging segments; proximity weight by grid search on the "
-             f"logistic loss; fitted: {', '.join(free) or 'nothing'}",
+             f"{metrics['segments_used']:.0f} decision-free merging segments; "
+             + ("reaction time by grid search on the logistic loss; " if interactive else
+                "proximity weight by grid search on the logistic loss; ")
+             + f"fitted: {', '.join(free) or 'nothing'}",
         date=date.today().isoformat(),
         command=command,
         metrics=metrics,

@@ -35,7 +35,7 @@ TRUE_ALPHA, TRUE_GAMMA = 0.7, 0.55
 @pytest.fixture(scope="module")
 def decisions(tmp_path_factory):
     d = tmp_path_factory.mktemp("recovery")
-    shipped = load_model("config/cpt_params.yaml")
+    shipped = load_model("config/cpt_params_paper.yaml")  # the paper's model: alpha and gamma to recover
     truth = replace(
         shipped,
         cpt=CptParameters(alpha=TRUE_ALPHA, gamma=TRUE_GAMMA),

@@ -14,6 +14,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, help="parameter file to write (YAML)")
     parser.add_argument("--base", help="parameter file with the starting values and the fixed settings "
                         "(feature scales, v_traffic, horizon; default: the shipped config/cpt_params.yaml)")
+    parser.add_argument("--model", choices=["interactive", "paper"], default="interactive",
+                        help="interactive (default): the outcome trajectories of issue 11 (let the other go "
+                        "first, commitment, zone sharing), a learned belief p_Iy, ASC and temperature; paper: "
+                        "the paper's exact model (the options below apply to it)")
     parser.add_argument("--full", action="store_true", help="fit the full CPT (beta, lambda, delta, u0, "
                         "temperature too), not only the paper's alpha and gamma")
     parser.add_argument("--eut", action="store_true", help="fit nothing of the CPT: the expected-utility model")
@@ -60,8 +64,8 @@ def run(args: argparse.Namespace) -> int:
             bar.close()  # type: ignore[attr-defined]
 
     command = "cpt-predictor " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else ""
-    result = train(args.map, args.tracks, base, free=free, learn_theta=not args.keep_theta, workers=args.workers,
-                   scheduler=args.scheduler, command=command, progress=progress)
+    result = train(args.map, args.tracks, base, free=free, kind=args.model, learn_theta=not args.keep_theta,
+                   workers=args.workers, scheduler=args.scheduler, command=command, progress=progress)
     save_model(result.model, args.out)
     c, u = result.model.cpt, result.model.utility
     print(f"wrote {args.out}")
@@ -71,11 +75,18 @@ def run(args: argparse.Namespace) -> int:
         print(f"  theta (IOC on {result.ioc.n_demos} segments, converged={result.ioc.converged}): "
               + ", ".join(f"{f}={t:+.4g}" for f, t in zip(u.features, u.theta, strict=True)))
     if result.proximity_losses:
-        print("  proximity weight (log loss on a subsample): "
+        what = "reaction time s" if args.model == "interactive" else "proximity weight"
+        print(f"  {what} (log loss on a subsample): "
               + ", ".join(f"{w:g}: {v:.4f}" for w, v in result.proximity_losses.items()))
     print(f"  cpt: alpha={c.alpha:.4f} gamma={c.gamma:.4f} beta={c.beta:.4f} lambda={c.lam:.4f} "
           f"delta={c.delta:.4f} u0={c.u0:.4g} T={c.temperature:.4g} ({c.weighting.value}); "
           f"loss={result.fit.loss:.4f}")
+    if result.model.interaction is not None:
+        i = result.model.interaction
+        print(f"  interaction: wait={i.wait_weight:.4g}/s occupancy={i.occupancy_weight:.4g}/s asc_yield="
+              f"{c.asc_yield:.4g} reaction_time={u.reaction_time_s:g}s; belief: intercept={i.belief_intercept:.3g} "
+              f"gap={i.belief_gap:.3g}/s d_T={i.belief_d_target:.3g} v_T={i.belief_v_target:.3g} "
+              f"d_I={i.belief_d_interacting:.3g} v_I={i.belief_v_interacting:.3g}")
     print("  train: " + ", ".join(f"{k}={v:.4g}" for k, v in result.metrics.items() if k.startswith("train_")))
     print("  seconds: " + ", ".join(f"{k}={v:.1f}" for k, v in result.seconds.items()))
     if args.plots:
