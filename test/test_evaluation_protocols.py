@@ -4,7 +4,7 @@ from evaluation_synthetic import synthetic_frames
 
 from cpt_predictor.data.frames import FrameSet
 from cpt_predictor.evaluation.metrics import METRIC_NAMES
-from cpt_predictor.evaluation.models import MODEL_FACTORIES, resolve_models
+from cpt_predictor.evaluation.models import ABLATIONS, DEFAULT_MODELS, MODEL_FACTORIES, resolve_models
 from cpt_predictor.evaluation.pairs import n_groups, pair_codes
 from cpt_predictor.evaluation.protocols import (
     CROSS,
@@ -166,13 +166,15 @@ def test_a_model_returning_garbage_is_named():
 
 
 def test_registry_names_and_cpt_models():
-    assert list(MODEL_FACTORIES) == ["ttc", "logistic", "lstm", "eut", "cpt_rank", "cpt_eq12", "cpt_full"]
-    with pytest.raises(ValueError, match="unknown model 'cpt'"):
-        resolve_models(["cpt"])
+    assert list(MODEL_FACTORIES) == ["ttc", "logistic", "lstm", "cpt", "eut_interactive",
+                                     *(f"ablation_{a}" for a in ABLATIONS), "eut", "cpt_rank", "cpt_eq12", "cpt_full"]
+    assert not any(m.startswith("ablation_") for m in DEFAULT_MODELS)
+    with pytest.raises(ValueError, match="unknown model 'cpt_interactive'"):
+        resolve_models(["cpt_interactive"])
     with pytest.raises(ValueError, match="given twice"):
         resolve_models(["ttc", "ttc"])
     frames = synthetic_frames(n_pairs=6)
-    for name in ("eut", "cpt_rank", "cpt_eq12"):
+    for name in ("eut", "cpt_rank", "cpt_eq12", "eut_interactive", "ablation_no_wait"):
         model = resolve_models([name])[name](0).fit(frames)
         p = model.predict_proba(frames)
         assert p.shape == (len(frames),) and np.all((p >= 0) & (p <= 1))

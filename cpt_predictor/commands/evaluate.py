@@ -38,7 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     src.add_argument("--save-cross-frames", metavar="NPZ", help="also save the extracted cross-scenario frames here")
     ev = parser.add_argument_group("evaluation")
     ev.add_argument("--models", help="comma-separated models (default: every model available here); "
-                    "known: ttc, logistic, lstm, eut, cpt_rank, cpt_eq12")
+                    "known: ttc, logistic, lstm, cpt, eut_interactive, ablation_*, eut, cpt_rank, cpt_eq12, cpt_full")
     ev.add_argument("--folds", type=int, default=5, help="k of experiment 1, k-fold by pair (default 5)")
     ev.add_argument("--group-by", choices=("pair", "target"), default="pair",
                     help="what stays together in by-pair splits: the pair, or all pairs of a target vehicle")

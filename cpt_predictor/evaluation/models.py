@@ -83,6 +83,9 @@ def _cpt(name: str) -> ModelFactory:
     return factory
 
 
+#: The interactive model's ablations (``ablation_<name>``, :mod:`cpt_predictor.evaluation.cpt_models`).
+ABLATIONS = ("no_wait", "no_occupancy", "no_headway", "gap_belief", "ttc_belief", "no_asc", "paper_outcomes")
+
 #: name -> factory(seed) of every model ``evaluate`` knows, in report order.
 MODEL_FACTORIES: dict[str, ModelFactory] = {
     "ttc": _ttc,
@@ -90,14 +93,20 @@ MODEL_FACTORIES: dict[str, ModelFactory] = {
     "lstm": _lstm,
     # CPT and its EUT special case (cpt_predictor/evaluation/cpt_models.py): theta from the shipped
     # parameter file, the CPT parameters fitted per fold by logistic regression.
+    # the interactive model (issue 11) and its ablations: theta from the shipped file (IOC), the
+    # decision-level parameters fitted per fold
+    "cpt": _cpt("cpt"),
+    "eut_interactive": _cpt("eut_interactive"),
+    **{f"ablation_{a}": _cpt(f"ablation_{a}") for a in ABLATIONS},
+    # the paper's model (preset paper)
     "eut": _cpt("eut"),
     "cpt_rank": _cpt("cpt_rank"),
     "cpt_eq12": _cpt("cpt_eq12"),
     "cpt_full": _cpt("cpt_full"),
 }
 
-#: Models ``evaluate`` runs when ``--models`` is not given.
-DEFAULT_MODELS: tuple[str, ...] = tuple(MODEL_FACTORIES)
+#: Models ``evaluate`` runs when ``--models`` is not given (the ablations only when named).
+DEFAULT_MODELS: tuple[str, ...] = tuple(m for m in MODEL_FACTORIES if not m.startswith("ablation_"))
 
 
 def resolve_models(names: Iterable[str]) -> dict[str, ModelFactory]:
