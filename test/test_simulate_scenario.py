@@ -261,7 +261,9 @@ def test_sampled_decisions_follow_the_model_probabilities():
 
 
 def test_constant_probability_gives_that_pass_rate():
-    result = simulate_scenario(ScenarioConfig(duration_s=900.0, seed=5), prob_pass=lambda w: 0.3)
+    # The seeded simulation is chaotic: its decision count differs between CPUs (58 of 900 s on one machine,
+    # 60+ on another), so the test runs long enough that any machine gets plenty and asserts statistics only.
+    result = simulate_scenario(ScenarioConfig(duration_s=1500.0, seed=5), prob_pass=lambda w: 0.3)
     sampled = [d for d in result.decisions if d.kind == "sampled"]
     n = len(sampled)
     passes = sum(d.decision == "pass" for d in sampled)
