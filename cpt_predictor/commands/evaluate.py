@@ -50,6 +50,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                     help="training pairs of the data-efficiency curve, comma-separated, 'all' = every pool pair")
     ev.add_argument("--curve-repeats", type=int, default=3, help="seeded repeats of the curve (default 3; 0 = skip)")
     ev.add_argument("--curve-models", help="comma-separated models of the curve (default: all evaluated models)")
+    ev.add_argument("--cpt-vs-eut", type=int, default=0, metavar="N",
+                    help="also compare the interactive CPT with its EUT special case on the main set: likelihood-"
+                    "ratio test and N bootstrap-by-target replicates of gamma and delta (0 = skip, the default)")
     parser.add_argument("--out", required=True, help="output directory of the report")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -214,6 +217,15 @@ def run(args: argparse.Namespace) -> int:
     if cross is not None:
         meta["cross-scenario set"] = f"{cross_name}: {_describe(cross, args.group_by)}"
     report = write_report(results, args.out, title="cpt_predictor evaluation", meta=meta)
+    if args.cpt_vs_eut:
+        from cpt_predictor.evaluation.cpt_vs_eut import cpt_vs_eut
+
+        t2 = time.perf_counter()
+        lines = cpt_vs_eut(frames, n_boot=args.cpt_vs_eut, seed=args.seed).lines()
+        lines.append(f"(computed in {time.perf_counter() - t2:.0f} s)")
+        with open(report, "a", encoding="utf-8") as f:
+            f.write("\n" + "\n".join(lines) + "\n")
+        print("\n".join(lines))
     print(f"wrote {report} ({total} fits in {t_eval:.1f} s)")
     from cpt_predictor.evaluation.report import table1_lines
 

@@ -143,7 +143,7 @@ def pair_outcomes(
     t_I = constant_speed_times(s_I, v_I, 0.0, look)
     t_I_out = constant_speed_times(s_I, v_I, float(clearance), look)
     u = pair_utilities(hist, s_I, v_I, line, model, return_trajectories=True, margin=margin,
-                       clearance=clearance, yield_until_s=np.minimum(t_I_out, look))
+                       clearance=clearance, yield_until_s=np.minimum(t_I_out, look), noyield=False)
     s0 = hist[:, -1]
     assert u.pass_trajectory is not None
     x_ext = extended_pass(u.pass_trajectory, s0, m, dt)

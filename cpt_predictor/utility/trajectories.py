@@ -175,6 +175,7 @@ def pair_utilities(
     margin: float = CONFLICT_MARGIN_M,
     clearance: float = CLEARANCE_M,
     yield_until_s: ArrayLike | None = None,
+    noyield: bool = True,
 ) -> PairUtilities:
     """The three Assumption-2 utilities of B pair-frames (see the module docstring for the definitions).
 
@@ -183,7 +184,8 @@ def pair_utilities(
     ``stop_line_s`` (B,): the target's stop line (nan: the conflict point minus ``margin``).
     ``yield_until_s`` (B,): how long (s) the yield trajectory must stay behind its bound (the time the
     interacting vehicle needs to clear the conflict zone; the interactive model's "let I go first"),
-    free afterwards; ``None``: the whole horizon (the paper's Fig. 6 b).
+    free afterwards; ``None``: the whole horizon (the paper's Fig. 6 b).  ``noyield`` False skips the paper's
+    passing-then-braking trajectory (``u_pass_noyield`` NaN, ``k0`` -1): the interactive model builds its own.
     """
     hist = np.asarray(s_hist_T, dtype=float)
     if hist.ndim == 1:
@@ -261,8 +263,11 @@ def pair_utilities(
         )
         x_pass[poor], u_pass[poor] = again.x, again.utility
         converged[poor] &= again.converged
-    x_noyield, k0 = _noyield_trajectory(hist, x_pass, s_I_traj, bound, model, float(margin), float(clearance))
-    u_noyield = objective(model, hist, np.tile(theta, (B, 1)), s_I_traj, x_noyield)
+    if noyield:
+        x_noyield, k0 = _noyield_trajectory(hist, x_pass, s_I_traj, bound, model, float(margin), float(clearance))
+        u_noyield = objective(model, hist, np.tile(theta, (B, 1)), s_I_traj, x_noyield)
+    else:
+        x_noyield, k0, u_noyield = np.full_like(x_pass, np.nan), np.full(B, -1), np.full(B, np.nan)
     out = PairUtilities(
         u_pass_yield=u_pass,
         u_pass_noyield=np.asarray(u_noyield, dtype=float),
