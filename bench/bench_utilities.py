@@ -1,4 +1,5 @@
-"""Benchmark: time per pair-frame of the three Assumption-2 utilities (``pair_utilities``), not a test.
+"""Benchmark: time per pair-frame of the utilities (the paper's ``pair_utilities`` and the interactive
+model's ``pair_outcomes``), not a test.
 
 Prints the machine (nproc, CPU model, load) and, for batches of 1, 10 and 100 pair-frames, the
 median (p50) and 99th percentile (p99) of the wall time of one call divided by the batch size, and
@@ -8,6 +9,9 @@ Pair-frames are random but realistic (target 1-40 m before the conflict point at
 interacting vehicle within 40 m at 0-12 m/s, a stop line on half of them).
 
     .venv/bin/python bench/bench_utilities.py [--model config/cpt_params.yaml] [--calls 400]
+
+The model's own utilities are measured (``utility.outcomes``: the shipped file is interactive), then the
+paper preset's (``config/cpt_params_paper.yaml``) for comparison.
 """
 
 from __future__ import annotations
@@ -20,8 +24,9 @@ from pathlib import Path
 import numpy as np
 from machine import _cpu_model  # bench/machine.py, beside this script
 
-from cpt_predictor.model_file import default_model_path, load_model
+from cpt_predictor.model_file import UtilityModel, default_model_path, load_model, paper_model_path
 from cpt_predictor.utility import pair_utilities
+from cpt_predictor.utility.outcomes import pair_outcomes
 
 
 def _pairs(rng: np.random.Generator, B: int, dt: float) -> tuple[np.ndarray, ...]:
@@ -37,21 +42,29 @@ def main() -> int:
     parser.add_argument("--model", type=Path, default=None, help="parameter file (default: the shipped one)")
     parser.add_argument("--calls", type=int, default=400, help="calls for batch size 1 (fewer for larger batches)")
     args = parser.parse_args()
-    model = load_model(args.model or default_model_path()).utility
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     loads = " ".join(f"{v:.2f}" for v in load)
     print(f"machine: nproc={os.cpu_count()}  cpu={_cpu_model()}  load average={loads}")
-    print(f"model: features={list(model.features)} theta={list(model.theta)} N={model.horizon} dt={model.dt}")
+    for path in (args.model or default_model_path(), paper_model_path()):
+        _table(load_model(path).utility, args.calls)
+    return 0
+
+
+def _table(model: UtilityModel, n_calls: int) -> None:
+    """The timing table of one utility model."""
+    solve = pair_outcomes if model.outcomes == "interactive" else pair_utilities
+    print(f"model: outcomes={model.outcomes} features={list(model.features)} theta={list(model.theta)} "
+          f"N={model.horizon} dt={model.dt}")
     rng = np.random.default_rng(0)
-    pair_utilities(*_pairs(rng, 4, model.dt), model)  # build the cached solver structure
+    solve(*_pairs(rng, 4, model.dt), model)  # build the cached solver structure
     print(f"{'batch':>6} {'calls':>6} {'p50 ms/pair':>12} {'p99 ms/pair':>12} {'cpu p50':>9} {'converged':>10}")
     for B in (1, 10, 100):
-        calls = max(10, args.calls // B)
+        calls = max(10, n_calls // B)
         cases = [_pairs(rng, B, model.dt) for _ in range(calls)]
         times, cpu, ok = [], [], 0
         for case in cases:
             t0, c0 = time.perf_counter(), time.thread_time()
-            res = pair_utilities(*case, model)
+            res = solve(*case, model)
             times.append((time.perf_counter() - t0) / B)
             cpu.append((time.thread_time() - c0) / B)
             ok += int(res.converged.sum())
@@ -60,7 +73,6 @@ def main() -> int:
             f"{B:>6} {calls:>6} {np.percentile(ms, 50):>12.3f} {np.percentile(ms, 99):>12.3f} "
             f"{np.percentile(cpu_ms, 50):>9.3f} {ok / (calls * B):>10.1%}"
         )
-    return 0
 
 
 if __name__ == "__main__":

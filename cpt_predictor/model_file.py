@@ -1,18 +1,20 @@
 """The CPT parameter file: a versioned YAML schema, its loader/validator and writer.
 
-Layout (schema ``cpt_predictor/params``, version 1)::
+Layout (schema ``cpt_predictor/params``, version 2)::
 
     schema: cpt_predictor/params
-    version: 1
+    version: 2
+    model: interactive    # or paper: the paper's exact model (no interaction section)
     cpt:            # eqs. functional_form_v, functional_form_w, soft-max-1/2
       alpha: 0.9827       # (0, 1]   value-function exponent for gains
       beta: 1.0           # (0, 1]   value-function exponent for losses
       lambda: 1.0         # >= 1     loss aversion
       gamma: 0.6742       # (0, 1]   w+ exponent
       delta: 1.0          # (0, 1]   w- exponent
-      u0: 0.0             # reference utility
+      u0: 0.0             # reference utility (interactive: offset from the free-driving utility)
       temperature: 1.0    # > 0      soft-max temperature
       weighting: rank_dependent   # or paper_eq12 (NOTES.md point 1)
+      asc_yield: 0.0      # alternative-specific constant added to V(a_y) (0 in the paper)
     utility:        # eq. linear_cost and the case study's features
       features: [speed, acceleration, jerk, proximity]
       theta: [...]        # one weight per feature
@@ -21,11 +23,22 @@ Layout (schema ``cpt_predictor/params``, version 1)::
       horizon: 30         # N, steps of the optimal trajectories
       dt: 0.1             # s
       decel_max: 6.0      # m/s^2, braking bound for the forced-braking trajectory
+      reaction_time_s: 1.0  # [0, 5] s, interactive: commitment before a failed pass can brake
+      lookahead_s: 10.0     # (0, 60] s, interactive: how far ahead zone times and waits are followed
+    interaction:    # interactive only (cpt_predictor.decision.InteractionParameters)
+      wait_weight: -20.0       # <= 0, utility per second of waiting
+      occupancy_weight: -60.0  # <= 0, utility per second in the zone within headway_s of I
+      headway_s: 7.0           # [0, 60] s, critical headway
+      wait_headway_s: 7.0      # [-60, 60] s, T goes this long after I has left the zone
+      belief: {intercept: 0, gap: 1, d_target: 0, v_target: 0, d_interacting: 0, v_interacting: 0}
     provenance:
       data: ...           # what it was trained on
       date: ...           # ISO date
       command: ...        # the command that produced it
       metrics: {}         # name -> number
+
+Version 1 (no ``model``, ``asc_yield``, ``reaction_time_s``, ``lookahead_s``, ``interaction``) still loads, as
+the paper's model; files are written as version 2.
 
 Loading uses ``yaml.safe_load``.  Every key is required, unknown keys are rejected (a typo
 must not silently fall back to a default), and each value is checked against its range; the

@@ -292,7 +292,8 @@ def explain(row: dict[str, float], target_id: object = "target", interacting_id:
         f"{interacting_id} is {-row['s_interacting']:.1f} m and {row['ttc_interacting']:.1f} s away, "
         f"so the chance that {interacting_id} yields is taken as {row['p_interacting_yields']:.2f}. "
         f"Passing is worth {row['u_pass_yield']:.1f} if it yields and {row['u_pass_noyield']:.1f} if it "
-        f"does not (forced braking); yielding is worth {row['u_yield']:.1f}. With the driver's "
+        f"does not (it must brake, or share the conflict zone); yielding is worth {row['u_yield']:.1f}. "
+        f"With the driver's "
         f"probability weighting the prospect values are V(pass) = {row['v_pass']:.2f} and "
         f"V(yield) = {row['v_yield']:.2f}."
     )

@@ -180,3 +180,16 @@ def test_registry_names_and_cpt_models():
         assert p.shape == (len(frames),) and np.all((p >= 0) & (p <= 1))
     assert resolve_models(["eut"])["eut"](0).fit(frames).params.alpha == 1.0
     assert list(resolve_models(["logistic", "ttc"])) == ["logistic", "ttc"]
+
+
+def test_cpt_against_eut_reports_the_test_and_a_bootstrap():
+    from cpt_predictor.evaluation.cpt_vs_eut import CPT_EXTRA, cpt_vs_eut
+
+    res = cpt_vs_eut(synthetic_frames(n_pairs=8), n_boot=2, seed=1, frame_stride=1)
+    assert res.cpt_loss <= res.eut_loss + 1e-9  # CPT nests EUT and starts from its optimum
+    assert 0.0 <= res.p_frames <= res.p_targets <= 1.0
+    assert set(res.bootstrap) == set(CPT_EXTRA) and all(len(v) == 2 for v in res.bootstrap.values())
+    lo, hi = res.interval("gamma")
+    assert 0.28 <= lo <= hi <= 1.0
+    text = "\n".join(res.lines())
+    assert "LR statistic" in text and "Bootstrap by target (2 replicates)" in text
