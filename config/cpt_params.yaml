@@ -2,15 +2,15 @@ schema: cpt_predictor/params
 version: 2
 model: interactive
 cpt:
-  alpha: 0.053768036352083076
-  beta: 0.9774016393484393
+  alpha: 0.31577196746252506
+  beta: 0.9891665147581931
   lambda: 1.0
-  gamma: 0.9355762639674088
-  delta: 0.7660158881768836
-  u0: -0.589833086532158
-  temperature: 18.631677762821287
+  gamma: 0.7400240336223876
+  delta: 0.906878785183685
+  u0: -0.672952338088224
+  temperature: 19.34761922858485
   weighting: rank_dependent
-  asc_yield: 138.3721955346691
+  asc_yield: 140.9197854850521
 utility:
   features:
   - speed
@@ -34,17 +34,17 @@ utility:
   reaction_time_s: 1.5
   lookahead_s: 10.0
 interaction:
-  wait_weight: -20.61045306975241
-  occupancy_weight: -64.40117915320347
-  headway_s: 7.430019468206555
-  wait_headway_s: 6.854651109312762
+  wait_weight: -19.99043454445618
+  occupancy_weight: -60.25238348966427
+  headway_s: 10.0
+  wait_headway_s: 6.736122905322237
   belief:
-    intercept: 2.7142141909518362
-    gap: 0.0033763071286097004
-    d_target: -5.145343931968044
-    v_target: 1.92498836792312
-    d_interacting: 2.595708500804911
-    v_interacting: -3.408076267005881
+    intercept: -1.1745211138232718
+    gap: 0.06461382808306328
+    d_target: -3.3509535043283867
+    v_target: 0.4920279949446987
+    d_interacting: 1.8977264589663867
+    v_interacting: -1.801446555333785
 provenance:
   data: '30 track files of DR_USA_Roundabout_FT (812477 rows; map DR_USA_Roundabout_FT.osm);
     2326 interaction cases, 63699 frames; theta by IOC on 253 decision-free merging
@@ -84,12 +84,12 @@ provenance:
     ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_027.csv
     ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_028.csv
     ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_029.csv
-    --base config/cpt_params_paper.yaml --out /tmp/cpt/train/ft_interactive.yaml --no-progress
+    --base config/cpt_params_paper.yaml --out config/cpt_params.yaml --no-progress
   metrics:
     cases: 2326.0
     frames: 63699.0
     frames_pass_fraction: 0.26052214320475986
     segments_used: 253.0
-    train_success_rate: 0.958727766526947
-    train_log_loss: 0.09880311613611695
-    train_seconds: 118.55589055499968
+    train_success_rate: 0.9570322925006672
+    train_log_loss: 0.10248255597371823
+    train_seconds: 62.94194457899994

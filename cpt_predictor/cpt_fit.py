@@ -127,6 +127,10 @@ INTERACTIVE_BOUNDS: dict[str, tuple[float, float]] = {
 }
 
 
+#: The second start of a stage that frees the CPT shape (inside the range, inverse-S weighting).
+_SHAPE_START = {"alpha": 0.8, "beta": 0.8, "gamma": 0.7, "delta": 0.7}
+
+
 @dataclass(frozen=True)
 class InteractiveFit:
     """The fitted CPT and interaction parameters of the interactive model, and how the fit went."""
@@ -194,8 +198,17 @@ def fit_interactive(
             return interactive_log_loss(inputs, y, *split(x))
 
         x0 = np.array([float(getattr(cpt if k in cpt_names else inter, k)) for k in stage])
-        x0 = np.clip(x0, [b[0] for b in bounds], [b[1] for b in bounds])
-        res = minimize(objective, x0, method="L-BFGS-B", bounds=bounds, options={"maxiter": max_iter})
+        starts = [x0]
+        if any(k in _SHAPE_START for k in stage):
+            # the EUT optimum sits on the bound alpha = gamma = ... = 1, where L-BFGS-B can stop at once:
+            # also start from inside the CPT range and keep the better optimum
+            starts.append(np.array([_SHAPE_START.get(k, v) for k, v in zip(stage, x0, strict=True)]))
+        res = None
+        for start in starts:
+            start = np.clip(start, [b[0] for b in bounds], [b[1] for b in bounds])
+            r = minimize(objective, start, method="L-BFGS-B", bounds=bounds, options={"maxiter": max_iter})
+            if res is None or r.fun < res.fun:
+                res = r
         cpt, inter = split(res.x)
     assert res is not None
     return InteractiveFit(cpt, inter, float(res.fun), len(y), bool(res.success), str(res.message))
@@ -227,6 +240,6 @@ def logit_belief(inputs: PairInputs, interaction: InteractionParameters) -> np.n
     """The belief's log-odds logit(p_Iy) of every frame."""
     from scipy.special import logit
 
-    p = belief_interacting_yields(inputs.t_target, inputs.t_interacting, -inputs.s_target, inputs.v_target,
-                                  -inputs.s_interacting, inputs.v_interacting, interaction)
+    p = belief_interacting_yields(inputs.t_target, inputs.t_interacting, inputs.bound_s - inputs.s_target,
+                                  inputs.v_target, -inputs.s_interacting, inputs.v_interacting, interaction)
     return logit(np.clip(p, 1e-12, 1.0 - 1e-12))

@@ -193,8 +193,13 @@ class InteractionParameters:
     * ``wait_headway_s``: T may go this long after I has left the zone (the follow-up headway);
     * the belief model p_Iy = sigmoid(b0 + b_gap gap + b_dT d_T/10 + b_vT v_T/5 + b_dI d_I/10 + b_vI v_I/5),
       gap = t_I - t_T the arrival-time gap at the conflict point (T along its passing optimum, I at
-      constant speed; clipped to +-10 s), d the distances (m) and v the speeds (m/s) of both: what a driver
-      sees.  The paper approximates p_Iy by the TTC gap alone (b_gap = 1 on TTCs, eq.
+      constant speed; clipped to +-10 s), d_T T's distance to its stop line (where it must stop to yield;
+      the conflict point minus 3 m without one), d_I I's distance to the conflict point (m), v the speeds
+      (m/s): what a driver sees.  T's distance is measured to its line, not to the conflict point, because
+      where lines stand differs between maps (2-23 m before the conflict point on the INTERACTION
+      roundabouts): with the distance to the conflict point the FT-trained belief predicted
+      DR_CHN_Roundabout_LN at 90 % (log loss 0.46), with the distance to the line at 100 % (0.008).
+      The paper approximates p_Iy by the TTC gap alone (b_gap = 1 on TTCs, eq.
       probability_approximation) and lists it among the unknowns to learn.
     """
 

@@ -105,6 +105,7 @@ class PairInputs:
     t_interacting_in: FloatArray | None = None
     t_interacting_out: FloatArray | None = None
     lookahead_s: FloatArray | None = None
+    bound_s: FloatArray | None = None
 
     def __post_init__(self) -> None:
         """Optional fields left out are NaN columns of the batch's length."""
@@ -130,7 +131,7 @@ class PairInputs:
 
 #: The fields of :class:`PairInputs` only the interactive model needs.
 _ZONE_TIMES = ("t_target_in", "t_target_out", "t_brake_in", "t_brake_out", "t_interacting_in", "t_interacting_out")
-_OPTIONAL_INPUTS = ("v_target", "v_interacting", "t_target", "t_interacting", *_ZONE_TIMES, "lookahead_s")
+_OPTIONAL_INPUTS = ("v_target", "v_interacting", "t_target", "t_interacting", *_ZONE_TIMES, "lookahead_s", "bound_s")
 
 
 @dataclass(frozen=True)
@@ -215,7 +216,7 @@ def pair_inputs(windows: PairWindows, utility: UtilityModel) -> PairInputs:
 
 
 _PAPER_COLUMNS = ("u_pass_yield", "u_pass_noyield", "u_yield")
-_INTERACTIVE_COLUMNS = (*_PAPER_COLUMNS, "t_target", "t_interacting", *_ZONE_TIMES, "lookahead_s")
+_INTERACTIVE_COLUMNS = (*_PAPER_COLUMNS, "t_target", "t_interacting", *_ZONE_TIMES, "lookahead_s", "bound_s")
 
 
 def _paper_columns(s_hist: FloatArray, s_I: FloatArray, v_I: FloatArray, stop_line_s: FloatArray,
@@ -237,6 +238,7 @@ def _outcome_columns(s_hist: FloatArray, s_I: FloatArray, v_I: FloatArray, stop_
         "u_pass_yield": o.u_pass, "u_pass_noyield": o.u_brake_path, "u_yield": o.u_yield_path,
         **{k: getattr(o, k) for k in ("t_target", "t_interacting", *_ZONE_TIMES)},
         "lookahead_s": np.full(len(o.u_pass), o.lookahead_s),
+        "bound_s": o.bound_s,
     }
 
 
@@ -258,8 +260,8 @@ def predict_from_inputs(
         out = interactive_outcome_utilities(inputs.u_pass_yield, inputs.u_yield, inputs.u_pass_noyield, zones,
                                             interaction)
         u_py, u_pny, u_y = out.pass_yield, out.pass_noyield, out.yield_
-        p_iy = belief_interacting_yields(inputs.t_target, inputs.t_interacting, -inputs.s_target, inputs.v_target,
-                                         -inputs.s_interacting, inputs.v_interacting, interaction)
+        p_iy = belief_interacting_yields(inputs.t_target, inputs.t_interacting, inputs.bound_s - inputs.s_target,
+                                         inputs.v_target, -inputs.s_interacting, inputs.v_interacting, interaction)
         d = decide_outcomes(u_py, u_pny, u_y, p_iy, cpt, reference=u_py)
     return PairPrediction(
         p_pass=d.p_pass,

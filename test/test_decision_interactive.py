@@ -64,7 +64,7 @@ def synthetic_inputs(n=3000, seed=0):
         v_interacting=v_I, t_target=t_T, t_interacting=t_I, t_target_in=t_in, t_target_out=t_T + 0.5,
         t_brake_in=np.where(d_T < 8, t_in, 10.0), t_brake_out=np.where(d_T < 8, 10.0, 10.0),
         t_interacting_in=np.maximum(t_I - 0.5, 0), t_interacting_out=np.minimum(t_I + 0.5, 10.0),
-        lookahead_s=np.full(n, 10.0),
+        lookahead_s=np.full(n, 10.0), bound_s=np.full(n, -3.0),
     )
 
 

@@ -48,7 +48,8 @@ def test_prediction_fields_are_consistent():
     np.testing.assert_allclose(p.s_target, w.s_T[:, -1])
     inputs = pair_inputs(w, MODEL.utility)
     i = MODEL.interaction
-    belief = belief_interacting_yields(inputs.t_target, inputs.t_interacting, -inputs.s_target, inputs.v_target,
+    belief = belief_interacting_yields(inputs.t_target, inputs.t_interacting, inputs.bound_s - inputs.s_target,
+                                       inputs.v_target,
                                        -inputs.s_interacting, inputs.v_interacting, i)
     np.testing.assert_allclose(belief, p.p_interacting_yields)
     paper = predict_windows(w, PAPER)

@@ -65,6 +65,7 @@ class PairOutcomes:
     t_interacting_out: FloatArray
     converged: NDArray[np.bool_]
     lookahead_s: float  # the cap of every time above (s): the model's lookahead rounded to its dt
+    bound_s: FloatArray  # T's bound: its stop line, or the conflict point minus the margin without one
 
 
 def crossing_times(s0: FloatArray, x: FloatArray, level: ArrayLike, dt: float) -> FloatArray:
@@ -171,4 +172,5 @@ def pair_outcomes(
         t_interacting_out=t_I_out,
         converged=u.converged,
         lookahead_s=look,
+        bound_s=np.asarray(bound, dtype=float),
     )
