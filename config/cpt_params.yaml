@@ -2,15 +2,15 @@ schema: cpt_predictor/params
 version: 2
 model: interactive
 cpt:
-  alpha: 0.31577196746252506
-  beta: 0.9891665147581931
+  alpha: 0.05
+  beta: 0.9841752493645044
   lambda: 1.0
-  gamma: 0.7400240336223876
-  delta: 0.906878785183685
-  u0: -0.672952338088224
-  temperature: 19.34761922858485
+  gamma: 0.7780031198563199
+  delta: 0.8487679906690255
+  u0: -0.03229143047823785
+  temperature: 18.71151335407937
   weighting: rank_dependent
-  asc_yield: 140.9197854850521
+  asc_yield: 140.5897872490408
 utility:
   features:
   - speed
@@ -34,17 +34,17 @@ utility:
   reaction_time_s: 1.5
   lookahead_s: 10.0
 interaction:
-  wait_weight: -19.99043454445618
-  occupancy_weight: -60.25238348966427
+  wait_weight: -20.349862702770434
+  occupancy_weight: -60.37896832271687
   headway_s: 10.0
-  wait_headway_s: 6.736122905322237
+  wait_headway_s: 6.775652858949111
   belief:
-    intercept: -1.1745211138232718
-    gap: 0.06461382808306328
-    d_target: -3.3509535043283867
-    v_target: 0.4920279949446987
-    d_interacting: 1.8977264589663867
-    v_interacting: -1.801446555333785
+    intercept: -1.2886564792430248
+    gap: 0.07282796352477966
+    d_target: -3.5399413899938947
+    v_target: 0.4204585379832847
+    d_interacting: 2.0086760314054435
+    v_interacting: -1.8387561089304882
 provenance:
   data: '30 track files of DR_USA_Roundabout_FT (812477 rows; map DR_USA_Roundabout_FT.osm);
     2326 interaction cases, 63699 frames; theta by IOC on 253 decision-free merging
@@ -90,6 +90,6 @@ provenance:
     frames: 63699.0
     frames_pass_fraction: 0.26052214320475986
     segments_used: 253.0
-    train_success_rate: 0.9570322925006672
-    train_log_loss: 0.10248255597371823
-    train_seconds: 62.94194457899994
+    train_success_rate: 0.9570008948335139
+    train_log_loss: 0.10240290893094285
+    train_seconds: 107.37599159599995

@@ -127,6 +127,11 @@ INTERACTIVE_BOUNDS: dict[str, tuple[float, float]] = {
 }
 
 
+#: Standard deviation of the belief coefficients' Gaussian prior (see :func:`fit_interactive`).
+BELIEF_PRIOR_SD = 2.0
+#: Standard deviation of the inverse temperature's Gaussian prior (see :func:`fit_interactive`).
+SCALE_PRIOR_SD = 0.5
+
 #: The second start of a stage that frees the CPT shape (inside the range, inverse-S weighting).
 _SHAPE_START = {"alpha": 0.8, "beta": 0.8, "gamma": 0.7, "delta": 0.7}
 
@@ -160,6 +165,8 @@ def fit_interactive(
     stages: tuple[tuple[str, ...], ...] = (INTERACTIVE_EUT_FREE, INTERACTIVE_CPT_FREE),
     max_iter: int = 400,
     start_belief: bool = True,
+    belief_prior_sd: float | None = BELIEF_PRIOR_SD,
+    scale_prior_sd: float | None = SCALE_PRIOR_SD,
 ) -> InteractiveFit:
     """Minimise :func:`interactive_log_loss` by L-BFGS-B, stage by stage, each from the previous optimum.
 
@@ -167,6 +174,13 @@ def fit_interactive(
     :class:`InteractionParameters`); the rest stay at ``base`` / ``interaction``.  The default stages fit
     expected utility first, then the CPT curvature and weighting from there.  With ``start_belief`` the
     belief's coefficients start from :func:`fit_belief` (the rational-expectations belief).
+    ``belief_prior_sd``: a Gaussian prior on the belief's coefficients around the paper's TTC-like belief
+    (b_gap = 1, the others 0) with this standard deviation (log-odds per scaled unit), i.e. the mean log loss
+    plus sum ((b - b_prior) / sd)^2 / (2 n_frames): it keeps fits on a few pairs from the overconfident
+    extremes and vanishes on large data sets; ``None``: maximum likelihood.  ``scale_prior_sd``: a Gaussian
+    prior N(0, sd^2) on the inverse temperature 1 / T (log-odds per utility unit), likewise divided by the
+    frames: a few pairs are often perfectly separable, and without it 1 / T runs off to make every
+    prediction 0 or 1 (on 10 training pairs: log loss 2.6 on the other pairs).
     """
     cpt = base or CptParameters()
     inter = interaction or InteractionParameters()
@@ -177,7 +191,7 @@ def fit_interactive(
         raise ValueError("cannot fit the interactive model on zero frames")
     if start_belief:
         free_belief = tuple(k for k in BELIEF_FREE if any(k in st for st in stages))
-        inter = fit_belief(inputs, y, inter, free_belief)
+        inter = fit_belief(inputs, y, inter, free_belief, belief_prior_sd)
     inter_names = {f.name for f in fields(InteractionParameters)}
     cpt_names = {f.name for f in fields(CptParameters)} - {"weighting"}
     for stage in stages:
@@ -194,8 +208,18 @@ def fit_interactive(
             return (replace(cpt, **{k: v for k, v in vals.items() if k in cpt_names}),
                     replace(inter, **{k: v for k, v in vals.items() if k in inter_names}))
 
-        def objective(x: np.ndarray, split=split) -> float:  # noqa: ANN001
-            return interactive_log_loss(inputs, y, *split(x))
+        prior_idx = [i for i, k in enumerate(stage) if k in BELIEF_FREE] if belief_prior_sd else []
+        prior_mean = np.array([float(getattr(InteractionParameters(), stage[i])) for i in prior_idx])
+        prior_w = 0.5 / (len(y) * float(belief_prior_sd or 1.0) ** 2)
+        t_idx = stage.index("temperature") if (scale_prior_sd and "temperature" in stage) else -1
+        t_w = 0.5 / (len(y) * float(scale_prior_sd or 1.0) ** 2)
+
+        def objective(x: np.ndarray, split=split, idx=prior_idx, mean=prior_mean, w=prior_w, ti=t_idx,
+                      tw=t_w) -> float:  # noqa: ANN001
+            penalty = w * float(np.sum((x[idx] - mean) ** 2)) if idx else 0.0
+            if ti >= 0:
+                penalty += tw / float(x[ti]) ** 2
+            return interactive_log_loss(inputs, y, *split(x)) + penalty
 
         x0 = np.array([float(getattr(cpt if k in cpt_names else inter, k)) for k in stage])
         starts = [x0]
@@ -215,21 +239,26 @@ def fit_interactive(
 
 
 def fit_belief(inputs: PairInputs, label_pass: np.ndarray, interaction: InteractionParameters,
-               free: tuple[str, ...] = BELIEF_FREE) -> InteractionParameters:
+               free: tuple[str, ...] = BELIEF_FREE, prior_sd: float | None = None) -> InteractionParameters:
     """The belief's coefficients by logistic regression of who went first: p_Iy = Pr(T passes first).
 
     I lets T go first exactly when T passes, so a driver whose belief matches the traffic it meets (rational
-    expectations) has this p_Iy.  The interactive model's fit starts from it.
+    expectations) has this p_Iy.  The interactive model's fit starts from it.  ``prior_sd``: as in
+    :func:`fit_interactive`.
     """
     if not free:
         return interaction
     y = np.asarray(label_pass, dtype=bool)
     names = list(free)
 
+    mean = np.array([float(getattr(InteractionParameters(), k)) for k in names])
+    prior_w = 0.5 / (len(y) * prior_sd**2) if prior_sd else 0.0
+
     def loss(x: np.ndarray) -> float:
         inter = replace(interaction, **dict(zip(names, (float(v) for v in x), strict=True)))
         z = logit_belief(inputs, inter)
-        return float(np.mean(np.where(y, np.logaddexp(0.0, -z), np.logaddexp(0.0, z))))
+        return (float(np.mean(np.where(y, np.logaddexp(0.0, -z), np.logaddexp(0.0, z))))
+                + prior_w * float(np.sum((x - mean) ** 2)))
 
     x0 = np.array([float(getattr(interaction, k)) for k in names])
     res = minimize(loss, x0, method="L-BFGS-B", bounds=[INTERACTIVE_BOUNDS[k] for k in names])

@@ -90,3 +90,14 @@ def test_fit_belief_is_the_logistic_regression_of_who_went_first():
     params = fit_belief(inputs, y, InteractionParameters(), ("belief_intercept", "belief_gap"))
     assert params.belief_gap == pytest.approx(2.0, rel=0.2)
     assert params.belief_intercept == pytest.approx(-1.0, abs=0.3)
+
+
+def test_a_tight_belief_prior_holds_the_belief_at_its_prior_mean():
+    inputs = synthetic_inputs(n=300, seed=5)
+    y = (inputs.t_interacting - inputs.t_target) > 1.0
+    fit = fit_interactive(inputs, y, stages=(INTERACTIVE_EUT_FREE,), belief_prior_sd=1e-3)
+    prior = InteractionParameters()
+    for k in ("belief_intercept", "belief_gap", "belief_d_target", "belief_v_interacting"):
+        assert getattr(fit.interaction, k) == pytest.approx(getattr(prior, k), abs=0.05)
+    free = fit_interactive(inputs, y, stages=(INTERACTIVE_EUT_FREE,), belief_prior_sd=None)
+    assert abs(free.interaction.belief_gap - prior.belief_gap) > 0.05  # the data alone move it
