@@ -13,12 +13,13 @@ eq. functional_form_w stops being monotone (Tversky & Kahneman 1992), which the 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
 from scipy.optimize import minimize
 
-from cpt_predictor.decision import CptParameters, InteractionParameters, belief_interacting_yields
+from cpt_predictor.decision import CptParameters, InteractionParameters
 from cpt_predictor.pair_model import PairInputs, predict_from_inputs
 
 PAPER_FREE = ("alpha", "gamma")
@@ -47,10 +48,16 @@ class CptFit:
     message: str
 
 
-def mean_log_loss(inputs: PairInputs, label_pass: np.ndarray, cpt: CptParameters) -> float:
-    """Mean binary cross-entropy of Pr(a_p), eq. regression (computed from the soft-max margin, stably)."""
-    pred = predict_from_inputs(inputs, cpt)
-    margin = (pred.v_pass - pred.v_yield) / cpt.temperature
+def mean_log_loss(inputs: PairInputs, label_pass: np.ndarray, cpt: CptParameters,
+                  interaction: InteractionParameters | None = None) -> float:
+    """Mean binary cross-entropy of Pr(a_p), eq. regression (computed from the soft-max margin, stably);
+    ``interaction``: the interactive model's (None: the paper's)."""
+    pred = predict_from_inputs(inputs, cpt, interaction)
+    return cross_entropy((pred.v_pass - pred.v_yield) / cpt.temperature, label_pass)
+
+
+def cross_entropy(margin: np.ndarray, label_pass: np.ndarray) -> float:
+    """Mean binary cross-entropy of sigmoid(margin) against the labels, computed stably."""
     y = np.asarray(label_pass, dtype=bool)
     # -log sigmoid(m) = log(1 + exp(-m)); -log(1 - sigmoid(m)) = log(1 + exp(m))
     return float(np.mean(np.where(y, np.logaddexp(0.0, -margin), np.logaddexp(0.0, margin))))
@@ -148,13 +155,14 @@ class InteractiveFit:
     message: str
 
 
-def interactive_log_loss(inputs: PairInputs, label_pass: np.ndarray, cpt: CptParameters,
-                         interaction: InteractionParameters) -> float:
-    """Mean binary cross-entropy of the interactive model's Pr(a_p) (computed from the margin, stably)."""
-    pred = predict_from_inputs(inputs, cpt, interaction)
-    margin = (pred.v_pass - pred.v_yield) / cpt.temperature
-    y = np.asarray(label_pass, dtype=bool)
-    return float(np.mean(np.where(y, np.logaddexp(0.0, -margin), np.logaddexp(0.0, margin))))
+def belief_prior_penalty(values: np.ndarray, names: Sequence[str], n_frames: int, sd: float | None) -> float:
+    """The Gaussian prior of the belief's coefficients among ``names`` around the default (the paper's TTC-like)
+    belief, as a term of the mean log loss: sum ((b - b_prior) / sd)^2 / (2 n_frames); 0 without ``sd``."""
+    idx = [i for i, k in enumerate(names) if k in BELIEF_FREE]
+    if not sd or not idx:
+        return 0.0
+    prior = np.array([float(getattr(InteractionParameters(), names[i])) for i in idx])
+    return 0.5 / (n_frames * sd**2) * float(np.sum((np.asarray(values)[idx] - prior) ** 2))
 
 
 def fit_interactive(
@@ -168,7 +176,7 @@ def fit_interactive(
     belief_prior_sd: float | None = BELIEF_PRIOR_SD,
     scale_prior_sd: float | None = SCALE_PRIOR_SD,
 ) -> InteractiveFit:
-    """Minimise :func:`interactive_log_loss` by L-BFGS-B, stage by stage, each from the previous optimum.
+    """Minimise :func:`mean_log_loss` by L-BFGS-B, stage by stage, each from the previous optimum.
 
     Parameters named in a stage are free (CPT ones from :class:`CptParameters`, the others from
     :class:`InteractionParameters`); the rest stay at ``base`` / ``interaction``.  The default stages fit
@@ -208,18 +216,14 @@ def fit_interactive(
             return (replace(cpt, **{k: v for k, v in vals.items() if k in cpt_names}),
                     replace(inter, **{k: v for k, v in vals.items() if k in inter_names}))
 
-        prior_idx = [i for i, k in enumerate(stage) if k in BELIEF_FREE] if belief_prior_sd else []
-        prior_mean = np.array([float(getattr(InteractionParameters(), stage[i])) for i in prior_idx])
-        prior_w = 0.5 / (len(y) * float(belief_prior_sd or 1.0) ** 2)
         t_idx = stage.index("temperature") if (scale_prior_sd and "temperature" in stage) else -1
         t_w = 0.5 / (len(y) * float(scale_prior_sd or 1.0) ** 2)
 
-        def objective(x: np.ndarray, split=split, idx=prior_idx, mean=prior_mean, w=prior_w, ti=t_idx,
-                      tw=t_w) -> float:  # noqa: ANN001
-            penalty = w * float(np.sum((x[idx] - mean) ** 2)) if idx else 0.0
-            if ti >= 0:
+        def objective(x: np.ndarray, split=split, stage=stage, ti=t_idx, tw=t_w) -> float:  # noqa: ANN001
+            penalty = belief_prior_penalty(x, stage, len(y), belief_prior_sd)
+            if ti >= 0:  # the inverse temperature's prior
                 penalty += tw / float(x[ti]) ** 2
-            return interactive_log_loss(inputs, y, *split(x)) + penalty
+            return mean_log_loss(inputs, y, *split(x)) + penalty
 
         x0 = np.array([float(getattr(cpt if k in cpt_names else inter, k)) for k in stage])
         starts = [x0]
@@ -251,24 +255,10 @@ def fit_belief(inputs: PairInputs, label_pass: np.ndarray, interaction: Interact
     y = np.asarray(label_pass, dtype=bool)
     names = list(free)
 
-    mean = np.array([float(getattr(InteractionParameters(), k)) for k in names])
-    prior_w = 0.5 / (len(y) * prior_sd**2) if prior_sd else 0.0
-
     def loss(x: np.ndarray) -> float:
         inter = replace(interaction, **dict(zip(names, (float(v) for v in x), strict=True)))
-        z = logit_belief(inputs, inter)
-        return (float(np.mean(np.where(y, np.logaddexp(0.0, -z), np.logaddexp(0.0, z))))
-                + prior_w * float(np.sum((x - mean) ** 2)))
+        return cross_entropy(inputs.belief_log_odds(inter), y) + belief_prior_penalty(x, names, len(y), prior_sd)
 
     x0 = np.array([float(getattr(interaction, k)) for k in names])
     res = minimize(loss, x0, method="L-BFGS-B", bounds=[INTERACTIVE_BOUNDS[k] for k in names])
     return replace(interaction, **dict(zip(names, (float(v) for v in res.x), strict=True)))
-
-
-def logit_belief(inputs: PairInputs, interaction: InteractionParameters) -> np.ndarray:
-    """The belief's log-odds logit(p_Iy) of every frame."""
-    from scipy.special import logit
-
-    p = belief_interacting_yields(inputs.t_target, inputs.t_interacting, inputs.bound_s - inputs.s_target,
-                                  inputs.v_target, -inputs.s_interacting, inputs.v_interacting, interaction)
-    return logit(np.clip(p, 1e-12, 1.0 - 1e-12))

@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.special import expit
 
-from cpt_predictor.prospect import FloatArray, prospect_value, value, weight
+from cpt_predictor.prospect import FloatArray, prospect_value, two_outcome_value, value, weight
 
 #: A TTC is capped at this many seconds: a stopped (or reversing) vehicle never arrives.
 TTC_MAX_S = 60.0
@@ -215,6 +215,25 @@ class InteractionParameters:
     belief_v_interacting: float = 0.0
 
 
+def belief_log_odds(
+    t_target: ArrayLike,
+    t_interacting: ArrayLike,
+    d_target: ArrayLike,
+    v_target: ArrayLike,
+    d_interacting: ArrayLike,
+    v_interacting: ArrayLike,
+    params: InteractionParameters,
+) -> FloatArray:
+    """logit(p_Iy) of the interactive model's belief (see :class:`InteractionParameters`)."""
+    gap = np.clip(np.asarray(t_interacting, dtype=float) - np.asarray(t_target, dtype=float),
+                  -BELIEF_GAP_CLIP_S, BELIEF_GAP_CLIP_S)
+    return (params.belief_intercept + params.belief_gap * gap
+            + params.belief_d_target * np.asarray(d_target, dtype=float) / BELIEF_DIST_SCALE_M
+            + params.belief_v_target * np.asarray(v_target, dtype=float) / BELIEF_SPEED_SCALE_MPS
+            + params.belief_d_interacting * np.asarray(d_interacting, dtype=float) / BELIEF_DIST_SCALE_M
+            + params.belief_v_interacting * np.asarray(v_interacting, dtype=float) / BELIEF_SPEED_SCALE_MPS)
+
+
 def belief_interacting_yields(
     t_target: ArrayLike,
     t_interacting: ArrayLike,
@@ -224,15 +243,8 @@ def belief_interacting_yields(
     v_interacting: ArrayLike,
     params: InteractionParameters,
 ) -> FloatArray:
-    """p_Iy of the interactive model's belief (see :class:`InteractionParameters`); always in (0, 1)."""
-    gap = np.clip(np.asarray(t_interacting, dtype=float) - np.asarray(t_target, dtype=float),
-                  -BELIEF_GAP_CLIP_S, BELIEF_GAP_CLIP_S)
-    z = (params.belief_intercept + params.belief_gap * gap
-         + params.belief_d_target * np.asarray(d_target, dtype=float) / BELIEF_DIST_SCALE_M
-         + params.belief_v_target * np.asarray(v_target, dtype=float) / BELIEF_SPEED_SCALE_MPS
-         + params.belief_d_interacting * np.asarray(d_interacting, dtype=float) / BELIEF_DIST_SCALE_M
-         + params.belief_v_interacting * np.asarray(v_interacting, dtype=float) / BELIEF_SPEED_SCALE_MPS)
-    return expit(z)
+    """p_Iy of the interactive model's belief: sigmoid of :func:`belief_log_odds`; always in (0, 1)."""
+    return expit(belief_log_odds(t_target, t_interacting, d_target, v_target, d_interacting, v_interacting, params))
 
 
 @dataclass(frozen=True)
@@ -316,8 +328,6 @@ def decide_outcomes(
     model's reference r is the free-driving utility u(xi*_T,p): outcomes are gains or losses against
     driving on as if alone (the status quo), so the value function's u0 is an offset from it.
     """
-    from cpt_predictor.prospect import two_outcome_value
-
     r = np.asarray(reference, dtype=float)
     p = np.clip(np.asarray(p_iy, dtype=float), 0.0, 1.0)
     v_p = two_outcome_value(np.asarray(u_pass_yield, dtype=float) - r, np.asarray(u_pass_noyield, dtype=float) - r,

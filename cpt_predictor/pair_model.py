@@ -16,12 +16,13 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 
 import numpy as np
+from scipy.special import expit
 
 from cpt_predictor.decision import (
     CptParameters,
     InteractionParameters,
     ZoneTimes,
-    belief_interacting_yields,
+    belief_log_odds,
     decide,
     decide_outcomes,
     interactive_outcome_utilities,
@@ -113,6 +114,17 @@ class PairInputs:
         for name in _OPTIONAL_INPUTS:
             if getattr(self, name) is None:
                 object.__setattr__(self, name, np.full(n, np.nan))
+
+    def zone_times(self) -> ZoneTimes:
+        """When T and I enter and leave the conflict zone (the interactive model's inputs)."""
+        return ZoneTimes(target_in=self.t_target_in, target_out=self.t_target_out, brake_in=self.t_brake_in,
+                         brake_out=self.t_brake_out, interacting_in=self.t_interacting_in,
+                         interacting_out=self.t_interacting_out, lookahead_s=self.lookahead_s)
+
+    def belief_log_odds(self, interaction: InteractionParameters) -> FloatArray:
+        """logit(p_Iy) of the interactive model's belief: T's distance to its line, I's to the conflict point."""
+        return belief_log_odds(self.t_target, self.t_interacting, self.bound_s - self.s_target, self.v_target,
+                               -self.s_interacting, self.v_interacting, interaction)
 
     @property
     def valid(self) -> np.ndarray:
@@ -256,12 +268,10 @@ def predict_from_inputs(
         u_py, u_pny, u_y, p_iy = inputs.u_pass_yield, inputs.u_pass_noyield, inputs.u_yield, inputs.p_interacting_yields
         d = decide(u_py, u_pny, u_y, p_iy, cpt)
     else:
-        zones = ZoneTimes(*(getattr(inputs, k) for k in _ZONE_TIMES), lookahead_s=inputs.lookahead_s)
-        out = interactive_outcome_utilities(inputs.u_pass_yield, inputs.u_yield, inputs.u_pass_noyield, zones,
-                                            interaction)
+        out = interactive_outcome_utilities(inputs.u_pass_yield, inputs.u_yield, inputs.u_pass_noyield,
+                                            inputs.zone_times(), interaction)
         u_py, u_pny, u_y = out.pass_yield, out.pass_noyield, out.yield_
-        p_iy = belief_interacting_yields(inputs.t_target, inputs.t_interacting, inputs.bound_s - inputs.s_target,
-                                         inputs.v_target, -inputs.s_interacting, inputs.v_interacting, interaction)
+        p_iy = expit(inputs.belief_log_odds(interaction))
         d = decide_outcomes(u_py, u_pny, u_y, p_iy, cpt, reference=u_py)
     return PairPrediction(
         p_pass=d.p_pass,

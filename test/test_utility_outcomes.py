@@ -7,7 +7,6 @@ import pytest
 
 from cpt_predictor.decision import (
     InteractionParameters,
-    ZoneTimes,
     interactive_outcome_utilities,
     shared_zone_time,
     waiting_time,
@@ -62,8 +61,7 @@ def test_waiting_grows_with_the_time_the_interacting_vehicle_needs():
     o = pair_outcomes(np.repeat(hist(-12.0, 4.0), 3, axis=0), np.array([-8.0, -30.0, -55.0]), np.array([8.0] * 3),
                       np.array([-4.0] * 3), MODEL)
     assert np.all(np.diff(o.t_interacting_out) > 0)
-    zones = ZoneTimes(o.t_target_in, o.t_target_out, o.t_brake_in, o.t_brake_out, o.t_interacting_in,
-                      o.t_interacting_out, o.lookahead_s)
+    zones = o.zone_times()
     wait = waiting_time(zones, 0.0)
     assert np.all(np.diff(wait) >= 0) and wait[2] > wait[0] + 2.0
     assert np.all(wait >= 0) and np.all(wait <= o.lookahead_s)
@@ -73,8 +71,7 @@ def test_waiting_grows_with_the_time_the_interacting_vehicle_needs():
 def test_a_target_far_ahead_of_the_interacting_vehicle_shares_nothing_when_it_carries_on():
     # T 5 m before the conflict point at 8 m/s, I 55 m away at 6 m/s: T clears ~1 s, I arrives ~9 s.
     o = pair_outcomes(hist(-5.0, 8.0), np.array([-55.0]), np.array([6.0]), np.array([np.nan]), MODEL)
-    zones = ZoneTimes(o.t_target_in, o.t_target_out, o.t_brake_in, o.t_brake_out, o.t_interacting_in,
-                      o.t_interacting_out, o.lookahead_s)
+    zones = o.zone_times()
     assert shared_zone_time(zones.target_in, zones.target_out, zones, 1.0)[0] == 0.0
     u = interactive_outcome_utilities(o.u_pass, o.u_yield_path, o.u_brake_path, zones,
                                       InteractionParameters(headway_s=1.0, occupancy_weight=-50.0))
@@ -84,8 +81,7 @@ def test_a_target_far_ahead_of_the_interacting_vehicle_shares_nothing_when_it_ca
 def test_a_committed_target_close_to_a_near_interacting_vehicle_pays_for_sharing_the_zone():
     # T 12 m before at 9 m/s, I 8 m before at 8 m/s: they meet in the zone.
     o = pair_outcomes(hist(-12.0, 9.0), np.array([-8.0]), np.array([8.0]), np.array([-6.0]), MODEL)
-    zones = ZoneTimes(o.t_target_in, o.t_target_out, o.t_brake_in, o.t_brake_out, o.t_interacting_in,
-                      o.t_interacting_out, o.lookahead_s)
+    zones = o.zone_times()
     assert shared_zone_time(zones.target_in, zones.target_out, zones, 0.0)[0] > 0.0
     p = InteractionParameters(occupancy_weight=-50.0, wait_weight=-1.0, headway_s=0.5)
     u = interactive_outcome_utilities(o.u_pass, o.u_yield_path, o.u_brake_path, zones, p)

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from cpt_predictor.decision import ZoneTimes
 from cpt_predictor.model_file import UtilityModel
 from cpt_predictor.utility.features import HISTORY
 from cpt_predictor.utility.solver import objective
@@ -66,6 +67,12 @@ class PairOutcomes:
     converged: NDArray[np.bool_]
     lookahead_s: float  # the cap of every time above (s): the model's lookahead rounded to its dt
     bound_s: FloatArray  # T's bound: its stop line, or the conflict point minus the margin without one
+
+    def zone_times(self) -> ZoneTimes:
+        """The zone entry and exit times, as the interactive decision takes them."""
+        return ZoneTimes(target_in=self.t_target_in, target_out=self.t_target_out, brake_in=self.t_brake_in,
+                         brake_out=self.t_brake_out, interacting_in=self.t_interacting_in,
+                         interacting_out=self.t_interacting_out, lookahead_s=self.lookahead_s)
 
 
 def crossing_times(s0: FloatArray, x: FloatArray, level: ArrayLike, dt: float) -> FloatArray:
@@ -139,14 +146,14 @@ def pair_outcomes(
     look = float(model.lookahead_s)
     m = max(n, int(round(look / dt)))
     look = m * dt
-    bound = np.where(np.isnan(line), -float(margin), line) if line.size else line
+    bound = np.where(np.isnan(line), -float(margin), line)
     t_I_in = constant_speed_times(s_I, v_I, -float(margin), look)
     t_I = constant_speed_times(s_I, v_I, 0.0, look)
     t_I_out = constant_speed_times(s_I, v_I, float(clearance), look)
     u = pair_utilities(hist, s_I, v_I, line, model, return_trajectories=True, margin=margin,
                        clearance=clearance, yield_until_s=np.minimum(t_I_out, look), noyield=False)
     s0 = hist[:, -1]
-    assert u.pass_trajectory is not None
+    assert u.pass_trajectory is not None and u.interacting_trajectory is not None
     x_ext = extended_pass(u.pass_trajectory, s0, m, dt)
     t_T_bound = crossing_times(s0, x_ext, bound, dt)
     t_T = crossing_times(s0, x_ext, 0.0, dt)
@@ -156,8 +163,7 @@ def pair_outcomes(
     tb_in = crossing_times(s0, x_brake, bound, dt)
     tb_out = crossing_times(s0, x_brake, float(clearance), dt)
     theta = np.where(np.asarray(model.features) == "proximity", 0.0, np.asarray(model.theta, dtype=float))
-    s_I_traj = s_I[:, None] + v_I[:, None] * dt * np.arange(1, n + 1)[None, :]
-    u_brake = objective(model, hist, np.tile(theta, (B, 1)), s_I_traj, x_brake[:, :n])
+    u_brake = objective(model, hist, np.tile(theta, (B, 1)), u.interacting_trajectory, x_brake[:, :n])
     return PairOutcomes(
         u_pass=u.u_pass_yield,
         u_yield_path=u.u_yield,
