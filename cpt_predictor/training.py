@@ -245,6 +245,28 @@ def with_theta(utility: UtilityModel, feature: str, value: float) -> UtilityMode
     return replace(utility, theta=tuple(theta))
 
 
+def grid_search(
+    frames: FrameSet,
+    candidates: dict[float, UtilityModel],
+    loss: Callable[[PairInputs, np.ndarray], float],
+    n_frames: int = PROXIMITY_FRAMES,
+    executor: Executor | None = None,
+    seed: int = 0,
+) -> tuple[float, dict[float, float]]:
+    """The key of ``candidates`` whose utilities give the lowest ``loss(inputs, labels)`` on a seeded
+    subsample of ``n_frames`` labelled frames, and every candidate's loss.
+
+    Every candidate's utility tasks are submitted at once (all workers busy), then the fits run in order.
+    """
+    rng = np.random.default_rng(seed)
+    idx = np.sort(rng.choice(len(frames), min(n_frames, len(frames)), replace=False))
+    sub = frames.subset(idx)
+    ex = executor or _Serial()
+    futures = {k: _submit_frame_inputs(sub, u, ex, PROXIMITY_CHUNK) for k, u in candidates.items()}
+    losses = {k: loss(PairInputs.concat([f.result() for f in fs]), sub.label_pass) for k, fs in futures.items()}
+    return min(losses, key=losses.__getitem__), losses
+
+
 def fit_proximity_weight(
     frames: FrameSet,
     utility: UtilityModel,
@@ -258,18 +280,9 @@ def fit_proximity_weight(
     """The proximity weight of ``grid`` with the lowest CPT log loss on a subsample of frames (step 3)."""
     if "proximity" not in utility.features or not grid:
         return utility, {}
-    rng = np.random.default_rng(seed)
-    idx = np.sort(rng.choice(len(frames), min(n_frames, len(frames)), replace=False))
-    sub = frames.subset(idx)
-    ex = executor or _Serial()
-    # every grid value's utility tasks at once (all workers busy), then the fits in grid order
-    futures = {float(w): _submit_frame_inputs(sub, with_theta(utility, "proximity", w), ex, PROXIMITY_CHUNK)
-               for w in grid}
-    losses: dict[float, float] = {}
-    for w, fs in futures.items():
-        inputs = PairInputs.concat([f.result() for f in fs])
-        losses[w] = fit_cpt(inputs, sub.label_pass, base, free=free, starts=2).loss
-    best = min(losses, key=losses.__getitem__)
+    best, losses = grid_search(
+        frames, {float(w): with_theta(utility, "proximity", w) for w in grid},
+        lambda inputs, y: fit_cpt(inputs, y, base, free=free, starts=2).loss, n_frames, executor, seed)
     return with_theta(utility, "proximity", best), losses
 
 
@@ -308,18 +321,13 @@ def fit_reaction_time(
 
     if not grid:
         return utility, {}
-    rng = np.random.default_rng(seed)
-    idx = np.sort(rng.choice(len(frames), min(n_frames, len(frames)), replace=False))
-    sub = frames.subset(idx)
-    ex = executor or _Serial()
-    futures = {float(t): _submit_frame_inputs(sub, replace(utility, reaction_time_s=float(t)), ex, PROXIMITY_CHUNK)
-               for t in grid}
-    losses: dict[float, float] = {}
-    for t, fs in futures.items():
-        inputs = PairInputs.concat([f.result() for f in fs])
+
+    def loss(inputs: PairInputs, y: np.ndarray) -> float:
         ok = np.flatnonzero(inputs.valid)
-        losses[t] = fit_interactive(inputs.subset(ok), sub.label_pass[ok], stages=(INTERACTIVE_EUT_FREE,)).loss
-    best = min(losses, key=losses.__getitem__)
+        return fit_interactive(inputs.subset(ok), y[ok], stages=(INTERACTIVE_EUT_FREE,)).loss
+
+    best, losses = grid_search(frames, {float(t): replace(utility, reaction_time_s=float(t)) for t in grid}, loss,
+                               n_frames, executor, seed)
     return replace(utility, reaction_time_s=best), losses
 
 
