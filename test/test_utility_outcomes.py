@@ -38,11 +38,20 @@ def test_constant_speed_times():
 def test_commit_then_brake_follows_the_pass_then_stops():
     dt = 0.1
     x = -20.0 + 8.0 * dt * np.arange(1, 101)[None, :]
-    b = commit_then_brake(x, np.array([-20.0]), 10, dt, 6.0)
+    b = commit_then_brake(x, np.array([[-20.8, -20.0]]), 10, dt, 6.0)
     np.testing.assert_allclose(b[0, :10], x[0, :10])
     v = np.diff(b[0]) / dt
     assert v[-1] == pytest.approx(0.0) and np.all(np.diff(v[10:]) <= 1e-9)
     assert b[0, -1] == pytest.approx(x[0, 9] + 8.0**2 / (2 * 6.0), abs=0.5)
+
+
+def test_braking_without_reaction_time_starts_from_the_present_speed():
+    dt = 0.1
+    x = -20.0 + 8.0 * dt * np.arange(1, 101)[None, :]
+    b = commit_then_brake(x, np.array([[-20.8, -20.0]]), 0, dt, 6.0)  # 8 m/s now
+    v = np.diff(np.concatenate([[-20.0], b[0]])) / dt
+    assert v[0] == pytest.approx(8.0 - 6.0 * dt)
+    assert b[0, -1] == pytest.approx(-20.0 + 8.0**2 / (2 * 6.0), abs=0.5)
 
 
 def test_yield_is_held_only_until_the_interacting_vehicle_has_cleared():

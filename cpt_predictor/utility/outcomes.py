@@ -114,15 +114,18 @@ def extended_pass(x_pass: FloatArray, s0: FloatArray, m: int, dt: float) -> Floa
     return np.concatenate([x_pass, tail], axis=1)
 
 
-def commit_then_brake(x_ext: FloatArray, s0: FloatArray, k_r: int, dt: float, decel: float) -> FloatArray:
-    """(B, m) the extended passing trajectory for ``k_r`` steps, then braking at ``decel`` to a stop, standing."""
+def commit_then_brake(x_ext: FloatArray, hist: FloatArray, k_r: int, dt: float, decel: float) -> FloatArray:
+    """(B, m) the extended passing trajectory for ``k_r`` steps, then braking at ``decel`` to a stop, standing.
+
+    ``hist`` (B, >= 2): the observed positions ending now; the braking starts from the speed at step ``k_r``
+    (for k_r = 0 the present speed, from the last two observed positions).
+    """
     m = x_ext.shape[1]
     if k_r >= m:
         return x_ext.copy()
-    path = np.concatenate([s0[:, None], x_ext], axis=1)
-    s_r, s_prev = path[:, k_r], path[:, k_r - 1] if k_r >= 1 else None
-    v_r = (s_r - s_prev) / dt if s_prev is not None else (x_ext[:, 0] - s0) / dt
-    v_r = np.maximum(v_r, 0.0)
+    path = np.concatenate([hist[:, -2:], x_ext], axis=1)  # s_-1, s_0, s_1 .. s_m
+    s_r = path[:, k_r + 1]
+    v_r = np.maximum((s_r - path[:, k_r]) / dt, 0.0)
     brake = braking_positions(s_r, v_r, m - k_r, dt, decel)
     return np.concatenate([x_ext[:, :k_r], brake], axis=1)
 
@@ -159,7 +162,7 @@ def pair_outcomes(
     t_T = crossing_times(s0, x_ext, 0.0, dt)
     t_T_out = crossing_times(s0, x_ext, float(clearance), dt)
     k_r = int(round(float(model.reaction_time_s) / dt))
-    x_brake = commit_then_brake(x_ext, s0, k_r, dt, float(model.decel_max))
+    x_brake = commit_then_brake(x_ext, hist, k_r, dt, float(model.decel_max))
     tb_in = crossing_times(s0, x_brake, bound, dt)
     tb_out = crossing_times(s0, x_brake, float(clearance), dt)
     theta = np.where(np.asarray(model.features) == "proximity", 0.0, np.asarray(model.theta, dtype=float))
