@@ -122,7 +122,8 @@ class InteractiveModel:
         self.ttc_belief = ttc_belief
         self.fit_ = None
 
-    def _inputs(self, frames: Any) -> PairInputs:
+    def inputs_for(self, frames: Any) -> PairInputs:
+        """The pair inputs of ``frames`` under this model's utility (cached), as its belief sees them."""
         inputs = cached_inputs(frames, self.utility)
         if self.ttc_belief:  # the belief sees only the TTC gap: arrival times at constant speed
             inputs = replace(inputs, t_target=inputs.ttc_target, t_interacting=inputs.ttc_interacting)
@@ -130,7 +131,7 @@ class InteractiveModel:
 
     def fit(self, frames: Any) -> InteractiveModel:
         """Fit the free parameters on ``frames``; returns self."""
-        inputs = self._inputs(frames)
+        inputs = self.inputs_for(frames)
         ok = np.flatnonzero(inputs.valid)
         self.fit_ = fit_interactive(inputs.subset(ok), np.asarray(frames.label_pass)[ok], self.params,
                                     self.interaction, stages=self.stages)
@@ -139,7 +140,7 @@ class InteractiveModel:
 
     def predict_proba(self, frames: Any) -> np.ndarray:
         """Pr(a_p) of each frame (0.5 where the utilities could not be computed)."""
-        p = predict_from_inputs(self._inputs(frames), self.params, self.interaction).p_pass
+        p = predict_from_inputs(self.inputs_for(frames), self.params, self.interaction).p_pass
         return np.where(np.isfinite(p), p, 0.5)
 
 

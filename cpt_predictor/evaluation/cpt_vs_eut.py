@@ -85,7 +85,7 @@ def cpt_vs_eut(frames: Any, n_boot: int = 20, seed: int = 0, frame_stride: int =
     from cpt_predictor.evaluation.cpt_models import InteractiveModel
 
     model = InteractiveModel((INTERACTIVE_EUT_FREE,))
-    inputs = model._inputs(frames)
+    inputs = model.inputs_for(frames)
     ok = np.flatnonzero(inputs.valid)
     inputs = inputs.subset(ok)
     y = np.asarray(frames.label_pass, dtype=bool)[ok]
