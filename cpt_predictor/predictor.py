@@ -18,7 +18,9 @@ Per frame (:meth:`Predictor.step`):
 4. the windows of all active pairs are returned together (:class:`FrameResult`), ready for
    :func:`cpt_predictor.pair_model.predict_windows`.
 
-Time going backwards by more than ``sync_tol_ms`` (a looped bag) clears every history.
+The predictor trusts the order of the frames it is given: which stamps form a frame, and when time
+jumps (a looped bag), is the frame assembler's business (:mod:`cpt_predictor.frame_assembler`), which
+calls :meth:`Predictor.reset`.
 """
 
 from __future__ import annotations
@@ -33,18 +35,25 @@ from typing import Protocol
 import numpy as np
 
 from cpt_predictor.pair_model import PairWindows
+from cpt_predictor.scene.conflicts import DEFAULT_BEFORE_CIRCULATING, DEFAULT_BEFORE_MERGING
+from cpt_predictor.track_messages import ObjectState
+
+__all__ = ["FrameResult", "ObjectState", "PairKey", "PathTracker", "Predictor", "PredictorConfig", "ZonePaths",
+           "value_problem"]
 
 
-@dataclass(frozen=True)
-class ObjectState:
-    """One observation of a tracked object (map frame, metres, radians, m/s; speed nan = unknown)."""
+def value_problem(state: ObjectState) -> str | None:
+    """Why the values of an observation are unusable (``non_finite_pose`` / ``non_finite_speed``), or None.
 
-    object_id: str
-    t_ms: int
-    x: float
-    y: float
-    heading: float
-    speed: float = math.nan
+    The one value check of every input path (the predictor's own, the frame assembler's); a speed of
+    nan means "unknown" (a pose), not an error.
+    """
+    isfinite = math.isfinite
+    if not (isfinite(state.x) and isfinite(state.y) and isfinite(state.heading)):
+        return "non_finite_pose"
+    if not (isfinite(state.speed) or math.isnan(state.speed)):
+        return "non_finite_speed"
+    return None
 
 
 @dataclass(frozen=True)
@@ -105,8 +114,11 @@ class PredictorConfig:
 
     window: int = 10
     dt_ms: int = 100
-    max_target_dist_m: float = 40.0
-    max_interacting_dist_m: float = 60.0
+    #: Pair ranges (m before the conflict point): the lengths the scene's reference paths cover before
+    #: it (:data:`~cpt_predictor.scene.conflicts.DEFAULT_BEFORE_MERGING` / ``_CIRCULATING``).  The one
+    #: source of these defaults: the node's parameters, ``predict`` and the training cases use them.
+    max_target_dist_m: float = DEFAULT_BEFORE_MERGING
+    max_interacting_dist_m: float = DEFAULT_BEFORE_CIRCULATING
     #: An object is current at a frame if its last sample is at most this much older (ms).
     sync_tol_ms: int = 50
     #: Objects not seen for this long are forgotten (ms).
@@ -198,14 +210,11 @@ class Predictor:
 
     def _accept(self, state: ObjectState, counts: Counter[str]) -> _Track | None:
         """Validate one observation and append its time, position and speed; None if rejected."""
-        isfinite = math.isfinite
-        if not (isfinite(state.x) and isfinite(state.y) and isfinite(state.heading)):
-            self._reject("non_finite_pose", counts)
+        problem = value_problem(state)
+        if problem is not None:
+            self._reject(problem, counts)
             return None
         speed = state.speed
-        if not (isfinite(speed) or math.isnan(speed)):
-            self._reject("non_finite_speed", counts)
-            return None
         track = self.tracks.get(state.object_id)
         if track is None:
             track = self.tracks[state.object_id] = self._new_track(state.object_id)
@@ -343,12 +352,13 @@ class Predictor:
         states: Iterable[ObjectState],
         on_paths: Iterable[dict[str, float]] | None = None,
     ) -> FrameResult:
-        """Add the states of one frame (stamp ``t_ms``) and return the frame's active pairs."""
+        """Add the states of one frame (stamp ``t_ms``) and return the frame's active pairs.
+
+        Frames come in stamp order; a state older than its object's last is rejected
+        (``out_of_order_stamp``), never a reason to reset (see the module's docstring).
+        """
         cfg = self.config
         counts: Counter[str] = Counter()
-        if self.last_t_ms is not None and t_ms < self.last_t_ms - cfg.sync_tol_ms:
-            self.reset()
-            counts["time_jumped_back"] += 1
         self.last_t_ms = t_ms if self.last_t_ms is None else max(self.last_t_ms, t_ms)
         self.add_frame(states, counts, on_paths)
         for oid in [o for o, tr in self.tracks.items() if not tr.times or t_ms - tr.times[-1] > cfg.stale_ms]:

@@ -46,7 +46,10 @@ The node publishes on ``~/predictions``; for the node named :data:`NODE_NAME` th
 
 from __future__ import annotations
 
+import math
 import re
+from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -124,8 +127,13 @@ def stamp_sec_nanosec(ns: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     return ns // 1_000_000_000, ns % 1_000_000_000
 
 
-def stamp_ms(sec: ArrayLike, nanosec: ArrayLike) -> np.ndarray:
-    """Track-file ``timestamp_ms`` of a ROS stamp, rounded to the nearest millisecond."""
+def stamp_ms(sec: ArrayLike, nanosec: ArrayLike) -> np.ndarray | int:
+    """Track-file ``timestamp_ms`` of a ROS stamp, rounded to the nearest millisecond.
+
+    Python ints in, an int out (the node's per-message path: exact, no numpy); arrays in, an int64 array out.
+    """
+    if type(sec) is int and type(nanosec) is int:
+        return (sec * 1_000_000_000 + nanosec - STAMP_EPOCH_NS + 500_000) // 1_000_000
     ns = np.asarray(sec, dtype=np.int64) * 1_000_000_000 + np.asarray(nanosec, dtype=np.int64) - STAMP_EPOCH_NS
     return (ns + 500_000) // 1_000_000
 
@@ -141,7 +149,13 @@ def quaternion_yaw(x: ArrayLike, y: ArrayLike, z: ArrayLike, w: ArrayLike) -> Fl
     """The yaw (rad, in (-pi, pi]) of a quaternion; any roll/pitch is ignored.
 
     ValueError for a non-finite or (near) zero-norm quaternion, which encodes no orientation.
+    Python floats in, a float out (the node's per-message path, no numpy); arrays in, an array out.
     """
+    if type(x) is float and type(y) is float and type(z) is float and type(w) is float:
+        norm2 = x * x + y * y + z * z + w * w
+        if not (math.isfinite(norm2) and norm2 >= 1e-12):
+            raise ValueError(f"orientation quaternion must be finite and non-zero, got ({x}, {y}, {z}, {w})")
+        return math.atan2(2.0 * (w * z + x * y), norm2 - 2.0 * (y * y + z * z))
     x, y, z, w = (np.asarray(a, dtype=float) for a in (x, y, z, w))
     norm2 = x * x + y * y + z * z + w * w
     if not np.all(np.isfinite(norm2)) or np.any(norm2 < 1e-12):
@@ -161,3 +175,100 @@ def world_velocity(forward: ArrayLike, lateral: ArrayLike, psi: ArrayLike) -> tu
     forward, lateral, psi = (np.asarray(a, dtype=float) for a in (forward, lateral, psi))
     c, s = np.cos(psi), np.sin(psi)
     return c * forward - s * lateral, s * forward + c * lateral
+
+
+# -- reading an observation ---------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ObjectState:
+    """One observation of a tracked object (map frame, metres, radians, m/s; speed nan = unknown).
+
+    ``frame_id`` is the frame its message named (the consumer checks it against the map frame).
+    """
+
+    object_id: str
+    t_ms: int
+    x: float
+    y: float
+    heading: float
+    speed: float = math.nan
+    frame_id: str = MAP_FRAME
+
+
+class InputError(ValueError):
+    """A message that encodes no observation; ``reason`` is its key in the node's diagnostics."""
+
+    def __init__(self, reason: str, detail: str) -> None:
+        """``reason``: a diagnostics key such as ``non_finite_pose``; ``detail``: what was wrong."""
+        super().__init__(detail)
+        self.reason = reason
+
+
+class OdometryFields(NamedTuple):
+    """The fields of a ``nav_msgs/msg/Odometry`` the predictor reads (twist: body frame)."""
+
+    sec: int
+    nanosec: int
+    frame_id: str
+    child_frame_id: str
+    x: float
+    y: float
+    qx: float
+    qy: float
+    qz: float
+    qw: float
+    vx: float
+    vy: float
+
+
+class PoseFields(NamedTuple):
+    """The fields of a ``geometry_msgs/msg/PoseStamped`` the predictor reads."""
+
+    sec: int
+    nanosec: int
+    frame_id: str
+    x: float
+    y: float
+    qx: float
+    qy: float
+    qz: float
+    qw: float
+
+
+def odometry_fields_of(msg: object) -> OdometryFields:
+    """:class:`OdometryFields` of an Odometry message object (rclpy's or rosbags', same attribute names)."""
+    h, pose, lin = msg.header, msg.pose.pose, msg.twist.twist.linear  # type: ignore[attr-defined]
+    pos, q = pose.position, pose.orientation
+    return OdometryFields(h.stamp.sec, h.stamp.nanosec, h.frame_id, msg.child_frame_id,  # type: ignore[attr-defined]
+                          pos.x, pos.y, q.x, q.y, q.z, q.w, lin.x, lin.y)
+
+
+def pose_fields_of(msg: object) -> PoseFields:
+    """:class:`PoseFields` of a PoseStamped message object."""
+    h, pos, q = msg.header, msg.pose.position, msg.pose.orientation  # type: ignore[attr-defined]
+    return PoseFields(h.stamp.sec, h.stamp.nanosec, h.frame_id, pos.x, pos.y, q.x, q.y, q.z, q.w)
+
+
+def observed_state(fields: OdometryFields | PoseFields, object_id: str) -> ObjectState:
+    """The observation of object ``object_id`` in a message's fields: the one decoder of every input.
+
+    Stamp by :func:`stamp_ms`, heading by :func:`quaternion_yaw`; an odometry's speed is the norm of
+    its (body-frame) linear twist, the same in any frame; a pose has none (nan: the predictor
+    differentiates positions).  :class:`InputError` for a quaternion that encodes no orientation
+    (``non_finite_pose``) or a non-finite twist (``non_finite_twist``); the values themselves
+    (finite, on the map, stamp) are checked by the consumer.
+    """
+    f = fields
+    try:
+        heading = quaternion_yaw(float(f.qx), float(f.qy), float(f.qz), float(f.qw))
+    except ValueError as exc:
+        raise InputError("non_finite_pose", f"object {object_id}: {exc}") from None
+    speed = math.nan
+    if isinstance(f, OdometryFields):
+        vx, vy = float(f.vx), float(f.vy)
+        if not (math.isfinite(vx) and math.isfinite(vy)):
+            raise InputError("non_finite_twist", f"object {object_id}: linear twist ({vx}, {vy})")
+        speed = math.hypot(vx, vy)
+    return ObjectState(object_id, stamp_ms(int(f.sec), int(f.nanosec)), float(f.x), float(f.y), heading, speed,
+                       f.frame_id)

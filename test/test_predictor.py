@@ -103,12 +103,16 @@ def test_gap_in_history_makes_window_incomplete():
     assert len(pred.pairs_at(1600).keys) == 1
 
 
-def test_time_jump_back_resets_and_stale_objects_are_dropped():
+def test_time_going_back_is_rejected_per_object_reset_clears_and_stale_objects_are_dropped():
     pred = make_predictor()
     run(pred, 12, start_T=15.0)
     assert set(pred.tracks) == {"T", "I"}
     res = run(pred, 3, t0=0, start_T=15.0)
-    assert pred.resets == 1 and res[0].rejected["time_jumped_back"] == 1
+    # the predictor never decides that time jumped (the frame assembler does): old stamps are rejected
+    assert pred.resets == 0 and res[0].rejected == Counter(out_of_order_stamp=2)
+    pred.reset()
+    res = run(pred, 3, t0=0, start_T=15.0)
+    assert pred.resets == 1 and not res[0].rejected
     assert res[-1].keys == []  # history cleared: the window must fill again
     pred.step(5000, [ObjectState("X", 5000, 1.0, 0.0, 0.0, 1.0)])
     assert set(pred.tracks) == {"X"}

@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cpt_predictor.ros.cdr_fast import odometry_fields, pose_stamped_fields
+from cpt_predictor.track_messages import odometry_fields_of, pose_fields_of
 
 typesys = pytest.importorskip("rosbags.typesys")
 TS = typesys.get_typestore(typesys.Stores.ROS2_JAZZY)
@@ -51,12 +52,7 @@ def reference(raw: bytes, typename: str) -> tuple | None:
         m = TS.deserialize_cdr(raw, typename)
     except Exception:  # noqa: BLE001 - any rejection
         return None
-    p = m.pose.pose if typename == ODOM else m.pose
-    pose = (p.position.x, p.position.y, p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w)
-    head = (m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id)
-    if typename == ODOM:
-        return (*head, m.child_frame_id, *pose, m.twist.twist.linear.x, m.twist.twist.linear.y)
-    return (*head, *pose)
+    return odometry_fields_of(m) if typename == ODOM else pose_fields_of(m)
 
 
 def same(a: tuple | None, b: tuple | None) -> bool:

@@ -17,10 +17,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, help="predictions CSV to write")
     parser.add_argument("--workers", type=int, default=None,
                         help="processes for the utilities (default: all cores; 1: this process only)")
-    parser.add_argument("--max-target-dist", type=float, default=40.0,
-                        help="a target is active at most this far (m) before its conflict point (default 40)")
-    parser.add_argument("--max-interacting-dist", type=float, default=60.0,
-                        help="an interacting vehicle is active at most this far (m) before it (default 60)")
+    from cpt_predictor.predictor import PredictorConfig
+
+    defaults = PredictorConfig()
+    parser.add_argument("--max-target-dist", type=float, default=defaults.max_target_dist_m,
+                        help="a target is active at most this far (m) before its conflict point (default "
+                        f"{defaults.max_target_dist_m:g}, the node's max_target_dist_m)")
+    parser.add_argument("--max-interacting-dist", type=float, default=defaults.max_interacting_dist_m,
+                        help="an interacting vehicle is active at most this far (m) before it (default "
+                        f"{defaults.max_interacting_dist_m:g}, the node's max_interacting_dist_m)")
 
 
 def run(args: argparse.Namespace) -> int:

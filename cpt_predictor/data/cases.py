@@ -62,12 +62,12 @@ import numpy as np
 
 from cpt_predictor.data.frames import DT_MS, WINDOW
 from cpt_predictor.data.tracks import TrackTable
+from cpt_predictor.predictor import PredictorConfig
 
-#: T must be within this distance (m) before the CP while I approaches (the paper gives no value; the
-#: scene's merging paths cover 40 m before the CP).
-MAX_TARGET_DIST_M = 40.0
-#: I must be within this distance (m) before the CP while T approaches (circulating paths cover 60 m).
-MAX_INTERACTING_DIST_M = 60.0
+#: T must be within this distance (m) before the CP while I approaches, and I within this one while T
+#: approaches: the online pair ranges (the paper gives no value; see PredictorConfig).
+MAX_TARGET_DIST_M = PredictorConfig.max_target_dist_m
+MAX_INTERACTING_DIST_M = PredictorConfig.max_interacting_dist_m
 #: The two arrival times at the CP differ by at most this (s): above the 4-5 s critical gaps usually
 #: reported for roundabout entries, so that accepted and rejected gaps near the critical one are kept.
 MAX_ARRIVAL_GAP_S = 6.0

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import struct
 
+from cpt_predictor.track_messages import OdometryFields, PoseFields
+
 #: ``header.stamp.sec``, ``header.stamp.nanosec``, the length of ``header.frame_id`` (from byte 4).
 _HEADER = struct.Struct("<iII")
 _U32 = struct.Struct("<I")
@@ -62,9 +64,8 @@ def _aligned(offset: int, to: int) -> int:
     return ((offset - 4 + to - 1) & -to) + 4
 
 
-def odometry_fields(raw: bytes) -> tuple[int, int, str, str, float, float, float, float, float, float, float,
-                                         float] | None:
-    """(sec, nanosec, frame_id, child_frame_id, x, y, qx, qy, qz, qw, linear x, linear y) of an Odometry, or None."""
+def odometry_fields(raw: bytes) -> OdometryFields | None:
+    """The :class:`~cpt_predictor.track_messages.OdometryFields` of an Odometry's CDR bytes, or None."""
     head = _header(raw)
     if head is None:
         return None
@@ -79,11 +80,11 @@ def odometry_fields(raw: bytes) -> tuple[int, int, str, str, float, float, float
         return None
     x, y, _, qx, qy, qz, qw = _POSE.unpack_from(raw, pose)
     vx, vy = _XY.unpack_from(raw, pose + _TWIST_OFFSET)
-    return sec, nanosec, frame_id, child_frame_id, x, y, qx, qy, qz, qw, vx, vy
+    return OdometryFields(sec, nanosec, frame_id, child_frame_id, x, y, qx, qy, qz, qw, vx, vy)
 
 
-def pose_stamped_fields(raw: bytes) -> tuple[int, int, str, float, float, float, float, float, float] | None:
-    """(sec, nanosec, frame_id, x, y, qx, qy, qz, qw) of a PoseStamped, or None."""
+def pose_stamped_fields(raw: bytes) -> PoseFields | None:
+    """The :class:`~cpt_predictor.track_messages.PoseFields` of a PoseStamped's CDR bytes, or None."""
     head = _header(raw)
     if head is None:
         return None
@@ -93,4 +94,4 @@ def pose_stamped_fields(raw: bytes) -> tuple[int, int, str, float, float, float,
     if end > len(raw) or end + _MAX_PADDING < len(raw):
         return None
     x, y, _, qx, qy, qz, qw = _POSE.unpack_from(raw, pose)
-    return sec, nanosec, frame_id, x, y, qx, qy, qz, qw
+    return PoseFields(sec, nanosec, frame_id, x, y, qx, qy, qz, qw)
