@@ -9,16 +9,19 @@ cpt_predictor:
     input_style: odometry                # or: pose (one topic per object)
     odometry_topic: /tracked_objects/odometry
     pose_topic_regex: ^/tracked_objects/(?:track_)?([A-Za-z0-9_]+)/pose$   # group 1: the object id
+    topic_discovery_period_s: 1.0        # how often to look for new per-object topics (style pose)
     input_reliability: best_effort       # sensor-data QoS; 'reliable' to match a reliable recorder
     input_depth: 1000
     frame_id: map
     history_s: 1.0
     dt_s: 0.1
-    max_target_dist_m: 40.0
-    max_interacting_dist_m: 60.0
+    max_target_dist_m: 40.0              # = PredictorConfig's default (the merging paths' 40 m)
+    max_interacting_dist_m: 60.0         # = PredictorConfig's default (the circulating paths' 60 m)
     stale_timeout_s: 1.0
     frame_quiet_ms: 10
-    time_jump_ms: 1000
+    time_jump_ms: 1000                   # stamps this far from the frames' time line are held (frame assembler)
+    jump_confirm_ms: 300                 # a loop or a seek of all objects moves the line after this long
+    max_stamp_ahead_ms: 1000             # stamps this far ahead of the node's clock (sim or wall) are rejected
     off_map_margin_m: 100.0
     publish_markers: true                # built only while someone (RViz) subscribes
     marker_lifetime_s: 0.5

@@ -47,8 +47,9 @@ silent).  The line moves only
   wall time with no observation of it on the line (a track that left the line, not a burst of
   noise), whose latest stamps lie within ``time_jump_ms`` of each other, outnumbers the objects that
   sent an observation on the line since the group's first held one.  Backwards that clears every
-  history (``time_jumped_back``), forwards it does not (the old samples age out); either way the group's held observations are released, in stamp
-  order, as if they had arrived on the new line: nothing of a real jump is lost.
+  history (``time_jumped_back``), forwards it does not (the old samples age out); either way the
+  held observations near the new line are released, in stamp order, as if they had arrived on it:
+  nothing of a real jump is lost.
 
 A flood of single observations with random stamps and ids (a fuzzer, a broken tracker) therefore
 never blinds the stream, and a looped bag or a forward seek costs ``jump_confirm_ms`` of latency
@@ -121,6 +122,9 @@ class _Run:
     #: Wall time (ns) of its first observation.
     since_ns: int
     states: deque[ObjectState] = field(default_factory=deque)
+    #: Per state, its place when released: (the object's newest held stamp when it came, arrival number),
+    #: so that a released stream keeps each object's own order of arrival (a stale copy stays stale).
+    order: deque[tuple[int, int]] = field(default_factory=deque)
 
     def continued_by(self, t_ms: int, jump_ms: int) -> bool:
         """Whether a stamp continues this run (later, and within ``jump_ms``)."""
@@ -141,6 +145,8 @@ class _Object:
     on_line_ns: int = -1
     #: Its runs of off-line observations (each in order, each within ``time_jump_ms`` of the one before).
     runs: list[_Run] = field(default_factory=list)
+    #: The newest stamp of its held observations.
+    held_high_ms: int = 0
 
 
 class FrameAssembler:
@@ -167,6 +173,7 @@ class FrameAssembler:
         #: Objects with at least two held observations (candidates of a jump together).
         self._tracks_off_line: set[str] = set()
         self._clock_high_ms: int | None = None
+        self._arrivals = 0
         self._next_sweep_ns = 0
 
     # -- the time line ---------------------------------------------------------------------
@@ -321,8 +328,12 @@ class FrameAssembler:
             obj.runs.append(run)
         elif len(run.states) >= cfg.max_held:
             run.states.popleft()
+            run.order.popleft()
             self.rejected[run.reason] += 1
+        obj.held_high_ms = max(obj.held_high_ms, state.t_ms)
+        self._arrivals += 1
         run.states.append(state)
+        run.order.append((obj.held_high_ms, self._arrivals))
         if len(run.states) < 2:
             return
         self._tracks_off_line.add(obj.object_id)
@@ -345,16 +356,17 @@ class FrameAssembler:
         """
         latest = self.latest_ms()
         jump = self.config.time_jump_ms
-        released: list[ObjectState] = []
+        keyed: list[tuple[tuple[int, int], ObjectState]] = []
         for obj in self.objects.values():
             for run in obj.runs:
                 if abs(run.states[-1].t_ms - to_ms) <= jump:
-                    released.extend(run.states)
+                    keyed.extend(zip(run.order, run.states, strict=True))
                 else:
                     self._count_dropped(run)
             obj.runs.clear()
+            obj.held_high_ms = 0
         self._tracks_off_line.clear()
-        released.sort(key=lambda st: st.t_ms)
+        released = [st for _, st in sorted(keyed, key=lambda ks: ks[0])]
         if latest is not None and to_ms < latest:
             self._clear(out, f"the tracked objects jumped back together ({n_group} of them, from {latest} ms "
                         f"to {to_ms} ms): clearing all histories", now_ns)
@@ -376,6 +388,7 @@ class FrameAssembler:
         for run in obj.runs:
             self._count_dropped(run)
         obj.runs.clear()
+        obj.held_high_ms = 0
         self._tracks_off_line.discard(obj.object_id)
 
     def _forget_silent(self, now_ns: int) -> None:

@@ -93,7 +93,6 @@ class Probe:
         self.diag: dict[str, str] = {}
         self.diag_count = 0
         self.diag_max: dict[str, float] = {}  # largest value of each numeric key so far
-        self.diag_stamp = 0.0  # header stamp (s) of the latest diagnostics (the node's clock: wall time)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, QoSProfile(depth=10))
         self.docs: list[dict[str, Any]] = []
 
@@ -107,7 +106,6 @@ class Probe:
                         self.diag_max[k] = max(self.diag_max.get(k, -math.inf), float(v))
                     except ValueError:
                         pass
-                self.diag_stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
     def subscribe_predictions(self) -> None:
         """Collect the node's documents (parsed) into :attr:`docs`."""
@@ -138,9 +136,12 @@ class Probe:
         return int(self.diag.get(key, 0))
 
     def fresh_diagnostics(self, timeout: float = 5.0) -> dict[str, str]:
-        """The first /diagnostics values published after this call (the node runs on wall time)."""
-        t = time.time()
-        self.spin_until(lambda: self.diag_stamp > t, timeout, "fresh diagnostics")
+        """/diagnostics values published after this call: the second to arrive after it.
+
+        (Not by header stamp: that is the node's clock, which is the replay's /clock with use_sim_time.)
+        """
+        n = self.diag_count
+        self.spin_until(lambda: self.diag_count >= n + 2, timeout, "fresh diagnostics")
         return dict(self.diag)
 
     def wait_process(self, proc: subprocess.Popen, timeout: float, name: str = "process") -> int:

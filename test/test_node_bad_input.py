@@ -393,3 +393,36 @@ def test_pose_style_a_topic_of_the_wrong_type_is_reported_and_the_others_predict
     finally:
         procs.kill_all()
         probe.close()
+
+
+def _set_atomically(probe, **values):
+    from rcl_interfaces.srv import SetParametersAtomically
+    from rclpy.parameter import Parameter
+
+    client = probe.node.create_client(SetParametersAtomically, f"{NODE}/set_parameters_atomically")
+    try:
+        assert client.wait_for_service(timeout_sec=10)
+        request = SetParametersAtomically.Request(
+            parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+        future = client.call_async(request)
+        probe.spin_until(future.done, 10, "the set_parameters_atomically answer")
+        return future.result().result
+    finally:
+        probe.node.destroy_client(client)
+
+
+def test_one_request_with_a_good_model_and_a_bad_range_changes_nothing(harness):
+    """The on-set callback only validates: a request that fails must not have swapped the model."""
+    from ros_tools_support import ROOT
+
+    model_before = harness.probe.fresh_diagnostics()["model_file"]
+    paper = str(ROOT / "config" / "cpt_params_paper.yaml")
+    result = _set_atomically(harness.probe, model_file=paper, max_target_dist_m=-5.0)
+    assert not result.successful
+    assert harness.probe.fresh_diagnostics()["model_file"] == model_before
+    result = _set_atomically(harness.probe, model_file=paper, max_target_dist_m=35.0)
+    assert result.successful, result.reason
+    assert harness.probe.fresh_diagnostics()["model_file"] == paper
+    result = _set_atomically(harness.probe, model_file=model_before, max_target_dist_m=40.0)
+    assert result.successful, result.reason
+    assert harness.probe.fresh_diagnostics()["model_file"] == model_before

@@ -18,7 +18,9 @@ Each bag style runs the pipeline once (module fixtures); the tests compare its d
 from __future__ import annotations
 
 import csv
+import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -30,6 +32,7 @@ from cpt_predictor.offline import replay_tracks
 from cpt_predictor.pair_model import PairWindows, predict_windows
 from cpt_predictor.prediction_document import FLOAT_FIELDS, parse_predictions_document
 from cpt_predictor.scene.scene import Scene
+from cpt_predictor.track_messages import ODOMETRY_TOPIC
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -85,8 +88,12 @@ def core_frame_by_frame(scene, tracks) -> dict[tuple[int, int, int], dict]:
     return out
 
 
-def _run_online(tmp_path, scenario, style: str) -> tuple[list[dict], dict[str, str]]:
-    """Bag the scenario in ``style``, play it into the node at RATE x; (echoed documents, final diagnostics)."""
+def _run_online(tmp_path, scenario, style: str, hostile_rate: float = 0.0) -> tuple[list[dict], dict[str, str]]:
+    """Bag the scenario in ``style``, play it into the node at RATE x; (echoed documents, final diagnostics).
+
+    ``hostile_rate`` > 0: meanwhile ``test/hostile_odometry.py`` floods the odometry topic with that many
+    bad messages a second, and the node runs on the replay's ``/clock`` (``use_sim_time``).
+    """
     d = scenario["dir"]
     bag = tmp_path / f"bag_{style}"
     probe, env = claim_domain()
@@ -96,11 +103,18 @@ def _run_online(tmp_path, scenario, style: str) -> tuple[list[dict], dict[str, s
         n_frames = len(scenario["frames"])
         # frame_quiet_ms large: at RATE x a later stamp (or the last frame's full set of objects)
         # completes every frame, so a busy machine cannot make the node cut a frame short
+        extra = {"use_sim_time": True} if hostile_rate else {}
         procs.start("node", node_argv(d / "map.osm", input_style=style, input_reliability="reliable",
-                                      frame_quiet_ms=300, diagnostics_period_s=0.2, topic_discovery_period_s=0.2))
+                                      frame_quiet_ms=300, diagnostics_period_s=0.2, topic_discovery_period_s=0.2,
+                                      **extra))
         procs.start("echo", [*CLI_EXE, "echo", "--json", "--count", str(n_frames), "--timeout", "90"])
         probe.spin_until(lambda: probe.diag_int("predictions_subscribers") >= 1, 30,
                          "the node up and echo subscribed to its predictions", lambda: procs.alive("node"))
+        if hostile_rate:  # it waits for the replay's /clock
+            x, y = scenario["scene"].zones[0].point
+            ids = sorted({str(i) for i in scenario["tracks"].track_id.tolist()})[:20]
+            procs.start("hostile", [sys.executable, str(Path(__file__).with_name("hostile_odometry.py")),
+                                    ODOMETRY_TOPIC, str(hostile_rate), "7", str(float(x)), str(float(y)), *ids])
         replay = procs.start("replay", [*CLI_EXE, "replay", str(bag), "--rate", str(RATE), "--wait-subscribers", "20"])
         assert probe.wait_process(replay, 60, "replay") == 0, procs.output("replay")[1]
         assert probe.wait_process(procs.procs["echo"], 30, "echo") == 0, procs.output("echo")[1]
@@ -144,7 +158,7 @@ def _assert_same(online: dict, offline: dict, fields, tol: float) -> None:
             assert err <= tol * max(1.0, abs(a)), f"{f} of pair {key}: offline {a!r}, online {b!r}"
 
 
-def _assert_frames_and_pairs(docs, diag, scenario) -> dict:
+def _assert_frames_and_pairs(docs, diag, scenario, rejections: bool = False) -> dict:
     stamps = [round(doc["stamp"] * 1000) for doc in docs]
     assert stamps == scenario["frames"], "one document per timestamp of the track file, in order"
     assert {doc["frame_id"] for doc in docs} == {"map"}
@@ -152,8 +166,9 @@ def _assert_frames_and_pairs(docs, diag, scenario) -> dict:
     offline = scenario["offline"]
     only_off, only_on = sorted(set(offline) - set(online)), sorted(set(online) - set(offline))
     assert not only_off and not only_on, f"only offline: {only_off[:10]}; only online: {only_on[:10]}"
-    assert int(diag["frames_processed"]) == len(scenario["frames"])
-    assert not [k for k in diag if k.startswith("rejected.")], diag
+    if not rejections:
+        assert int(diag["frames_processed"]) == len(scenario["frames"])
+        assert not [k for k in diag if k.startswith("rejected.")], diag
     return online
 
 
@@ -203,3 +218,24 @@ def test_pose_replay_has_the_numbers_of_the_core_fed_positions_only(pose_run, sc
     nan = np.full(len(tracks), np.nan)
     ref = core_frame_by_frame(scenario["scene"], replace(tracks, vx=nan, vy=nan))
     _assert_same(_online_pairs(pose_run[0]), ref, FLOAT_FIELDS, TOL)
+
+
+#: Bad messages a second of the clock-fuzzing case (the fault table's; about the issue's 900).
+HOSTILE_RATE = 900
+
+
+@pytest.fixture(scope="module")
+def hostile_run(tmp_path_factory, scenario):
+    return _run_online(tmp_path_factory.mktemp("hostile"), scenario, "odometry", hostile_rate=HOSTILE_RATE)
+
+
+def test_a_flood_of_hostile_clocks_leaves_every_prediction_of_the_replay_equal_to_predict(hostile_run, scenario):
+    """Odd stamps (far ahead of /clock, far behind it, zero), bad values, odd ids and byte blobs at ~900 Hz
+    on the same topic as the replay: every frame and pair of ``predict``, the same numbers, no reset."""
+    docs, diag = hostile_run
+    online = _assert_frames_and_pairs(docs, diag, scenario, rejections=True)
+    _assert_same(online, scenario["offline"], FLOAT_FIELDS, TOL)
+    rejected = {k.removeprefix("rejected."): int(v) for k, v in diag.items() if k.startswith("rejected.")}
+    assert int(diag["history_resets"]) == 0 and "time_jumped_back" not in rejected, rejected
+    assert rejected.get("stamp_ahead_of_clock", 0) > 100 and rejected.get("malformed_message", 0) > 100, rejected
+    assert sum(rejected.values()) > 5 * HOSTILE_RATE, rejected  # the flood did arrive (over ~15 s of replay)

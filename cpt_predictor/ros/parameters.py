@@ -1,0 +1,88 @@
+"""The node's parameters: one declaration table (name, default, range, description, settable at run time).
+
+Defaults come from the core's configuration classes (:class:`~cpt_predictor.predictor.PredictorConfig`,
+:class:`~cpt_predictor.frame_assembler.AssemblerConfig`), so the node, ``predict`` and
+``config/params.yaml`` (checked by ``test/test_node_parameters.py``) cannot drift apart.  Ranges go
+into the descriptors, where rclpy enforces them on every set (at start and at run time).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from cpt_predictor.frame_assembler import AssemblerConfig
+from cpt_predictor.predictor import PredictorConfig
+from cpt_predictor.track_messages import MAP_FRAME, ODOMETRY_TOPIC
+
+#: Per-object topics; group 1 is the object id (``/tracked_objects/track_12/pose`` -> ``12``, the
+#: naming of :func:`cpt_predictor.track_messages.pose_topic`; ``/tracked_objects/car7/pose`` -> ``car7``).
+DEFAULT_POSE_REGEX = r"^/tracked_objects/(?:track_)?([A-Za-z0-9_]+)/pose$"
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One node parameter."""
+
+    name: str
+    default: str | float | int | bool
+    description: str
+    #: Settable at run time (else read-only after start).
+    dynamic: bool = False
+    #: Inclusive (low, high) for numbers, enforced by rclpy.
+    range: tuple[float, float] | None = None
+    #: Allowed values of a string.
+    choices: tuple[str, ...] = ()
+
+
+_P, _A = PredictorConfig(), AssemblerConfig()
+
+PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("map_file", "", "Lanelet2 map (.osm); conflict zones from its RightOfWay rules"),
+    ParameterSpec("paths_file", "", "optional reference-path YAML instead of the map's rules"),
+    ParameterSpec("model_file", "", "CPT parameter file (empty: the shipped config/cpt_params.yaml); settable at "
+                  "run time: a file that does not load is rejected and the old model kept", dynamic=True),
+    ParameterSpec("input_style", "odometry", "'odometry' (one topic) or 'pose' (one topic per object)",
+                  choices=("odometry", "pose")),
+    ParameterSpec("odometry_topic", ODOMETRY_TOPIC, "nav_msgs/Odometry input topic (style odometry)"),
+    ParameterSpec("pose_topic_regex", DEFAULT_POSE_REGEX,
+                  "per-object topics (input_style pose); group 1 is the object id"),
+    ParameterSpec("topic_discovery_period_s", 1.0, "how often to look for new per-object topics", range=(0.01, 60.0)),
+    ParameterSpec("input_reliability", "best_effort", "input QoS reliability: best_effort (sensor data) or reliable",
+                  choices=("best_effort", "reliable")),
+    ParameterSpec("input_depth", 1000, "input QoS history depth (messages)", range=(1, 100_000)),
+    ParameterSpec("frame_id", MAP_FRAME, "frame of the input poses; other frames are rejected"),
+    ParameterSpec("history_s", _P.window * _P.dt_ms / 1000.0, "trailing window of the model (s)",
+                  range=(0.2, 10.0)),
+    ParameterSpec("dt_s", _P.dt_ms / 1000.0, "sample period of the window (s)", range=(0.01, 1.0)),
+    ParameterSpec("max_target_dist_m", _P.max_target_dist_m,
+                  "targets are active at most this far before the conflict point", dynamic=True, range=(1.0, 500.0)),
+    ParameterSpec("max_interacting_dist_m", _P.max_interacting_dist_m,
+                  "interacting vehicles: at most this far before it", dynamic=True, range=(1.0, 500.0)),
+    ParameterSpec("stale_timeout_s", _P.stale_ms / 1000.0, "objects not seen for this long are forgotten",
+                  range=(0.1, 60.0)),
+    ParameterSpec("frame_quiet_ms", _A.frame_quiet_ms, "process a frame when no message for it came for this long",
+                  range=(1, 10_000)),
+    ParameterSpec("time_jump_ms", _A.time_jump_ms, "stamps this far from the frames' time line are off it (held "
+                  "for their object; see the frame assembler)", range=(100, 3_600_000)),
+    ParameterSpec("jump_confirm_ms", _A.jump_confirm_ms, "objects off the line this long (wall) without a message "
+                  "on it may move the line (a loop or a seek)", range=(0, 60_000)),
+    ParameterSpec("max_stamp_ahead_ms", _A.max_stamp_ahead_ms, "stamps this far ahead of the node's clock (sim or "
+                  "wall) are rejected", range=(0, 3_600_000)),
+    ParameterSpec("off_map_margin_m", 100.0, "positions farther than this outside the bounding box of the map's "
+                  "reference paths are rejected (off the map)", range=(0.0, 100_000.0)),
+    ParameterSpec("publish_markers", True, "publish ~/markers for RViz (built only while someone subscribes)",
+                  dynamic=True),
+    ParameterSpec("marker_lifetime_s", 0.5, "lifetime of the pair markers", dynamic=True, range=(0.0, 60.0)),
+    ParameterSpec("diagnostics_period_s", 1.0, "period of /diagnostics", range=(0.01, 60.0)),
+)
+
+#: The table by name.
+BY_NAME: dict[str, ParameterSpec] = {p.name: p for p in PARAMETERS}
+
+
+def choice_problem(name: str, value: object) -> str | None:
+    """Why ``value`` is not allowed for string parameter ``name`` (rclpy has no enum ranges), or None."""
+    spec = BY_NAME.get(name)
+    if spec is not None and spec.choices and value not in spec.choices:
+        return f"{name} must be one of {', '.join(spec.choices)}, got {value!r}"
+    return None

@@ -1,0 +1,46 @@
+"""The node's parameter table: one source for the node, ``predict`` and config/params.yaml (no ROS needed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from cpt_predictor.frame_assembler import AssemblerConfig
+from cpt_predictor.predictor import PredictorConfig
+from cpt_predictor.ros.parameters import BY_NAME, PARAMETERS, choice_problem
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_config_params_yaml_sets_exactly_the_table_with_its_defaults():
+    doc = yaml.safe_load((ROOT / "config" / "params.yaml").read_text())
+    params = doc["cpt_predictor"]["ros__parameters"]
+    params.pop("use_sim_time")  # rclpy's own
+    assert set(params) - set(BY_NAME) == set(), "params.yaml sets parameters the node does not declare"
+    assert set(BY_NAME) - set(params) <= {"paths_file"}, "params.yaml should show every parameter"
+    for name, value in params.items():
+        if name != "map_file":  # the example points at the INTERACTION map
+            default = BY_NAME[name].default
+            assert value == default, f"{name}: params.yaml {value!r}, node default {default!r}"
+
+
+def test_defaults_come_from_the_core_configs():
+    p, a = PredictorConfig(), AssemblerConfig()
+    assert BY_NAME["max_target_dist_m"].default == p.max_target_dist_m
+    assert BY_NAME["max_interacting_dist_m"].default == p.max_interacting_dist_m
+    assert BY_NAME["history_s"].default * 1000 == p.window * p.dt_ms
+    assert BY_NAME["time_jump_ms"].default == a.time_jump_ms and BY_NAME["frame_quiet_ms"].default == a.frame_quiet_ms
+
+
+@pytest.mark.parametrize("spec", PARAMETERS, ids=lambda s: s.name)
+def test_every_default_is_in_its_own_range_and_choices(spec):
+    if spec.range is not None:
+        assert spec.range[0] <= spec.default <= spec.range[1]
+    assert choice_problem(spec.name, spec.default) is None
+    assert spec.description
+
+
+def test_a_string_outside_its_choices_is_named():
+    assert "input_style must be one of odometry, pose" in choice_problem("input_style", "lidar")
