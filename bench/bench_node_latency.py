@@ -63,8 +63,10 @@ _STAMP = re.compile(rb'"stamp":([0-9.eE+-]+)')
 
 def object_frames(scene, n_objects: int, frames: int, per_path: int = PER_PATH, seed: int = 0) -> list[list[tuple]]:
     """Per frame: (id, x, y, psi, vx, vy) of every object (see the module docstring)."""
+    from cpt_predictor.scene.conflicts import ROLES
+
     rng = np.random.default_rng(seed)
-    paths = [z.path(role) for z in scene.zones for role in ("merging", "circulating")]
+    paths = [z.path(role) for z in scene.zones for role in ROLES]
     on_path = [0] * len(paths)
     for k in range(min(n_objects, per_path * len(paths))):
         on_path[k % len(paths)] += 1

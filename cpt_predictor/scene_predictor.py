@@ -20,15 +20,8 @@ from cpt_predictor.data.cases import CaseParams
 from cpt_predictor.data.tracks import TrackTable
 from cpt_predictor.predictor import Predictor, PredictorConfig, ZonePaths
 from cpt_predictor.scene.assignment import AssignmentParams, _conditions
-from cpt_predictor.scene.conflicts import ConflictZone
+from cpt_predictor.scene.conflicts import ROLES, ConflictZone, path_key
 from cpt_predictor.scene.reference_path import ReferencePath, feet_on_adjacent_segments, wrap_angle
-
-ROLES = ("merging", "circulating")
-
-
-def path_key(zone: ConflictZone, role: str) -> str:
-    """The predictor's key of a zone's path, e.g. ``rule_50001/merging``."""
-    return f"{zone.id}/{role}"
 
 
 class BatchPathTracker:
@@ -165,8 +158,8 @@ def zone_paths(zones: Sequence[ConflictZone]) -> list[ZonePaths]:
     return [
         ZonePaths(
             zone_id=z.id,
-            merging_key=path_key(z, "merging"),
-            circulating_key=path_key(z, "circulating"),
+            merging_key=path_key(z.id, "merging"),
+            circulating_key=path_key(z.id, "circulating"),
             stop_line_s=float("nan") if z.stop_line_s is None else float(z.stop_line_s),
         )
         for z in zones
@@ -192,7 +185,7 @@ def predictor_for_zones(
     if not zones:
         raise ValueError("the scene has no conflict zones: nothing to predict")
     trackers = {
-        path_key(z, role): BatchPathTracker(z.path(role), assignment_for(role, assignment))
+        path_key(z.id, role): BatchPathTracker(z.path(role), assignment_for(role, assignment))
         for z in zones
         for role in ROLES
     }
@@ -221,7 +214,7 @@ def track_assignments(
     seg_start = np.maximum.accumulate(np.where(np.r_[True, np.diff(tracks.track_id[order]) != 0], k, 0))
     for z in zones:
         for role in ROLES:
-            key = path_key(z, role)
+            key = path_key(z.id, role)
             enter, stay, s, _ = _conditions(z.path(role), xy, psi, assignment_for(role, assignment))
             stay = stay | enter
             last_enter = np.maximum.accumulate(np.where(enter, k, -1))

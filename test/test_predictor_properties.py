@@ -21,6 +21,7 @@ from cpt_predictor.model_file import default_model_path, load_model
 from cpt_predictor.pair_model import predict_windows
 from cpt_predictor.predictor import ObjectState, Predictor
 from cpt_predictor.scene.assignment import AssignmentParams
+from cpt_predictor.scene.conflicts import ROLES
 from cpt_predictor.scene.scene import Scene
 from cpt_predictor.scene_predictor import BatchPathTracker, predictor_for_zones
 
@@ -44,7 +45,7 @@ any_float = st.floats(allow_nan=True, allow_infinity=True, width=64)
 #: Mostly plausible values (so pairs form), sometimes anything.
 coord = st.one_of(st.floats(-70, 70), any_float)
 #: (role, s, v) on one of the zone paths: objects that really pair up.
-on_path = st.tuples(st.integers(0, 3), st.sampled_from(["merging", "circulating"]), st.floats(-55, 10),
+on_path = st.tuples(st.integers(0, 3), st.sampled_from(ROLES), st.floats(-55, 10),
                     st.floats(0, 15))
 obj = st.tuples(st.integers(0, 7), st.one_of(on_path, st.tuples(coord, coord, any_float, any_float)))
 #: Stamp steps (ms): mostly 100, sometimes duplicates, backward jumps, forward jumps.

@@ -41,6 +41,7 @@ from cpt_predictor.data.cases import (
 )
 from cpt_predictor.data.frames import DT_MS
 from cpt_predictor.data.tracks import TrackTable
+from cpt_predictor.scene.conflicts import ROLES
 
 #: Future samples of a segment (N); 3 s at 10 Hz.
 HORIZON = 30
@@ -182,7 +183,7 @@ def decision_free_segments(
     stride: int | None = None,
     margin_s: float = MARGIN_S,
     leader_dist_m: float = LEADER_DIST_M,
-    roles: Sequence[str] = ("merging", "circulating"),
+    roles: Sequence[str] = ROLES,
     params: CaseParams | None = None,
     path_tracks_by_zone: dict | None = None,
 ) -> list[Segment]:
@@ -194,7 +195,7 @@ def decision_free_segments(
     cases are extracted from the same file.
     """
     params = params or CaseParams()
-    bad = [r for r in roles if r not in ("merging", "circulating")]
+    bad = [r for r in roles if r not in ROLES]
     if bad:
         raise ValueError(f"roles must be 'merging' and/or 'circulating', got {bad}")
     out: list[Segment] = []

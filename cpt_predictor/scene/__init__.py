@@ -22,10 +22,11 @@ from cpt_predictor.scene.conflicts import (
     conflict_point,
     conflicts_from_map,
     conflicts_from_yaml,
+    path_key,
 )
 from cpt_predictor.scene.map_loading import MapError, load_lanelet_map
 from cpt_predictor.scene.reference_path import ReferencePath, ReferencePathError
-from cpt_predictor.scene.scene import Membership, Scene, SceneTracker, path_key
+from cpt_predictor.scene.scene import Membership, Scene, SceneTracker
 
 __all__ = [
     "ROLES",

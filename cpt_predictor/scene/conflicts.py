@@ -27,7 +27,13 @@ from numpy.typing import ArrayLike, NDArray
 from cpt_predictor.scene.reference_path import ReferencePath
 
 Role = Literal["merging", "circulating"]
+#: The two paths of a zone, in the order the scene lists them.
 ROLES: tuple[Role, Role] = ("merging", "circulating")
+
+
+def path_key(zone_id: str, role: Role) -> str:
+    """Key (and name) of a zone's path: ``"<zone id>/<role>"``, e.g. ``rule_50001/merging``."""
+    return f"{zone_id}/{role}"
 
 #: Distance (m) under which two centerlines count as merged (:func:`conflict_point`).
 DEFAULT_MERGE_TOLERANCE = 0.1
@@ -322,8 +328,8 @@ def zone_from_polylines(
     smoothed (:func:`~cpt_predictor.scene.polylines.smoothed_for_projection`, up to a radius of
     curvature of ``min_radius``) and their origins are the projections of that point onto them.
     """
-    m = ReferencePath(merging_xy, name=f"{zone_id}/merging", lanelet_ids=merging_lanelets)
-    c = ReferencePath(circulating_xy, name=f"{zone_id}/circulating", lanelet_ids=circulating_lanelets)
+    m = ReferencePath(merging_xy, name=path_key(zone_id, "merging"), lanelet_ids=merging_lanelets)
+    c = ReferencePath(circulating_xy, name=path_key(zone_id, "circulating"), lanelet_ids=circulating_lanelets)
     if smoothing > 0:
         from cpt_predictor.scene.polylines import smoothed_for_projection
 

@@ -27,6 +27,7 @@ from cpt_predictor.scene.conflicts import (
     ConflictZone,
     _warn,
     first_conflict,
+    path_key,
     stop_line_position,
 )
 from cpt_predictor.scene.polylines import cut_polyline, extended_straight, smoothed_for_projection
@@ -403,8 +404,8 @@ def _pair_zone(topo: LaneletTopology, zid: str, rule_id: int, y, r, stop_xy, *, 
     if cut > 0:
         xy_b, s_b = cut_polyline(xy_b, cut, np.inf), s_b - cut
         ids_b = _lanelets_within(lb, s_b_chain - s_b, s_b_chain + after)
-    merging = ReferencePath(xy_a, s_origin=s_a, name=f"{zid}/merging", lanelet_ids=ids_a)
-    circulating = ReferencePath(xy_b, s_origin=s_b, name=f"{zid}/circulating", lanelet_ids=ids_b)
+    merging = ReferencePath(xy_a, s_origin=s_a, name=path_key(zid, "merging"), lanelet_ids=ids_a)
+    circulating = ReferencePath(xy_b, s_origin=s_b, name=path_key(zid, "circulating"), lanelet_ids=ids_b)
     stop_line_s = None
     if stop_xy is not None and len(stop_xy) >= 1:
         s_stop = stop_line_position(merging, stop_xy)

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from cpt_predictor.scene.conflicts import ROLES
 from cpt_predictor.scene.lanelet_paths import LaneletTopology, _chain
 from cpt_predictor.scene.reference_path import wrap_angle
 
@@ -186,7 +187,7 @@ def check_map(lanelet_map, zones=None, source: str = "", params=None, lead_in: f
         if len(t) < 2:
             continue
         for z in zones:
-            for role in ("merging", "circulating"):
+            for role in ROLES:
                 path = z.path(role)
                 # cheap reject: the route never comes near the path
                 lo, hi = path.xy.min(axis=0) - 10.0, path.xy.max(axis=0) + 10.0
@@ -202,7 +203,7 @@ def check_map(lanelet_map, zones=None, source: str = "", params=None, lead_in: f
             if not rep.hits_of(k, "merging"):
                 p.append(f"ring entry lanelet {e}: route {k} {routes[k]} approaches no zone as target")
                 break
-    before_cp = {z.id: {role: _lanelets_before_cp(topo, z.path(role)) for role in ("merging", "circulating")}
+    before_cp = {z.id: {role: _lanelets_before_cp(topo, z.path(role)) for role in ROLES}
                  for z in zones}
     by_id = {z.id: z for z in zones}
     for h in hits:
@@ -216,7 +217,7 @@ def check_map(lanelet_map, zones=None, source: str = "", params=None, lead_in: f
                      f"{'target' if h.role == 'merging' else 'interacting vehicle'} from s = {h.s_start:.1f} but "
                      f"drives none of the lanelets of its {h.role} path before the conflict point")
     for z in zones:
-        for role in ("merging", "circulating"):
+        for role in ROLES:
             for k in expected_routes(topo, z, role, routes, lead_in):
                 if not any(h.route == k and h.zone_id == z.id and h.role == role for h in hits):
                     p.append(f"route {k} {routes[k]} drives zone {z.id}'s {role} lanelets through the conflict point "
@@ -309,7 +310,7 @@ def format_report(rep: MapReport) -> str:
                      f"(map {rep.map_before[z.id]:.1f} m before) lanelets {list(z.merging.lanelet_ids)}; "
                      f"circulating [-{cov['circulating_before']:.0f}, {cov['circulating_after']:.0f}] "
                      f"lanelets {list(z.circulating.lanelet_ids)}")
-        for role in ("merging", "circulating"):
+        for role in ROLES:
             hs = [h for h in rep.hits if h.zone_id == z.id and h.role == role]
             starts = sorted({round(h.s_start) for h in hs})
             lines.append(f"    {role}: {len({h.route for h in hs})} routes, approach starts at s = {starts}")

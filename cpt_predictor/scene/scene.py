@@ -28,13 +28,9 @@ from cpt_predictor.scene.conflicts import (
     Role,
     conflicts_from_map,
     conflicts_from_yaml,
+    path_key,
 )
 from cpt_predictor.scene.reference_path import ReferencePath
-
-
-def path_key(zone_id: str, role: Role) -> str:
-    """Key of a zone's path: ``"<zone id>/<role>"``."""
-    return f"{zone_id}/{role}"
 
 
 @dataclass(frozen=True)
