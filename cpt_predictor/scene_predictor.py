@@ -19,7 +19,7 @@ import numpy as np
 from cpt_predictor.data.cases import CaseParams
 from cpt_predictor.data.tracks import TrackTable
 from cpt_predictor.predictor import Predictor, PredictorConfig, ZonePaths
-from cpt_predictor.scene.assignment import AssignmentParams, _conditions
+from cpt_predictor.scene.assignment import AssignmentParams, assignment_conditions
 from cpt_predictor.scene.conflicts import ROLES, ConflictZone, path_key
 from cpt_predictor.scene.reference_path import ReferencePath, feet_on_adjacent_segments, wrap_angle
 
@@ -37,7 +37,7 @@ class BatchPathTracker:
 
     def update(self, ids: list[str], xy: np.ndarray, heading: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(on, s) for the next sample of each object."""
-        enter, stay, s, _ = _conditions(self.path, xy, heading, self.params)
+        enter, stay, s, _ = assignment_conditions(self.path, xy, heading, self.params)
         was = np.fromiter((self.on.get(i, False) for i in ids), dtype=bool, count=len(ids))
         on = enter | (was & stay)
         for i, o in zip(ids, on, strict=True):
@@ -59,7 +59,7 @@ class PathGroup:
     The nearest-vertex search stays one KD-tree query per path (on the points inside the path's
     bounding box); the projection onto the two segments next to that vertex, the tolerance tests
     and the hysteresis run once for all (path, point) pairs, with the same operations per element
-    as :meth:`ReferencePath.project` and :func:`~cpt_predictor.scene.assignment._conditions`, so the
+    as :meth:`ReferencePath.project` and :func:`~cpt_predictor.scene.assignment.assignment_conditions`, so the
     results are bit-identical.  The trackers keep their own state (``forget``/``reset`` unchanged).
     """
 
@@ -215,7 +215,7 @@ def track_assignments(
     for z in zones:
         for role in ROLES:
             key = path_key(z.id, role)
-            enter, stay, s, _ = _conditions(z.path(role), xy, psi, assignment_for(role, assignment))
+            enter, stay, s, _ = assignment_conditions(z.path(role), xy, psi, assignment_for(role, assignment))
             stay = stay | enter
             last_enter = np.maximum.accumulate(np.where(enter, k, -1))
             last_drop = np.maximum.accumulate(np.where(~stay, k, -1))

@@ -1,5 +1,6 @@
 """Lint as a test (ROS packages run flake8 as a test; this project uses ruff)."""
 
+import ast
 import shutil
 import subprocess
 import sys
@@ -13,3 +14,19 @@ def test_ruff_clean():
     assert ruff, "ruff is not installed (scripts/bootstrap.sh installs it)"
     result = subprocess.run([ruff, "check", "--no-cache", str(ROOT)], capture_output=True, text=True, cwd=ROOT)
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_no_module_imports_another_modules_private_names():
+    """A name with a leading underscore is its module's own: the package imports only public names."""
+    found = []
+    for path in sorted((ROOT / "cpt_predictor").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.Import):
+                names = [part for a in node.names for part in a.name.split(".")]
+            else:
+                continue
+            found += [f"{path.relative_to(ROOT)}:{node.lineno}: {n}" for n in names
+                      if n.startswith("_") and not n.startswith("__")]
+    assert not found, "\n".join(found)

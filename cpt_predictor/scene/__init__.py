@@ -6,13 +6,20 @@ Public API (see the submodules):
 * :class:`~cpt_predictor.scene.reference_path.ReferencePath` (Frenet ``frenet``, ``point_at``, ``heading_at``);
 * :class:`~cpt_predictor.scene.conflicts.ConflictZone`, ``conflicts_from_map``, ``conflicts_from_yaml``,
   ``conflict_point``;
-* ``path_membership``, ``assign_along_track``, :class:`~cpt_predictor.scene.assignment.PathTracker`;
+* ``path_membership``, ``assign_along_track``, :class:`~cpt_predictor.scene.assignment.PathTracker`,
+  ``assignment_conditions`` (what they and the batch trackers share);
 * :class:`~cpt_predictor.scene.scene.Scene`, :class:`~cpt_predictor.scene.scene.SceneTracker`.
 """
 
 from __future__ import annotations
 
-from cpt_predictor.scene.assignment import AssignmentParams, PathTracker, assign_along_track, path_membership
+from cpt_predictor.scene.assignment import (
+    AssignmentParams,
+    PathTracker,
+    assign_along_track,
+    assignment_conditions,
+    path_membership,
+)
 from cpt_predictor.scene.conflicts import (
     ROLES,
     ConflictError,
@@ -43,6 +50,7 @@ __all__ = [
     "SceneTracker",
     "SceneWarning",
     "assign_along_track",
+    "assignment_conditions",
     "conflict_point",
     "conflicts_from_map",
     "conflicts_from_yaml",

@@ -13,6 +13,9 @@ Three interfaces with identical results for the same samples:
 * :func:`assign_along_track`: one track's time series, with hysteresis (:func:`assign_along_tracks`:
   many tracks in one call);
 * :class:`PathTracker`: online, one sample at a time (the ROS node), with hysteresis.
+
+All three (and the batch trackers of :mod:`cpt_predictor.scene_predictor`) judge a sample with
+:func:`assignment_conditions` and differ only in how they run the Schmitt trigger over time.
 """
 
 from __future__ import annotations
@@ -79,10 +82,18 @@ def _params(params: AssignmentParams | None, overrides: dict) -> AssignmentParam
     return params
 
 
-def _conditions(
+def assignment_conditions(
     path: ReferencePath, xy: ArrayLike, heading: ArrayLike, p: AssignmentParams
 ) -> tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64]]:
-    """(enter, stay, s, d): samples within the entry / exit tolerances, and their Frenet coordinates."""
+    """``(enter, stay, s, d)`` per sample: the two inputs of the hysteresis, and the Frenet coordinates.
+
+    ``enter``: within the entry tolerances (``lateral_tol``, ``heading_tol``); ``stay``: within the
+    exit tolerances (``lateral_tol_exit``, ``heading_tol_exit``); both also require ``s`` within
+    ``end_margin`` of the path's ends.  ``s``, ``d`` as :meth:`ReferencePath.project` with
+    ``max_distance = p.search_radius`` (NaN farther away, and then off).  Stateless and vectorized
+    over samples (``xy`` (..., 2), ``heading`` (...)); every assignment interface here, and the batch
+    trackers of :mod:`cpt_predictor.scene_predictor`, apply their Schmitt trigger to these.
+    """
     s, d, path_heading = path.project(xy, max_distance=p.search_radius)
     h = np.asarray(heading, dtype=float)
     dh = np.abs(wrap_angle(h - path_heading))
@@ -112,7 +123,7 @@ def path_membership(
     """
     p = AssignmentParams(lateral_tol=lateral_tol, heading_tol=heading_tol, end_margin=end_margin,
                          search_radius=max(search_radius, lateral_tol * HYSTERESIS_FACTOR))
-    enter, _, s, d = _conditions(path, xy, heading, p)
+    enter, _, s, d = assignment_conditions(path, xy, heading, p)
     return enter, s, d
 
 
@@ -152,7 +163,7 @@ def assign_along_track(
     h = np.asarray(heading, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 2 or h.shape != (pts.shape[0],):
         raise ValueError(f"assign_along_track: need xy (n, 2) and heading (n,), got {pts.shape} and {h.shape}")
-    enter, stay, s, d = _conditions(path, pts, h, p)
+    enter, stay, s, d = assignment_conditions(path, pts, h, p)
     return hysteresis(enter, stay), s, d
 
 
@@ -179,7 +190,7 @@ def assign_along_tracks(
     n = len(pts)
     if len(first) and (first.min() < 0 or first.max() >= max(n, 1) or np.any(np.diff(first) <= 0)):
         raise ValueError("assign_along_tracks: starts must be increasing indices into the samples")
-    enter, stay, s, d = _conditions(path, pts, h, p)
+    enter, stay, s, d = assignment_conditions(path, pts, h, p)
     k2 = 2 * np.arange(n)
     drop = np.where(stay | enter, -1, k2)
     drop[first] = np.maximum(drop[first], 2 * first - 1)  # each track starts off the path
@@ -205,8 +216,8 @@ class PathTracker:
 
     def update(self, x: float, y: float, heading: float) -> tuple[bool, float, float]:
         """``(on, s, d)`` for the next sample."""
-        enter, stay, s, d = _conditions(self.path, np.array([[x, y]], dtype=float), np.array([heading], float),
-                                        self.params)
+        enter, stay, s, d = assignment_conditions(self.path, np.array([[x, y]], dtype=float),
+                                                  np.array([heading], float), self.params)
         self.on = bool(enter[0] or (self.on and stay[0]))
         return self.on, float(s[0]), float(d[0])
 

@@ -15,7 +15,6 @@ path where the two paths cross or touch; paths that never touch but run together
 from __future__ import annotations
 
 import os
-import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -552,7 +551,3 @@ def conflicts_from_map(
         smoothing=smoothing,
         min_radius=min_radius,
     )
-
-
-def _warn(message: str) -> None:
-    warnings.warn(message, SceneWarning, stacklevel=3)

@@ -15,6 +15,7 @@ Where a lanelet has several predecessors or successors the chains are chosen by 
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterable, Sequence
 
 import lanelet2
@@ -25,7 +26,7 @@ from numpy.typing import NDArray
 
 from cpt_predictor.scene.conflicts import (
     ConflictZone,
-    _warn,
+    SceneWarning,
     first_conflict,
     path_key,
     stop_line_position,
@@ -44,6 +45,11 @@ CHAIN_GAP_TOLERANCE = 0.5
 
 class LaneletPathError(ValueError):
     """A lanelet sequence does not form a path (unknown id, gap between centerlines, ...)."""
+
+
+def _warn(message: str) -> None:
+    """A :class:`SceneWarning` attributed to the caller of the function that calls this."""
+    warnings.warn(message, SceneWarning, stacklevel=3)
 
 
 def centerline_xy(lanelet) -> NDArray[np.float64]:  # noqa: ANN001

@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cpt_predictor.scene.conflicts import ROLES
-from cpt_predictor.scene.lanelet_paths import LaneletTopology, _chain
+from cpt_predictor.scene.lanelet_paths import LaneletTopology, chain_xy
 from cpt_predictor.scene.reference_path import wrap_angle
 
 #: Speed (m/s) and sample period (ms) of the synthetic vehicles.
@@ -135,7 +135,7 @@ def route_xy(topo: LaneletTopology, route: tuple[int, ...], lead_in: float = 0.0
     the chord of the first lanelet's centerline (vehicles recorded before the map's lanelets begin).
     """
     layer = topo.lanelet_map.laneletLayer
-    xy = _chain([layer.get(i) for i in route], gap_tolerance=math.inf)[0]
+    xy = chain_xy([layer.get(i) for i in route], gap_tolerance=math.inf)
     if lead_in > 0:
         c = topo._xy[route[0]]
         u = c[-1] - c[0]
