@@ -18,7 +18,7 @@ import os
 from collections import Counter
 from collections.abc import Iterator, Sequence
 from concurrent.futures import Executor, Future
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -134,7 +134,7 @@ def replay_tracks(
         if windows is not None:
             keys.extend(frame_keys)
             parts.append(windows)
-    return keys, (_joined(parts) if parts else None), n_frames, predictor.rejected
+    return keys, (PairWindows.concat(parts) if parts else None), n_frames, predictor.rejected
 
 
 def predict_tracks(
@@ -190,29 +190,22 @@ def predict_tracks(
             rejected["utility_failed"] += int((~ok).sum())
             keep = np.flatnonzero(ok)
             keys = [keys[i] for i in keep]
-            prediction = PairPrediction(**{f.name: getattr(prediction, f.name)[keep] for f in fields(prediction)})
+            prediction = prediction.subset(keep)
     return PredictionTable(file=file, keys=keys, prediction=prediction, frames=n_frames, rejected=rejected)
-
-
-def _joined(parts: Sequence[PairWindows]) -> PairWindows:
-    """The windows of several batches, in order."""
-    return PairWindows(**{f.name: np.concatenate([getattr(w, f.name) for w in parts]) for f in fields(PairWindows)})
 
 
 def _frames_inputs(frames: list[PairWindows], utility: ModelFile | object) -> PairInputs:
     """One task: the inputs of several frames, solved as one batch (the solver is batch-independent)."""
-    return pair_inputs(_joined(frames), utility)  # type: ignore[arg-type]
+    return pair_inputs(PairWindows.concat(frames), utility)  # type: ignore[arg-type]
 
 
 def window_batches(windows: PairWindows, batch: int = BATCH) -> Iterator[PairWindows]:
     """``windows`` in consecutive slices of at most ``batch`` pairs."""
     if batch < 1:
         raise ValueError(f"batch = {batch!r} must be >= 1")
-    n = len(windows.s_T)
+    n = len(windows)
     for a in range(0, n, batch):
-        sl = slice(a, min(n, a + batch))
-        yield PairWindows(windows.s_T[sl], windows.v_T[sl], windows.s_I[sl], windows.v_I[sl],
-                          windows.stop_line_s[sl])
+        yield windows.subset(slice(a, min(n, a + batch)))
 
 
 def predict_batches(

@@ -13,6 +13,7 @@ trainer evaluates it thousands of times on fixed inputs.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -69,6 +70,15 @@ class PairWindows:
     def __len__(self) -> int:
         """Number of pairs."""
         return self.s_T.shape[0]
+
+    def subset(self, index: np.ndarray | slice) -> PairWindows:
+        """The windows of the pairs selected by ``index`` (indices, a boolean mask or a slice)."""
+        return PairWindows(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
+
+    @classmethod
+    def concat(cls, parts: Sequence[PairWindows]) -> PairWindows:
+        """Windows of several batches, in order."""
+        return cls(**{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(cls)})
 
 
 #: The fields of :class:`PairWindows`: the four series (B, W), then the stop lines (B,).
@@ -131,12 +141,12 @@ class PairInputs:
         """Pairs whose utilities could be computed (the others are NaN and must be dropped)."""
         return np.isfinite(self.u_pass_yield) & np.isfinite(self.u_pass_noyield) & np.isfinite(self.u_yield)
 
-    def subset(self, index: np.ndarray) -> PairInputs:
-        """The inputs of the pairs selected by ``index``."""
+    def subset(self, index: np.ndarray | slice) -> PairInputs:
+        """The inputs of the pairs selected by ``index`` (indices, a boolean mask or a slice)."""
         return PairInputs(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
 
     @classmethod
-    def concat(cls, parts: list[PairInputs]) -> PairInputs:
+    def concat(cls, parts: Sequence[PairInputs]) -> PairInputs:
         """Inputs of several batches, in order."""
         return cls(**{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(cls)})
 
@@ -170,6 +180,15 @@ class PairPrediction:
     def row(self, i: int) -> dict[str, float]:
         """Pair ``i`` as a dict of plain floats."""
         return {f.name: float(getattr(self, f.name)[i]) for f in fields(self)}
+
+    def subset(self, index: np.ndarray | slice) -> PairPrediction:
+        """The predictions of the pairs selected by ``index`` (indices, a boolean mask or a slice)."""
+        return PairPrediction(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
+
+    @classmethod
+    def concat(cls, parts: Sequence[PairPrediction]) -> PairPrediction:
+        """Predictions of several batches, in order."""
+        return cls(**{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(cls)})
 
 
 def positions_from_speed(s: np.ndarray, v: np.ndarray, dt: float) -> np.ndarray:

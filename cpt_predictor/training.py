@@ -216,9 +216,7 @@ def _submit_frame_inputs(frames: FrameSet, utility: UtilityModel, ex: Executor, 
     w = frame_windows(frames)
     futures = []
     for a in range(0, n, chunk):
-        sl = slice(a, min(n, a + chunk))
-        futures.append(ex.submit(_inputs_task, PairWindows(w.s_T[sl], w.v_T[sl], w.s_I[sl], w.v_I[sl],
-                                                           w.stop_line_s[sl]), utility))
+        futures.append(ex.submit(_inputs_task, w.subset(slice(a, min(n, a + chunk))), utility))
     return futures
 
 

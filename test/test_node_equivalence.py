@@ -27,7 +27,7 @@ from node_support import CLI_EXE, Processes, claim_domain, domain_env, node_argv
 from cpt_predictor.data.tracks import read_tracks
 from cpt_predictor.model_file import default_model_path, load_model
 from cpt_predictor.offline import replay_tracks
-from cpt_predictor.pair_model import PairWindows, predict_windows
+from cpt_predictor.pair_model import predict_windows
 from cpt_predictor.prediction_document import FLOAT_FIELDS, parse_predictions_document
 from cpt_predictor.scene.scene import Scene
 
@@ -76,9 +76,7 @@ def core_frame_by_frame(scene, tracks) -> dict[tuple[int, int, int], dict]:
     out = {}
     for stamp in np.unique(t):
         idx = np.flatnonzero(t == stamp)
-        w = PairWindows(windows.s_T[idx], windows.v_T[idx], windows.s_I[idx], windows.v_I[idx],
-                        windows.stop_line_s[idx])
-        pred = predict_windows(w, model)
+        pred = predict_windows(windows.subset(idx), model)
         for j, i in enumerate(idx):
             k = keys[i]
             out[(k.t_ms, int(k.target_id), int(k.interacting_id))] = {"zone_id": k.zone_id, **pred.row(j)}

@@ -1,11 +1,20 @@
 """The shared window -> inputs -> prediction chain."""
 
+from dataclasses import fields
+
 import numpy as np
 import pytest
 
 from cpt_predictor.decision import belief_interacting_yields
 from cpt_predictor.model_file import load_model
-from cpt_predictor.pair_model import PairWindows, explain, pair_inputs, positions_from_speed, predict_windows
+from cpt_predictor.pair_model import (
+    PairPrediction,
+    PairWindows,
+    explain,
+    pair_inputs,
+    positions_from_speed,
+    predict_windows,
+)
 
 MODEL = load_model("config/cpt_params.yaml")
 PAPER = load_model("config/cpt_params_paper.yaml")
@@ -34,7 +43,7 @@ def test_predictions_do_not_depend_on_the_batch():
     w = windows()
     batch = predict_windows(w, MODEL)
     for i in (0, 5, 11):
-        one = predict_windows(PairWindows(w.s_T[i], w.v_T[i], w.s_I[i], w.v_I[i], w.stop_line_s[i:i + 1]), MODEL)
+        one = predict_windows(w.subset([i]), MODEL)
         assert one.p_pass[0] == pytest.approx(batch.p_pass[i], abs=1e-12)
         assert one.v_pass[0] == pytest.approx(batch.v_pass[i], abs=1e-9)
 
@@ -57,6 +66,45 @@ def test_prediction_fields_are_consistent():
     assert np.all(np.isnan(pair_inputs(w, PAPER.utility).t_brake_in))  # the paper's inputs leave them out
     text = explain(p.row(0), 12, 7)
     assert "Vehicle 12" in text and "P(pass) = " in text
+
+
+def _assert_same(a, b):
+    assert type(a) is type(b)
+    for f in fields(a):
+        np.testing.assert_array_equal(getattr(a, f.name), getattr(b, f.name), err_msg=f.name)
+
+
+def test_windows_subset_and_concat():
+    w = windows()
+    mask = np.isnan(w.stop_line_s)
+    assert 0 < mask.sum() < len(w)
+    parts = [w.subset(slice(0, 5)), w.subset(np.arange(5, 12))]
+    assert [len(p) for p in parts] == [5, 7]
+    _assert_same(PairWindows.concat(parts), w)
+    sub = w.subset(mask)
+    np.testing.assert_array_equal(sub.s_T, w.s_T[mask])
+    np.testing.assert_array_equal(sub.stop_line_s, w.stop_line_s[mask])
+    one = w.subset([3])
+    assert one.s_T.shape == (1, w.s_T.shape[1]) and one.stop_line_s.shape == (1,)
+    _assert_same(PairWindows.concat([w.subset([3]), w.subset([0])]), w.subset([3, 0]))
+
+
+def test_prediction_subset_and_concat():
+    w = windows()
+    p = predict_windows(w, MODEL)
+    parts = [p.subset(slice(0, 4)), p.subset(np.arange(4, 12))]
+    assert [len(q) for q in parts] == [4, 8]
+    _assert_same(PairPrediction.concat(parts), p)
+    order = np.array([7, 2, 2, 11])
+    sub = p.subset(order)
+    assert len(sub) == 4
+    assert [sub.row(j) for j in range(4)] == [p.row(i) for i in order]
+    mask = p.p_pass >= 0.5
+    _assert_same(p.subset(mask), p.subset(np.flatnonzero(mask)))
+    # the prediction of a subset of windows is that subset of the prediction (the batch does not matter)
+    again = predict_windows(w.subset(order), MODEL)
+    for f in fields(sub):
+        np.testing.assert_allclose(getattr(again, f.name), getattr(sub, f.name), rtol=1e-12, err_msg=f.name)
 
 
 def test_window_shape_errors():

@@ -26,7 +26,7 @@ from cpt_predictor.data.tracks import read_tracks
 from cpt_predictor.decision import CptParameters
 from cpt_predictor.model_file import load_model, save_model
 from cpt_predictor.offline import replay_tracks
-from cpt_predictor.pair_model import PairWindows, pair_inputs, predict_from_inputs
+from cpt_predictor.pair_model import pair_inputs, predict_from_inputs
 from cpt_predictor.scene.scene import Scene
 
 TRUE_ALPHA, TRUE_GAMMA = 0.7, 0.55
@@ -55,9 +55,7 @@ def decisions(tmp_path_factory):
                 rows.append(i)
                 labels.append(r["decision"] == "pass")
                 p_gen.append(float(r["p_pass"]))
-    rows = np.array(rows)
-    windows = PairWindows(w.s_T[rows], w.v_T[rows], w.s_I[rows], w.v_I[rows], w.stop_line_s[rows])
-    inputs = pair_inputs(windows, truth.utility)
+    inputs = pair_inputs(w.subset(np.array(rows)), truth.utility)
     return truth, inputs, np.array(labels), np.array(p_gen)
 
 
