@@ -24,6 +24,8 @@ from typing import Any
 
 import numpy as np
 
+from cpt_predictor.prediction_document import decision_label, decision_of
+
 PairId = tuple[str, int, int]  # (zone id, target id, interacting id)
 #: How much later than the decision moment the node's first prediction may come (ms).
 DECISION_SLACK_MS = 1000
@@ -91,7 +93,7 @@ class DecisionCheck:
 
     @staticmethod
     def _agrees(p: float | None, decision: str) -> bool | None:
-        return None if p is None else (("pass" if p >= 0.5 else "yield") == decision)
+        return None if p is None else decision_of(p) == decision
 
     @property
     def agrees(self) -> bool | None:
@@ -124,7 +126,7 @@ def decision_checks(decisions: Sequence[Any], record: PredictionRecord, zones: I
 
 
 def _decision_word(p: float) -> str:
-    return "PASS" if p >= 0.5 else "yield"
+    return decision_label(decision_of(p))
 
 
 def compact_line(doc: Mapping[str, Any], width: int = 120) -> str:

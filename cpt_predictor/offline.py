@@ -26,32 +26,18 @@ import numpy as np
 from cpt_predictor.data.tracks import TrackTable
 from cpt_predictor.model_file import ModelFile
 from cpt_predictor.pair_model import PairInputs, PairPrediction, PairWindows, pair_inputs, predict_from_inputs
+from cpt_predictor.prediction_document import FLOAT_FIELDS, prediction_rows
 from cpt_predictor.predictor import FrameResult, ObjectState, PairKey, Predictor, PredictorConfig
 from cpt_predictor.scene.conflicts import ConflictZone
 from cpt_predictor.scene_predictor import predictor_for_zones, track_assignments
 
-#: The columns of ``cpt-predictor predict`` (the evaluation issue's CSV contract).
-CSV_COLUMNS = (
-    "file",
-    "timestamp_ms",
-    "target_id",
-    "interacting_id",
-    "p_pass",
-    "p_yield",
-    "v_pass",
-    "v_yield",
-    "p_interacting_yields",
-    "ttc_target",
-    "ttc_interacting",
-    "s_target",
-    "s_interacting",
-)
+#: The columns of ``cpt-predictor predict`` (the evaluation issue's CSV contract): the keys, then the
+#: prediction's values (:data:`~cpt_predictor.prediction_document.FLOAT_FIELDS`, as in the node's document).
+CSV_COLUMNS = ("file", "timestamp_ms", "target_id", "interacting_id", *FLOAT_FIELDS)
 #: Pair-frames per utility task (whole frames).  Small enough that the workers start while the replay
 #: goes on and share the load evenly, large enough that per-call overhead does not matter: on
 #: DR_USA_Roundabout_FT 000 with 2 workers, 64: 3.1 s, 128: 2.4 s, 256: 2.6 s, 512: 3.1 s (noisy).
 BATCH = 256
-#: Prediction fields written per row, in CSV order after the keys.
-_VALUE_COLUMNS = CSV_COLUMNS[4:]
 
 
 @dataclass
@@ -68,21 +54,12 @@ class PredictionTable:
         """Number of rows."""
         return len(self.keys)
 
-    def rows(self) -> Iterator[dict[str, object]]:
-        """The CSV rows (values as Python numbers)."""
-        if self.prediction is None:
-            return
-        cols = {c: getattr(self.prediction, c) for c in _VALUE_COLUMNS}
-        for i, k in enumerate(self.keys):
-            row: dict[str, object] = {
-                "file": self.file,
-                "timestamp_ms": k.t_ms,
-                "target_id": k.target_id,
-                "interacting_id": k.interacting_id,
-            }
-            row.update({c: float(cols[c][i]) for c in _VALUE_COLUMNS})
-            row["zone_id"] = k.zone_id
-            yield row
+    def rows(self) -> list[dict[str, object]]:
+        """Per pair: ``file``, then the row the node publishes (:func:`.prediction_document.prediction_rows`).
+
+        Values are Python numbers; the CSV holds the :data:`CSV_COLUMNS` of each row.
+        """
+        return [{"file": self.file, **row} for row in prediction_rows(self.keys, self.prediction)]
 
 
 def track_file_name(path: str | os.PathLike[str]) -> str:
@@ -278,7 +255,7 @@ def write_predictions_csv(tables: Sequence[PredictionTable], path: str | os.Path
                 [_format_cell(k.target_id) for k in keys],
                 [_format_cell(k.interacting_id) for k in keys],
             ]
-            cols += [format_floats(np.asarray(getattr(table.prediction, c))[: len(keys)]) for c in _VALUE_COLUMNS]
+            cols += [format_floats(np.asarray(getattr(table.prediction, c))[: len(keys)]) for c in FLOAT_FIELDS]
             w.writerows(zip(*cols, strict=True))
             n += len(keys)
     return n

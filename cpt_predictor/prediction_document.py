@@ -21,20 +21,28 @@ conflict point, m, negative before it) and ``decision`` (``"pass"`` or ``"yield"
 fields are numbers, or ``null`` where a value is not finite.  Readers ignore keys they do not know
 (later versions may add some); a different ``version`` means an incompatible change.
 
-No ROS import: the node builds documents with :func:`predictions_document`, ``cpt-predictor echo``
-and tests read them with :func:`parse_predictions_document`.
+No ROS import: the node builds its rows with :func:`prediction_rows` and the document with
+:func:`predictions_document`; ``cpt-predictor echo`` and tests read them with
+:func:`parse_predictions_document`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from cpt_predictor.pair_model import PairPrediction
+    from cpt_predictor.predictor import PairKey
 
 SCHEMA = "cpt_predictor/predictions"
 VERSION = 1
 INT_FIELDS = ("target_id", "interacting_id", "timestamp_ms")
+#: The prediction's values per pair, in order: the document's real-valued fields and the value
+#: columns of ``cpt-predictor predict`` (:data:`cpt_predictor.offline.CSV_COLUMNS`).
 FLOAT_FIELDS = (
     "p_pass",
     "p_yield",
@@ -49,6 +57,37 @@ FLOAT_FIELDS = (
 #: Every field of a pair, in document order.
 PAIR_FIELDS = ("zone_id", *INT_FIELDS, *FLOAT_FIELDS, "decision")
 DECISIONS = ("pass", "yield")
+
+
+def decision_of(p_pass: float) -> str:
+    """The decision of a pair: ``"pass"`` if ``p_pass >= 0.5``, else ``"yield"`` (also for NaN)."""
+    return "pass" if p_pass >= 0.5 else "yield"
+
+
+def decision_label(decision: str) -> str:
+    """A decision as tables show it: ``PASS`` in capitals (easy to spot), ``yield`` as is."""
+    return decision.upper() if decision == "pass" else decision
+
+
+def prediction_rows(keys: Sequence[PairKey], prediction: PairPrediction | None) -> list[dict[str, Any]]:
+    """One row (dict) per pair of a batch: every :class:`~cpt_predictor.pair_model.PairPrediction` field,
+    then ``zone_id``, ``target_id``, ``interacting_id``, ``timestamp_ms`` of its key and the ``decision``.
+
+    Values are plain Python numbers (``float`` fields, ``int`` stamp), ids as the keys hold them;
+    a row has every :data:`PAIR_FIELDS` key, so a cycle's rows are what :func:`predictions_document`
+    takes (which writes the ids as integers).  ``keys[i]`` is the key of the prediction's pair ``i``.
+    """
+    if prediction is None or not keys:
+        return []
+    names = [f.name for f in dataclasses.fields(prediction)]
+    columns = [getattr(prediction, name).tolist() for name in names]  # converted once per column
+    rows = []
+    for key, values in zip(keys, zip(*columns, strict=True), strict=True):
+        row = dict(zip(names, values, strict=True))
+        row.update(zone_id=key.zone_id, target_id=key.target_id, interacting_id=key.interacting_id,
+                   timestamp_ms=key.t_ms, decision=decision_of(row["p_pass"]))
+        rows.append(row)
+    return rows
 
 
 class PredictionDocumentError(ValueError):
@@ -140,7 +179,7 @@ _COLUMNS = (
     ("inter", 6, lambda p: str(p["interacting_id"])),
     ("t_ms", 8, lambda p: str(p["timestamp_ms"])),
     ("P(pass)", 7, lambda p: _fmt(p["p_pass"], ".3f")),
-    ("decision", 8, lambda p: p["decision"].upper() if p["decision"] == "pass" else p["decision"]),
+    ("decision", 8, lambda p: decision_label(p["decision"])),
     ("p_Iy", 5, lambda p: _fmt(p["p_interacting_yields"], ".2f")),
     ("TTC_T", 6, lambda p: _fmt(p["ttc_target"], ".2f")),
     ("TTC_I", 6, lambda p: _fmt(p["ttc_interacting"], ".2f")),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 from dataclasses import fields
 
 import numpy as np
@@ -9,7 +10,15 @@ import pytest
 
 from cpt_predictor.data.tracks import read_tracks
 from cpt_predictor.model_file import default_model_path, load_model
-from cpt_predictor.offline import predict_batches, predict_tracks, replay_tracks, window_batches
+from cpt_predictor.offline import (
+    CSV_COLUMNS,
+    format_float,
+    predict_batches,
+    predict_tracks,
+    replay_tracks,
+    window_batches,
+    write_predictions_csv,
+)
 from cpt_predictor.scene.scene import Scene
 from cpt_predictor.simulate import ScenarioConfig, simulate_scenario, write_scenario
 from cpt_predictor.training import make_executor
@@ -57,9 +66,17 @@ def test_batched_and_pooled_predictions_equal_one_batch(replayed):
     assert np.all((one.p_pass >= 0) & (one.p_pass <= 1))
 
 
-def test_predict_tracks_batches_the_replayed_pairs(replayed):
+def test_predict_tracks_batches_the_replayed_pairs(replayed, tmp_path):
     scene, tracks, w = replayed
     model = load_model(default_model_path())
     table = predict_tracks(scene.zones, model, tracks, "sim", batch=64)
     assert len(table) == len(w.s_T) == len(table.prediction.p_pass)
     np.testing.assert_array_equal(table.prediction.s_target, w.s_T[:, -1])
+    # the CSV is the table's rows, cell by cell (floats in format_float)
+    path = tmp_path / "p.csv"
+    assert write_predictions_csv([table], path) == len(table)
+    with open(path, newline="", encoding="utf-8") as f:
+        written = list(csv.reader(f))
+    assert written[0] == list(CSV_COLUMNS)
+    cell = {str: str, int: str, float: format_float}
+    assert written[1:] == [[cell[type(r[c])](r[c]) for c in CSV_COLUMNS] for r in table.rows()]

@@ -1,0 +1,67 @@
+"""Prediction rows: one builder for the node's document and the offline table."""
+
+from dataclasses import fields
+
+import numpy as np
+
+from cpt_predictor.pair_model import PairPrediction
+from cpt_predictor.prediction_document import (
+    FLOAT_FIELDS,
+    PAIR_FIELDS,
+    decision_label,
+    decision_of,
+    parse_predictions_document,
+    prediction_rows,
+    predictions_document,
+)
+from cpt_predictor.predictor import PairKey
+
+NAMES = [f.name for f in fields(PairPrediction)]
+
+
+def _prediction(p_pass):
+    p_pass = np.asarray(p_pass, dtype=float)
+    n = len(p_pass)
+    values = {name: np.arange(n, dtype=float) + 10.0 * k for k, name in enumerate(NAMES)}
+    values["p_pass"], values["p_yield"] = p_pass, 1.0 - p_pass
+    values["ttc_interacting"][0] = np.inf
+    return PairPrediction(**values)
+
+
+KEYS = [PairKey("ft_entry_2", "12", "7", 1200), PairKey("ft_entry_2", "13", "7", 1200),
+        PairKey("rule_5", "14", "9", 1200), PairKey("rule_5", "15", "9", 1200)]
+
+
+def test_rows_have_every_prediction_field_then_the_key_and_the_decision():
+    pred = _prediction([0.8, 0.5, 0.4999, np.nan])
+    rows = prediction_rows(KEYS, pred)
+    assert len(rows) == 4
+    for i, (row, key) in enumerate(zip(rows, KEYS, strict=True)):
+        assert list(row) == [*NAMES, "zone_id", "target_id", "interacting_id", "timestamp_ms", "decision"]
+        assert set(PAIR_FIELDS) <= set(row)
+        assert (row["zone_id"], row["target_id"], row["interacting_id"]) == (key.zone_id, key.target_id,
+                                                                                key.interacting_id)
+        assert type(row["timestamp_ms"]) is int and row["timestamp_ms"] == key.t_ms
+        assert all(type(row[name]) is float for name in NAMES)
+        assert {k: v for k, v in row.items() if k in NAMES and not np.isnan(v)} == {
+            k: v for k, v in pred.row(i).items() if not np.isnan(v)}
+    assert [r["decision"] for r in rows] == ["pass", "pass", "yield", "yield"]
+    assert prediction_rows(KEYS[:0], pred.subset(slice(0, 0))) == [] and prediction_rows(KEYS, None) == []
+
+
+def test_rows_are_a_cycles_document_pairs():
+    rows = prediction_rows(KEYS, _prediction([0.8, 0.5, 0.2, 0.9]))
+    doc = parse_predictions_document(predictions_document(1.2, rows))
+    assert [(p["target_id"], p["interacting_id"]) for p in doc["pairs"]] == [(12, 7), (13, 7), (14, 9), (15, 9)]
+    assert [list(p) for p in doc["pairs"]] == [list(PAIR_FIELDS)] * 4
+    assert doc["pairs"][0]["ttc_interacting"] is None
+    assert [p["p_pass"] for p in doc["pairs"]] == [0.8, 0.5, 0.2, 0.9]
+    assert all(p[k] == r[k] for p, r in zip(doc["pairs"][1:], rows[1:], strict=True) for k in FLOAT_FIELDS)
+    # the ids as the document writes them (integers) give the same text
+    as_ints = [{**r, "target_id": int(r["target_id"]), "interacting_id": int(r["interacting_id"])} for r in rows]
+    assert predictions_document(1.2, as_ints) == predictions_document(1.2, rows)
+
+
+def test_decision_rule_and_label():
+    assert [decision_of(p) for p in (1.0, 0.5, 0.49, 0.0, float("nan"))] == ["pass", "pass", "yield", "yield", "yield"]
+    assert [decision_label(d) for d in ("pass", "yield")] == ["PASS", "yield"]
