@@ -168,11 +168,6 @@ class InteractionCase:
     stop_line_s: float
 
     @property
-    def pair_id(self) -> tuple[str, str, int, int]:
-        """``(file, zone_id, target_id, interacting_id)``."""
-        return (self.file, self.zone_id, self.target_id, self.interacting_id)
-
-    @property
     def n_before(self) -> int:
         """Samples strictly before the first arrival at the CP."""
         return int(np.searchsorted(self.t_ms, min(self.t_arrive_T_ms, self.t_arrive_I_ms), side="left"))

@@ -9,7 +9,6 @@ folds.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
@@ -31,24 +30,9 @@ ModelFactory = Callable[[int], PassYieldModel]
 
 
 class ModelNotAvailableError(RuntimeError):
-    """A registered model cannot be built (not wired yet, or a missing optional dependency)."""
+    """A registered model cannot be built here (a missing optional dependency)."""
 
     user_facing = True
-
-
-@dataclass(frozen=True)
-class NotWiredYet:
-    """Placeholder factory for a model whose fitting code is not wired into the registry yet."""
-
-    name: str
-    description: str
-
-    def __call__(self, seed: int = 0) -> PassYieldModel:
-        """Always raises :class:`ModelNotAvailableError`."""
-        raise ModelNotAvailableError(
-            f"model {self.name!r} ({self.description}) is not available yet: its factory in "
-            "cpt_predictor/evaluation/models.py has not been wired to the CPT fitting code"
-        )
 
 
 def _ttc(seed: int) -> PassYieldModel:
@@ -113,8 +97,8 @@ def resolve_models(names: Iterable[str]) -> dict[str, ModelFactory]:
     """The factories of ``names`` in the given order, checked to exist and to be buildable.
 
     Raises ``ValueError`` for an unknown name (listing the known ones) and
-    :class:`ModelNotAvailableError` for a model that cannot be built here (e.g. not wired yet,
-    or the LSTM without PyTorch), before any data is processed.
+    :class:`ModelNotAvailableError` for a model that cannot be built here (e.g. the LSTM without
+    PyTorch), before any data is processed.
     """
     out: dict[str, ModelFactory] = {}
     for name in names:

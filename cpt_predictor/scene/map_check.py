@@ -30,7 +30,6 @@ from numpy.typing import NDArray
 
 from cpt_predictor.scene.conflicts import ROLES
 from cpt_predictor.scene.lanelet_paths import LaneletTopology, chain_xy
-from cpt_predictor.scene.reference_path import wrap_angle
 
 #: Speed (m/s) and sample period (ms) of the synthetic vehicles.
 SYNTHETIC_SPEED = 8.0
@@ -323,17 +322,3 @@ def format_report(rep: MapReport) -> str:
     lines.extend(f"    {m}" for m in rep.problems)
     return "\n".join(lines)
 
-
-def heading_along(topo: LaneletTopology, lanelet_id: int, xy: NDArray, heading: NDArray, tol: float) -> NDArray:
-    """Samples inside a lanelet's polygon that head along its centerline within ``tol`` (rad)."""
-    from matplotlib.path import Path as MplPath
-
-    ll = topo.lanelet_map.laneletLayer.get(lanelet_id)
-    poly = np.array([[p.x, p.y] for p in ll.leftBound] + [[p.x, p.y] for p in reversed(list(ll.rightBound))])
-    inside = MplPath(poly).contains_points(xy)
-    c = topo._xy[lanelet_id]
-    if not inside.any():
-        return inside
-    d = c[-1] - c[0]
-    h = math.atan2(d[1], d[0])
-    return inside & (np.abs(wrap_angle(heading - h)) <= tol)
