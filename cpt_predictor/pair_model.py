@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
+from typing import TypeVar
 
 import numpy as np
 from scipy.special import expit
@@ -33,9 +34,24 @@ from cpt_predictor.decision import (
 from cpt_predictor.model_file import ModelFile, UtilityModel
 from cpt_predictor.prospect import FloatArray
 
+_Batch = TypeVar("_Batch", bound="PairBatch")
+
+
+class PairBatch:
+    """``subset`` / ``concat`` of a dataclass whose fields are arrays with one row per pair."""
+
+    def subset(self: _Batch, index: np.ndarray | slice) -> _Batch:
+        """The pairs selected by ``index`` (indices, a boolean mask or a slice), in that order."""
+        return type(self)(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
+
+    @classmethod
+    def concat(cls: type[_Batch], parts: Sequence[_Batch]) -> _Batch:
+        """The pairs of several batches, in order (at least one batch)."""
+        return cls(**{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(cls)})
+
 
 @dataclass(frozen=True)
-class PairWindows:
+class PairWindows(PairBatch):
     """Trailing history of B pairs, W samples each at the model's dt, oldest first.
 
     ``s_*`` are Frenet coordinates relative to the conflict point (negative before it),
@@ -71,14 +87,6 @@ class PairWindows:
         """Number of pairs."""
         return self.s_T.shape[0]
 
-    def subset(self, index: np.ndarray | slice) -> PairWindows:
-        """The windows of the pairs selected by ``index`` (indices, a boolean mask or a slice)."""
-        return PairWindows(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
-
-    @classmethod
-    def concat(cls, parts: Sequence[PairWindows]) -> PairWindows:
-        """Windows of several batches, in order."""
-        return cls(**{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(cls)})
 
 
 #: The fields of :class:`PairWindows`: the four series (B, W), then the stop lines (B,).
@@ -87,7 +95,7 @@ _WINDOW_FIELDS = (*_SERIES_FIELDS, "stop_line_s")
 
 
 @dataclass(frozen=True)
-class PairInputs:
+class PairInputs(PairBatch):
     """What the CPT decision needs of each pair, independent of the CPT parameters.
 
     The paper's model uses the first eight fields.  The interactive model (``utility.outcomes:
@@ -141,14 +149,6 @@ class PairInputs:
         """Pairs whose utilities could be computed (the others are NaN and must be dropped)."""
         return np.isfinite(self.u_pass_yield) & np.isfinite(self.u_pass_noyield) & np.isfinite(self.u_yield)
 
-    def subset(self, index: np.ndarray | slice) -> PairInputs:
-        """The inputs of the pairs selected by ``index`` (indices, a boolean mask or a slice)."""
-        return PairInputs(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
-
-    @classmethod
-    def concat(cls, parts: Sequence[PairInputs]) -> PairInputs:
-        """Inputs of several batches, in order."""
-        return cls(**{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(cls)})
 
 
 #: The fields of :class:`PairInputs` only the interactive model needs.
@@ -157,7 +157,7 @@ _OPTIONAL_INPUTS = ("v_target", "v_interacting", "t_target", "t_interacting", *_
 
 
 @dataclass(frozen=True)
-class PairPrediction:
+class PairPrediction(PairBatch):
     """The model's output per pair (the columns of ``cpt-predictor predict``)."""
 
     p_pass: FloatArray
@@ -180,15 +180,6 @@ class PairPrediction:
     def row(self, i: int) -> dict[str, float]:
         """Pair ``i`` as a dict of plain floats."""
         return {f.name: float(getattr(self, f.name)[i]) for f in fields(self)}
-
-    def subset(self, index: np.ndarray | slice) -> PairPrediction:
-        """The predictions of the pairs selected by ``index`` (indices, a boolean mask or a slice)."""
-        return PairPrediction(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
-
-    @classmethod
-    def concat(cls, parts: Sequence[PairPrediction]) -> PairPrediction:
-        """Predictions of several batches, in order."""
-        return cls(**{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(cls)})
 
 
 def positions_from_speed(s: np.ndarray, v: np.ndarray, dt: float) -> np.ndarray:
