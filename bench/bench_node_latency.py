@@ -31,7 +31,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import random
 import re
 import signal
 import struct
@@ -171,25 +170,18 @@ def subscriber_main(out: str, markers: bool = False) -> int:
 
 # -- one run ----------------------------------------------------------------------------------------
 
-def _free_domain() -> int:
-    from cpt_predictor.ros.demo_session import DOMAINS, domains_in_use
-
-    used = domains_in_use()
-    return random.choice([d for d in DOMAINS if d not in used] or list(DOMAINS))
-
-
 def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Path, profile: bool,
              node_params: list[str], markers: bool, per_path: int) -> dict:
     """One node, one subscriber, ``seconds`` of ``n_objects`` at 10 Hz; the measured numbers."""
     import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
     from nav_msgs.msg import Odometry
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+    from cpt_predictor.ros.demo_session import follow_diagnostics, free_domain
     from cpt_predictor.ros.messages import odometry_message
 
-    domain = _free_domain()
+    domain = free_domain()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
     os.environ.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     n_frames = int(seconds * HZ)
@@ -210,7 +202,6 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
     sub = subprocess.Popen(sub_cmd, stdout=subprocess.PIPE, stderr=logs["sub"], env=env, text=True)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
-    diag: dict[str, str] = {}
     sent: dict[int, float] = {}
     try:
         assert sub.stdout.readline().strip() == "ready"
@@ -218,13 +209,7 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
         reliable = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
         pub = me.create_publisher(Odometry, ODOMETRY_TOPIC, reliable)
 
-        def on_diag(msg) -> None:  # noqa: ANN001
-            for st in msg.status:
-                if st.hardware_id == "cpt_predictor":
-                    diag.clear()
-                    diag.update({kv.key: kv.value for kv in st.values})
-
-        me.create_subscription(DiagnosticArray, "/diagnostics", on_diag, QoSProfile(depth=10))
+        diag = follow_diagnostics(me)
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(me)
         deadline = time.monotonic() + 60

@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -116,40 +115,26 @@ def cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / CLK_TCK
 
 
-def _domain() -> int:
-    from cpt_predictor.ros.demo_session import DOMAINS, domains_in_use
-
-    used = domains_in_use()
-    return random.choice([d for d in DOMAINS if d not in used] or list(DOMAINS))
-
-
 def run(map_file: Path, bag: Path, seconds: float, work: Path) -> dict:
     """Node + replay; samples of (t, rss KiB, cpu s, diagnostics) every second of the replay."""
     import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.qos import QoSProfile
 
-    domain = _domain()
+    from cpt_predictor.ros.demo_session import follow_diagnostics, free_domain
+
+    domain = free_domain()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
     logs = {k: open(work / f"{k}.log", "w") for k in ("node", "replay")}  # noqa: SIM115
     node = subprocess.Popen([sys.executable, "-m", "cpt_predictor.ros.node", "--ros-args", "-p",
                              f"map_file:={map_file}"], stdout=logs["node"], stderr=subprocess.STDOUT, env=env)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
-    diag: dict[str, str] = {}
     samples: list[dict] = []
     replay = None
     try:
         me = rclpy.create_node("memory_bench", context=ctx)
 
-        def on_diag(msg) -> None:  # noqa: ANN001
-            for st in msg.status:
-                if st.hardware_id == "cpt_predictor":
-                    diag.clear()
-                    diag.update({kv.key: kv.value for kv in st.values})
-
-        me.create_subscription(DiagnosticArray, "/diagnostics", on_diag, QoSProfile(depth=10))
+        diag = follow_diagnostics(me)
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(me)
         deadline = time.monotonic() + 60

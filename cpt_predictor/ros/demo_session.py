@@ -22,6 +22,7 @@ from typing import Any
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
@@ -60,6 +61,29 @@ def domains_in_use() -> set[int]:
             if port >= 7400:
                 used.add((port - 7400) // 250)
     return used
+
+
+def free_domain() -> int:
+    """A random one of :data:`DOMAINS` that no process on this machine uses (any one if all are used)."""
+    used = domains_in_use()
+    return random.choice([d for d in DOMAINS if d not in used] or list(DOMAINS))
+
+
+def follow_diagnostics(node: Node) -> dict[str, str]:
+    """Subscribe ``node`` to ``/diagnostics``: the dict returned holds the predictor node's latest key-values.
+
+    (Empty until its first diagnostics arrive; updated in place as ``node`` spins.)
+    """
+    diag: dict[str, str] = {}
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            if st.hardware_id == NODE_NAME:
+                diag.clear()
+                diag.update({kv.key: kv.value for kv in st.values})
+
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, QoSProfile(depth=10))
+    return diag
 
 
 class SessionError(RuntimeError):
