@@ -178,7 +178,7 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-    from cpt_predictor.ros.demo_session import follow_diagnostics, free_domain
+    from cpt_predictor.ros.demo_session import follow_diagnostics, free_domain, stop_processes
     from cpt_predictor.ros.messages import odometry_message
 
     domain = free_domain()
@@ -234,14 +234,7 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
         me.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
-        for p in (sub, node):
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-        for p in (sub, node):
-            try:
-                p.wait(30)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        stop_processes([sub, node], grace_s=30.0)
         for f in logs.values():
             f.close()
     rec = json.loads(sub_out.read_text())

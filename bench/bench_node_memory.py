@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
 import subprocess
 import sys
 import tempfile
@@ -120,7 +119,7 @@ def run(map_file: Path, bag: Path, seconds: float, work: Path) -> dict:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    from cpt_predictor.ros.demo_session import follow_diagnostics, free_domain
+    from cpt_predictor.ros.demo_session import follow_diagnostics, free_domain, stop_processes
 
     domain = free_domain()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
@@ -167,16 +166,7 @@ def run(map_file: Path, bag: Path, seconds: float, work: Path) -> dict:
         me.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
-        for p in (replay, node):
-            if p is not None and p.poll() is None:
-                p.send_signal(signal.SIGINT)
-        for p in (replay, node):
-            if p is None:
-                continue
-            try:
-                p.wait(30)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        stop_processes([p for p in (replay, node) if p is not None], grace_s=30.0)
         for f in logs.values():
             f.close()
     return {"domain": domain, "rss_ready_kib": rss_ready, "final_rss_kib": final_rss, "node_cpu_s": final_cpu,
