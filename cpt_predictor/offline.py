@@ -18,7 +18,7 @@ import os
 from collections import Counter
 from collections.abc import Iterator, Sequence
 from concurrent.futures import Executor, Future
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -26,32 +26,18 @@ import numpy as np
 from cpt_predictor.data.tracks import TrackTable
 from cpt_predictor.model_file import ModelFile
 from cpt_predictor.pair_model import PairInputs, PairPrediction, PairWindows, pair_inputs, predict_from_inputs
+from cpt_predictor.prediction_document import FLOAT_FIELDS, prediction_rows
 from cpt_predictor.predictor import FrameResult, ObjectState, PairKey, Predictor, PredictorConfig
 from cpt_predictor.scene.conflicts import ConflictZone
 from cpt_predictor.scene_predictor import predictor_for_zones, track_assignments
 
-#: The columns of ``cpt-predictor predict`` (the evaluation issue's CSV contract).
-CSV_COLUMNS = (
-    "file",
-    "timestamp_ms",
-    "target_id",
-    "interacting_id",
-    "p_pass",
-    "p_yield",
-    "v_pass",
-    "v_yield",
-    "p_interacting_yields",
-    "ttc_target",
-    "ttc_interacting",
-    "s_target",
-    "s_interacting",
-)
+#: The columns of ``cpt-predictor predict`` (the evaluation issue's CSV contract): the keys, then the
+#: prediction's values (:data:`~cpt_predictor.prediction_document.FLOAT_FIELDS`, as in the node's document).
+CSV_COLUMNS = ("file", "timestamp_ms", "target_id", "interacting_id", *FLOAT_FIELDS)
 #: Pair-frames per utility task (whole frames).  Small enough that the workers start while the replay
 #: goes on and share the load evenly, large enough that per-call overhead does not matter: on
 #: DR_USA_Roundabout_FT 000 with 2 workers, 64: 3.1 s, 128: 2.4 s, 256: 2.6 s, 512: 3.1 s (noisy).
 BATCH = 256
-#: Prediction fields written per row, in CSV order after the keys.
-_VALUE_COLUMNS = CSV_COLUMNS[4:]
 
 
 @dataclass
@@ -68,21 +54,12 @@ class PredictionTable:
         """Number of rows."""
         return len(self.keys)
 
-    def rows(self) -> Iterator[dict[str, object]]:
-        """The CSV rows (values as Python numbers)."""
-        if self.prediction is None:
-            return
-        cols = {c: getattr(self.prediction, c) for c in _VALUE_COLUMNS}
-        for i, k in enumerate(self.keys):
-            row: dict[str, object] = {
-                "file": self.file,
-                "timestamp_ms": k.t_ms,
-                "target_id": k.target_id,
-                "interacting_id": k.interacting_id,
-            }
-            row.update({c: float(cols[c][i]) for c in _VALUE_COLUMNS})
-            row["zone_id"] = k.zone_id
-            yield row
+    def rows(self) -> list[dict[str, object]]:
+        """Per pair: ``file``, then the row the node publishes (:func:`.prediction_document.prediction_rows`).
+
+        Values are Python numbers; the CSV holds the :data:`CSV_COLUMNS` of each row.
+        """
+        return [{"file": self.file, **row} for row in prediction_rows(self.keys, self.prediction)]
 
 
 def track_file_name(path: str | os.PathLike[str]) -> str:
@@ -134,7 +111,7 @@ def replay_tracks(
         if windows is not None:
             keys.extend(frame_keys)
             parts.append(windows)
-    return keys, (_joined(parts) if parts else None), n_frames, predictor.rejected
+    return keys, (PairWindows.concat(parts) if parts else None), n_frames, predictor.rejected
 
 
 def predict_tracks(
@@ -190,29 +167,22 @@ def predict_tracks(
             rejected["utility_failed"] += int((~ok).sum())
             keep = np.flatnonzero(ok)
             keys = [keys[i] for i in keep]
-            prediction = PairPrediction(**{f.name: getattr(prediction, f.name)[keep] for f in fields(prediction)})
+            prediction = prediction.subset(keep)
     return PredictionTable(file=file, keys=keys, prediction=prediction, frames=n_frames, rejected=rejected)
-
-
-def _joined(parts: Sequence[PairWindows]) -> PairWindows:
-    """The windows of several batches, in order."""
-    return PairWindows(**{f.name: np.concatenate([getattr(w, f.name) for w in parts]) for f in fields(PairWindows)})
 
 
 def _frames_inputs(frames: list[PairWindows], utility: ModelFile | object) -> PairInputs:
     """One task: the inputs of several frames, solved as one batch (the solver is batch-independent)."""
-    return pair_inputs(_joined(frames), utility)  # type: ignore[arg-type]
+    return pair_inputs(PairWindows.concat(frames), utility)  # type: ignore[arg-type]
 
 
 def window_batches(windows: PairWindows, batch: int = BATCH) -> Iterator[PairWindows]:
     """``windows`` in consecutive slices of at most ``batch`` pairs."""
     if batch < 1:
         raise ValueError(f"batch = {batch!r} must be >= 1")
-    n = len(windows.s_T)
+    n = len(windows)
     for a in range(0, n, batch):
-        sl = slice(a, min(n, a + batch))
-        yield PairWindows(windows.s_T[sl], windows.v_T[sl], windows.s_I[sl], windows.v_I[sl],
-                          windows.stop_line_s[sl])
+        yield windows.subset(slice(a, min(n, a + batch)))
 
 
 def predict_batches(
@@ -285,7 +255,7 @@ def write_predictions_csv(tables: Sequence[PredictionTable], path: str | os.Path
                 [_format_cell(k.target_id) for k in keys],
                 [_format_cell(k.interacting_id) for k in keys],
             ]
-            cols += [format_floats(np.asarray(getattr(table.prediction, c))[: len(keys)]) for c in _VALUE_COLUMNS]
+            cols += [format_floats(np.asarray(getattr(table.prediction, c))[: len(keys)]) for c in FLOAT_FIELDS]
             w.writerows(zip(*cols, strict=True))
             n += len(keys)
     return n

@@ -19,16 +19,9 @@ import numpy as np
 from cpt_predictor.data.cases import CaseParams
 from cpt_predictor.data.tracks import TrackTable
 from cpt_predictor.predictor import Predictor, PredictorConfig, ZonePaths
-from cpt_predictor.scene.assignment import AssignmentParams, _conditions
-from cpt_predictor.scene.conflicts import ConflictZone
+from cpt_predictor.scene.assignment import AssignmentParams, assignment_conditions
+from cpt_predictor.scene.conflicts import ROLES, ConflictZone, path_key
 from cpt_predictor.scene.reference_path import ReferencePath, feet_on_adjacent_segments, wrap_angle
-
-ROLES = ("merging", "circulating")
-
-
-def path_key(zone: ConflictZone, role: str) -> str:
-    """The predictor's key of a zone's path, e.g. ``rule_50001/merging``."""
-    return f"{zone.id}/{role}"
 
 
 class BatchPathTracker:
@@ -44,7 +37,7 @@ class BatchPathTracker:
 
     def update(self, ids: list[str], xy: np.ndarray, heading: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(on, s) for the next sample of each object."""
-        enter, stay, s, _ = _conditions(self.path, xy, heading, self.params)
+        enter, stay, s, _ = assignment_conditions(self.path, xy, heading, self.params)
         was = np.fromiter((self.on.get(i, False) for i in ids), dtype=bool, count=len(ids))
         on = enter | (was & stay)
         for i, o in zip(ids, on, strict=True):
@@ -66,7 +59,7 @@ class PathGroup:
     The nearest-vertex search stays one KD-tree query per path (on the points inside the path's
     bounding box); the projection onto the two segments next to that vertex, the tolerance tests
     and the hysteresis run once for all (path, point) pairs, with the same operations per element
-    as :meth:`ReferencePath.project` and :func:`~cpt_predictor.scene.assignment._conditions`, so the
+    as :meth:`ReferencePath.project` and :func:`~cpt_predictor.scene.assignment.assignment_conditions`, so the
     results are bit-identical.  The trackers keep their own state (``forget``/``reset`` unchanged).
     """
 
@@ -165,8 +158,8 @@ def zone_paths(zones: Sequence[ConflictZone]) -> list[ZonePaths]:
     return [
         ZonePaths(
             zone_id=z.id,
-            merging_key=path_key(z, "merging"),
-            circulating_key=path_key(z, "circulating"),
+            merging_key=path_key(z.id, "merging"),
+            circulating_key=path_key(z.id, "circulating"),
             stop_line_s=float("nan") if z.stop_line_s is None else float(z.stop_line_s),
         )
         for z in zones
@@ -192,7 +185,7 @@ def predictor_for_zones(
     if not zones:
         raise ValueError("the scene has no conflict zones: nothing to predict")
     trackers = {
-        path_key(z, role): BatchPathTracker(z.path(role), assignment_for(role, assignment))
+        path_key(z.id, role): BatchPathTracker(z.path(role), assignment_for(role, assignment))
         for z in zones
         for role in ROLES
     }
@@ -221,8 +214,8 @@ def track_assignments(
     seg_start = np.maximum.accumulate(np.where(np.r_[True, np.diff(tracks.track_id[order]) != 0], k, 0))
     for z in zones:
         for role in ROLES:
-            key = path_key(z, role)
-            enter, stay, s, _ = _conditions(z.path(role), xy, psi, assignment_for(role, assignment))
+            key = path_key(z.id, role)
+            enter, stay, s, _ = assignment_conditions(z.path(role), xy, psi, assignment_for(role, assignment))
             stay = stay | enter
             last_enter = np.maximum.accumulate(np.where(enter, k, -1))
             last_drop = np.maximum.accumulate(np.where(~stay, k, -1))

@@ -15,6 +15,7 @@ Where a lanelet has several predecessors or successors the chains are chosen by 
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterable, Sequence
 
 import lanelet2
@@ -25,8 +26,9 @@ from numpy.typing import NDArray
 
 from cpt_predictor.scene.conflicts import (
     ConflictZone,
-    _warn,
+    SceneWarning,
     first_conflict,
+    path_key,
     stop_line_position,
 )
 from cpt_predictor.scene.polylines import cut_polyline, extended_straight, smoothed_for_projection
@@ -43,6 +45,11 @@ CHAIN_GAP_TOLERANCE = 0.5
 
 class LaneletPathError(ValueError):
     """A lanelet sequence does not form a path (unknown id, gap between centerlines, ...)."""
+
+
+def _warn(message: str) -> None:
+    """A :class:`SceneWarning` attributed to the caller of the function that calls this."""
+    warnings.warn(message, SceneWarning, stacklevel=3)
 
 
 def centerline_xy(lanelet) -> NDArray[np.float64]:  # noqa: ANN001
@@ -403,8 +410,8 @@ def _pair_zone(topo: LaneletTopology, zid: str, rule_id: int, y, r, stop_xy, *, 
     if cut > 0:
         xy_b, s_b = cut_polyline(xy_b, cut, np.inf), s_b - cut
         ids_b = _lanelets_within(lb, s_b_chain - s_b, s_b_chain + after)
-    merging = ReferencePath(xy_a, s_origin=s_a, name=f"{zid}/merging", lanelet_ids=ids_a)
-    circulating = ReferencePath(xy_b, s_origin=s_b, name=f"{zid}/circulating", lanelet_ids=ids_b)
+    merging = ReferencePath(xy_a, s_origin=s_a, name=path_key(zid, "merging"), lanelet_ids=ids_a)
+    circulating = ReferencePath(xy_b, s_origin=s_b, name=path_key(zid, "circulating"), lanelet_ids=ids_b)
     stop_line_s = None
     if stop_xy is not None and len(stop_xy) >= 1:
         s_stop = stop_line_position(merging, stop_xy)

@@ -28,8 +28,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from cpt_predictor.scene.lanelet_paths import LaneletTopology, _chain
-from cpt_predictor.scene.reference_path import wrap_angle
+from cpt_predictor.scene.conflicts import ROLES
+from cpt_predictor.scene.lanelet_paths import LaneletTopology, chain_xy
 
 #: Speed (m/s) and sample period (ms) of the synthetic vehicles.
 SYNTHETIC_SPEED = 8.0
@@ -134,7 +134,7 @@ def route_xy(topo: LaneletTopology, route: tuple[int, ...], lead_in: float = 0.0
     the chord of the first lanelet's centerline (vehicles recorded before the map's lanelets begin).
     """
     layer = topo.lanelet_map.laneletLayer
-    xy = _chain([layer.get(i) for i in route], gap_tolerance=math.inf)[0]
+    xy = chain_xy([layer.get(i) for i in route], gap_tolerance=math.inf)
     if lead_in > 0:
         c = topo._xy[route[0]]
         u = c[-1] - c[0]
@@ -186,7 +186,7 @@ def check_map(lanelet_map, zones=None, source: str = "", params=None, lead_in: f
         if len(t) < 2:
             continue
         for z in zones:
-            for role in ("merging", "circulating"):
+            for role in ROLES:
                 path = z.path(role)
                 # cheap reject: the route never comes near the path
                 lo, hi = path.xy.min(axis=0) - 10.0, path.xy.max(axis=0) + 10.0
@@ -202,7 +202,7 @@ def check_map(lanelet_map, zones=None, source: str = "", params=None, lead_in: f
             if not rep.hits_of(k, "merging"):
                 p.append(f"ring entry lanelet {e}: route {k} {routes[k]} approaches no zone as target")
                 break
-    before_cp = {z.id: {role: _lanelets_before_cp(topo, z.path(role)) for role in ("merging", "circulating")}
+    before_cp = {z.id: {role: _lanelets_before_cp(topo, z.path(role)) for role in ROLES}
                  for z in zones}
     by_id = {z.id: z for z in zones}
     for h in hits:
@@ -216,7 +216,7 @@ def check_map(lanelet_map, zones=None, source: str = "", params=None, lead_in: f
                      f"{'target' if h.role == 'merging' else 'interacting vehicle'} from s = {h.s_start:.1f} but "
                      f"drives none of the lanelets of its {h.role} path before the conflict point")
     for z in zones:
-        for role in ("merging", "circulating"):
+        for role in ROLES:
             for k in expected_routes(topo, z, role, routes, lead_in):
                 if not any(h.route == k and h.zone_id == z.id and h.role == role for h in hits):
                     p.append(f"route {k} {routes[k]} drives zone {z.id}'s {role} lanelets through the conflict point "
@@ -309,7 +309,7 @@ def format_report(rep: MapReport) -> str:
                      f"(map {rep.map_before[z.id]:.1f} m before) lanelets {list(z.merging.lanelet_ids)}; "
                      f"circulating [-{cov['circulating_before']:.0f}, {cov['circulating_after']:.0f}] "
                      f"lanelets {list(z.circulating.lanelet_ids)}")
-        for role in ("merging", "circulating"):
+        for role in ROLES:
             hs = [h for h in rep.hits if h.zone_id == z.id and h.role == role]
             starts = sorted({round(h.s_start) for h in hs})
             lines.append(f"    {role}: {len({h.route for h in hs})} routes, approach starts at s = {starts}")
@@ -322,17 +322,3 @@ def format_report(rep: MapReport) -> str:
     lines.extend(f"    {m}" for m in rep.problems)
     return "\n".join(lines)
 
-
-def heading_along(topo: LaneletTopology, lanelet_id: int, xy: NDArray, heading: NDArray, tol: float) -> NDArray:
-    """Samples inside a lanelet's polygon that head along its centerline within ``tol`` (rad)."""
-    from matplotlib.path import Path as MplPath
-
-    ll = topo.lanelet_map.laneletLayer.get(lanelet_id)
-    poly = np.array([[p.x, p.y] for p in ll.leftBound] + [[p.x, p.y] for p in reversed(list(ll.rightBound))])
-    inside = MplPath(poly).contains_points(xy)
-    c = topo._xy[lanelet_id]
-    if not inside.any():
-        return inside
-    d = c[-1] - c[0]
-    h = math.atan2(d[1], d[0])
-    return inside & (np.abs(wrap_angle(heading - h)) <= tol)
