@@ -12,10 +12,11 @@ reliable QoS.  The ``data`` field holds one JSON object (UTF-8, no NaN/Infinity 
                 "s_target": -8.0, "s_interacting": -15.2, "decision": "pass"}, ...]}
 
 Per pair (the columns of ``cpt-predictor predict`` plus the decision): ``zone_id`` (string or
-integer, the conflict zone), ``target_id`` / ``interacting_id`` (track ids of the merging target T
-and the interacting vehicle I), ``timestamp_ms`` (integer, the observation time), ``p_pass`` /
-``p_yield`` (probabilities, eq. ``soft-max-1/2``), ``v_pass`` / ``v_yield`` (prospect values, eq.
-``CPT``), ``p_interacting_yields`` (p_Iy, eq. ``probability_approximation``), ``ttc_target`` /
+integer, the conflict zone), ``target_id`` / ``interacting_id`` (the object ids of the merging
+target T and the interacting vehicle I: integers for ids of decimal digits, the INTERACTION track
+ids; strings for any other id, e.g. ``car7`` from a per-object topic), ``timestamp_ms`` (integer,
+the observation time), ``p_pass`` / ``p_yield`` (probabilities, eq. ``soft-max-1/2``), ``v_pass`` /
+``v_yield`` (prospect values, eq. ``CPT``), ``p_interacting_yields`` (p_Iy, eq. ``probability_approximation``), ``ttc_target`` /
 ``ttc_interacting`` (s, eq. ``TTC_cal``), ``s_target`` / ``s_interacting`` (signed arc length to the
 conflict point, m, negative before it) and ``decision`` (``"pass"`` or ``"yield"``).  Real-valued
 fields are numbers, or ``null`` where a value is not finite.  Readers ignore keys they do not know
@@ -41,6 +42,8 @@ if TYPE_CHECKING:
 SCHEMA = "cpt_predictor/predictions"
 VERSION = 1
 INT_FIELDS = ("target_id", "interacting_id", "timestamp_ms")
+#: Object ids: integers when they are decimal digits, else strings.
+ID_FIELDS = ("target_id", "interacting_id")
 #: The prediction's values per pair, in order: the document's real-valued fields and the value
 #: columns of ``cpt-predictor predict`` (:data:`cpt_predictor.offline.CSV_COLUMNS`).
 FLOAT_FIELDS = (
@@ -75,7 +78,7 @@ def prediction_rows(keys: Sequence[PairKey], prediction: PairPrediction | None) 
 
     Values are plain Python numbers (``float`` fields, ``int`` stamp), ids as the keys hold them;
     a row has every :data:`PAIR_FIELDS` key, so a cycle's rows are what :func:`predictions_document`
-    takes (which writes the ids as integers).  ``keys[i]`` is the key of the prediction's pair ``i``.
+    takes (which writes ids of decimal digits as integers).  ``keys[i]`` is the key of the prediction's pair ``i``.
     """
     if prediction is None or not keys:
         return []
@@ -111,7 +114,8 @@ def predictions_document(stamp: float, pairs: Sequence[Mapping[str, Any]], frame
             raise KeyError(f"pair {i}: missing {', '.join(missing)}")
         zone = pair["zone_id"]
         item: dict[str, Any] = {"zone_id": zone if isinstance(zone, int) else str(zone)}
-        item.update({k: int(pair[k]) for k in INT_FIELDS})
+        item.update({k: _id_value(pair[k]) for k in ID_FIELDS})
+        item["timestamp_ms"] = int(pair["timestamp_ms"])
         item.update({k: _number_or_null(pair[k]) for k in FLOAT_FIELDS})
         if pair["decision"] not in DECISIONS:
             raise ValueError(f"pair {i}: decision must be one of {DECISIONS}, got {pair['decision']!r}")
@@ -119,6 +123,14 @@ def predictions_document(stamp: float, pairs: Sequence[Mapping[str, Any]], frame
         out.append(item)
     doc = {"schema": SCHEMA, "version": VERSION, "stamp": float(stamp), "frame_id": str(frame_id), "pairs": out}
     return json.dumps(doc, separators=(",", ":"), allow_nan=False)
+
+
+def _id_value(oid: Any) -> int | str:
+    """An object id as the document writes it: an integer for decimal digits (ASCII), else the string."""
+    if _is_int(oid):
+        return int(oid)
+    text = str(oid)
+    return int(text) if text.isascii() and text.isdigit() else text
 
 
 def _is_int(v: Any) -> bool:
@@ -157,9 +169,11 @@ def parse_predictions_document(text: str | bytes) -> dict[str, Any]:
         zone = pair["zone_id"]
         if not (isinstance(zone, str) or _is_int(zone)):
             raise PredictionDocumentError(f"pairs[{i}].zone_id must be a string or integer, got {zone!r}")
-        for k in INT_FIELDS:
-            if not _is_int(pair[k]):
-                raise PredictionDocumentError(f"pairs[{i}].{k} must be an integer, got {pair[k]!r}")
+        for k in ID_FIELDS:
+            if not (_is_int(pair[k]) or isinstance(pair[k], str)):
+                raise PredictionDocumentError(f"pairs[{i}].{k} must be an integer or a string, got {pair[k]!r}")
+        if not _is_int(pair["timestamp_ms"]):
+            raise PredictionDocumentError(f"pairs[{i}].timestamp_ms must be an integer, got {pair['timestamp_ms']!r}")
         for k in FLOAT_FIELDS:
             if pair[k] is not None and not _is_number(pair[k]):
                 raise PredictionDocumentError(f"pairs[{i}].{k} must be a number or null, got {pair[k]!r}")

@@ -65,3 +65,16 @@ def test_rows_are_a_cycles_document_pairs():
 def test_decision_rule_and_label():
     assert [decision_of(p) for p in (1.0, 0.5, 0.49, 0.0, float("nan"))] == ["pass", "pass", "yield", "yield", "yield"]
     assert [decision_label(d) for d in ("pass", "yield")] == ["PASS", "yield"]
+
+
+def test_ids_of_digits_are_integers_and_any_other_id_a_string():
+    """A per-object topic's ``car7`` (or a non-ASCII id) must not cost the frame: it travels as a string."""
+    from cpt_predictor.prediction_document import parse_predictions_document, predictions_document
+
+    base = {"zone_id": "z", "timestamp_ms": 100, "decision": "pass",
+            **{k: 0.5 for k in ("p_pass", "p_yield", "v_pass", "v_yield", "p_interacting_yields", "ttc_target",
+                                "ttc_interacting", "s_target", "s_interacting")}}
+    doc = parse_predictions_document(predictions_document(
+        0.1, [{**base, "target_id": "12", "interacting_id": "car7"},
+              {**base, "target_id": "\u00e9\u4e2d", "interacting_id": "\u0663"}]))
+    assert [(p["target_id"], p["interacting_id"]) for p in doc["pairs"]] == [(12, "car7"), ("\u00e9\u4e2d", "\u0663")]

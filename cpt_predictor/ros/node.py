@@ -25,7 +25,6 @@ post-set callback applies, so a request that fails changes nothing.
 from __future__ import annotations
 
 import copy
-import dataclasses
 import math
 import re
 import sys
@@ -58,8 +57,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from cpt_predictor.frame_assembler import AssembledFrame, AssemblerConfig, FrameAssembler
 from cpt_predictor.model_file import ModelFile, ModelFileError, default_model_path, load_model
-from cpt_predictor.pair_model import PairPrediction, predict_windows
-from cpt_predictor.prediction_document import predictions_document
+from cpt_predictor.pair_model import predict_windows
+from cpt_predictor.prediction_document import prediction_rows, predictions_document
 from cpt_predictor.predictor import PredictorConfig
 from cpt_predictor.ros.cdr_fast import odometry_fields, pose_stamped_fields
 from cpt_predictor.ros.parameters import PARAMETERS, ParameterSpec, choice_problem
@@ -82,8 +81,6 @@ WARN_THROTTLE_S = 5.0
 FLUSH_PERIOD_S = 0.002
 #: At most this many queued messages are taken in one subscription callback.
 DRAIN_MAX = 5000
-#: The fields of a prediction row (:meth:`PairPrediction.row`).
-_PREDICTION_FIELDS = tuple(f.name for f in dataclasses.fields(PairPrediction))
 #: Reasons that are events, not rejected input (diagnostics do not count them as bad input).
 _EVENTS = ("time_jumped_back", "time_jumped_forward")
 
@@ -360,24 +357,14 @@ class CptPredictorNode(Node):
             self._arm_flush_timer()
 
     def _rows(self, frame: AssembledFrame) -> list[dict[str, Any]]:
-        """The prediction rows of a frame's pairs (:meth:`PairPrediction.row` plus the pair's keys)."""
+        """The prediction rows of a frame's pairs (:func:`~cpt_predictor.prediction_document.prediction_rows`)."""
         res = frame.result
         if res is None or res.windows is None:
             return []
-        pred = predict_windows(res.windows, self.model)
-        columns = [getattr(pred, name).tolist() for name in _PREDICTION_FIELDS]  # converted once per frame
-        rows = []
-        for key, values in zip(res.keys, zip(*columns, strict=True), strict=True):
-            row = dict(zip(_PREDICTION_FIELDS, values, strict=True))
-            row.update(zone_id=key.zone_id, target_id=key.target_id, interacting_id=key.interacting_id,
-                       timestamp_ms=frame.stamp_ms, decision="pass" if row["p_pass"] >= 0.5 else "yield")
-            rows.append(row)
-        return rows
+        return prediction_rows(res.keys, predict_windows(res.windows, self.model))
 
     def _publish(self, stamp: int, pairs: list[dict[str, Any]], states: dict[str, ObjectState]) -> None:
-        doc_pairs = [{**p, "target_id": _int_id(p["target_id"]), "interacting_id": _int_id(p["interacting_id"])}
-                     for p in pairs]
-        text = predictions_document(stamp / 1000.0, doc_pairs, self.frame_id)
+        text = predictions_document(stamp / 1000.0, pairs, self.frame_id)
         self.pub_predictions.publish(String(data=text))
         self.predictions_published += 1
         self.pairs_last = len(pairs)
@@ -503,10 +490,6 @@ class CptPredictorNode(Node):
             self.get_logger().info(f"model reloaded from {self.model_path}")
         response.success, response.message = model is not None, why or f"loaded {self.model_path}"
         return response
-
-
-def _int_id(oid: str) -> int | str:
-    return int(oid) if str(oid).isdigit() else oid
 
 
 def main(args: list[str] | None = None) -> int:
