@@ -16,8 +16,8 @@ integer, the conflict zone), ``target_id`` / ``interacting_id`` (the object ids 
 target T and the interacting vehicle I: integers for ids of decimal digits, the INTERACTION track
 ids; strings for any other id, e.g. ``car7`` from a per-object topic), ``timestamp_ms`` (integer,
 the observation time), ``p_pass`` / ``p_yield`` (probabilities, eq. ``soft-max-1/2``), ``v_pass`` /
-``v_yield`` (prospect values, eq. ``CPT``), ``p_interacting_yields`` (p_Iy, eq. ``probability_approximation``), ``ttc_target`` /
-``ttc_interacting`` (s, eq. ``TTC_cal``), ``s_target`` / ``s_interacting`` (signed arc length to the
+``v_yield`` (prospect values, eq. ``CPT``), ``p_interacting_yields`` (p_Iy, eq.
+``probability_approximation``), ``ttc_target`` / ``ttc_interacting`` (s, eq. ``TTC_cal``), ``s_target`` / ``s_interacting`` (signed arc length to the
 conflict point, m, negative before it) and ``decision`` (``"pass"`` or ``"yield"``).  Real-valued
 fields are numbers, or ``null`` where a value is not finite.  Readers ignore keys they do not know
 (later versions may add some); a different ``version`` means an incompatible change.
