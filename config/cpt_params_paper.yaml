@@ -39,38 +39,9 @@ provenance:
     segments; proximity weight by grid search on the logistic loss; fitted: alpha,
     gamma'
   date: '2026-12-12'
-  command: cpt-predictor train --map ../shared/data/interaction/maps/DR_USA_Roundabout_FT.osm
-    --tracks ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_000.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_001.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_002.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_003.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_004.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_005.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_006.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_007.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_008.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_009.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_010.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_011.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_012.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_013.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_014.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_015.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_016.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_017.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_018.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_019.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_020.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_021.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_022.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_023.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_024.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_025.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_026.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_027.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_028.csv
-    ../shared/data/interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_029.csv
-    --out /tmp/cpt/ft_trained.yaml --plots /tmp/cpt/ft_plots --no-progress
+  command: cpt-predictor train --map interaction/maps/DR_USA_Roundabout_FT.osm --tracks
+    interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_{000..029}.csv
+    --out ft_trained.yaml --plots ft_plots --no-progress
   metrics:
     cases: 2327.0
     frames: 63702.0

@@ -1,11 +1,15 @@
 """The CPT parameter file: round trip, and a clear message for every kind of bad file."""
 
 import copy
+import shlex
+import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
 import yaml
 
+from cpt_predictor.commands.train import PATH_OPTIONS as TRAIN_PATH_OPTIONS
 from cpt_predictor.decision import CptParameters, Weighting
 from cpt_predictor.model_file import (
     ModelFile,
@@ -17,6 +21,7 @@ from cpt_predictor.model_file import (
     model_to_dict,
     paper_model_path,
     parse_model,
+    portable_command,
     save_model,
 )
 
@@ -25,6 +30,55 @@ SHIPPED = Path(__file__).resolve().parents[1] / "config" / "cpt_params.yaml"
 
 def good_doc():
     return yaml.safe_load(SHIPPED.read_text())
+
+
+def test_shipped_files_name_no_path_outside_the_repository():
+    for path in (SHIPPED, paper_model_path()):
+        command = load_model(path).provenance.command
+        tokens = shlex.split(command)
+        assert tokens[:2] == ["cpt-predictor", "train"], command
+        for token in tokens:
+            assert not token.startswith(("/", "..", "~")) and "/tmp" not in token and "shared/" not in token, token
+        assert "interaction/maps/DR_USA_Roundabout_FT.osm" in tokens
+
+
+def test_the_training_command_is_written_relative_to_the_data_set_and_the_checkout(tmp_path):
+    data = tmp_path / "datasets" / "INTERACTION"
+    (data / "maps").mkdir(parents=True)
+    (data / "maps" / "M.osm").touch()
+    tracks = data / "recorded_trackfiles" / "S"
+    tracks.mkdir(parents=True)
+    names = [f"vehicle_tracks_{i:03d}.csv" for i in (0, 1, 2, 3, 7)]
+    for name in names:
+        (tracks / name).touch()
+    repo = tmp_path / "checkout"
+    (repo / "config").mkdir(parents=True)
+    track_args = [f"../datasets/INTERACTION/recorded_trackfiles/S/{name}" for name in names[:4]]
+    track_args.append(str(tracks / names[4]))  # relative and absolute paths alike
+    argv = ["train", "--map", str(data / "maps" / "M.osm"), "--tracks", *track_args,
+            "--base", "config/cpt_params_paper.yaml", f"--out={tmp_path / 'elsewhere' / 'trained.yaml'}",
+            "--plots", str(tmp_path / "p l o t s"), "--model", "paper", "--no-progress"]
+    command = portable_command(argv, TRAIN_PATH_OPTIONS, [argv[2], *track_args], cwd=repo)
+    assert command == (
+        "cpt-predictor train --map INTERACTION/maps/M.osm --tracks "
+        "INTERACTION/recorded_trackfiles/S/vehicle_tracks_{000..003}.csv "
+        "INTERACTION/recorded_trackfiles/S/vehicle_tracks_007.csv "
+        "--base config/cpt_params_paper.yaml --out=trained.yaml --plots 'p l o t s' --model paper --no-progress"
+    )
+    assert str(tmp_path) not in command
+    bash = shutil.which("bash")
+    if bash:  # the brace expansion gives the file list back
+        echoed = subprocess.run([bash, "-c", "printf '%s\\n' " + command.split("--tracks ")[1].split(" --base")[0]],
+                                capture_output=True, text=True, check=True).stdout.split()
+        assert echoed == [f"INTERACTION/recorded_trackfiles/S/{name}" for name in names]
+    # data inside the working directory (a simulated scenario in out/) stays relative to it, as typed
+    sim = repo / "out" / "sim"
+    sim.mkdir(parents=True)
+    command = portable_command(["train", "--map", "out/sim/map.osm", "--tracks", "out/sim/vehicle_tracks_000.csv",
+                                "--out", "out/p.yaml"], ("--map", "--tracks", "--out"),
+                               ["out/sim/map.osm", "out/sim/vehicle_tracks_000.csv"], cwd=repo)
+    assert command == ("cpt-predictor train --map out/sim/map.osm --tracks out/sim/vehicle_tracks_000.csv "
+                       "--out out/p.yaml")
 
 
 def test_shipped_file_loads_and_is_the_default():

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import shlex
 import sys
+
+#: The options whose values are paths (written portably in the provenance).
+PATH_OPTIONS = ("--map", "--tracks", "--out", "--base", "--plots")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -37,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
 
     from cpt_predictor.cpt_fit import EUT_FREE, FULL_FREE, PAPER_FREE
     from cpt_predictor.decision import CptParameters, Weighting
-    from cpt_predictor.model_file import default_model_path, load_model, save_model
+    from cpt_predictor.model_file import default_model_path, load_model, portable_command, save_model
     from cpt_predictor.training import train
 
     base = load_model(args.base or default_model_path())
@@ -63,7 +65,8 @@ def run(args: argparse.Namespace) -> int:
         if done >= total:
             bar.close()  # type: ignore[attr-defined]
 
-    command = "cpt-predictor " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else ""
+    # the provenance names the data relative to its data set, never a path of this machine
+    command = portable_command(sys.argv[1:], PATH_OPTIONS, [args.map, *args.tracks]) if sys.argv else ""
     result = train(args.map, args.tracks, base, free=free, kind=args.model, learn_theta=not args.keep_theta,
                    workers=args.workers, scheduler=args.scheduler, command=command, progress=progress)
     save_model(result.model, args.out)
