@@ -2,7 +2,7 @@
 
 With the utilities and p_Iy of every labelled frame fixed (:class:`~cpt_predictor.pair_model.PairInputs`),
 the parameters minimise the binary cross-entropy of Pr(a_p) (eqs. regression, optimal_al_gamma;
-NOTES.md point 3: the printed log(1 - Pr(a_y)) for yield labels is read as the ordinary
+docs/model.md, point 3: the printed log(1 - Pr(a_y)) for yield labels is read as the ordinary
 log Pr(a_y)).  The paper fits alpha and gamma only (the default, ``PAPER_FREE``); the full CPT
 (beta, lambda, delta, u0, temperature as well) is ``FULL_FREE``.
 

@@ -29,7 +29,7 @@ V_STOPPED_MPS = 0.1
 
 
 class Weighting(str, Enum):
-    """How the two outcomes of the passing prospect are weighted (NOTES.md point 1)."""
+    """How the two outcomes of the passing prospect are weighted (docs/model.md, point 1)."""
 
     #: The general rank-dependent rule (eqs. decision_weight_1..3): outcomes sorted by utility.
     RANK_DEPENDENT = "rank_dependent"

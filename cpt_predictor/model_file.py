@@ -13,7 +13,7 @@ Layout (schema ``cpt_predictor/params``, version 2)::
       delta: 1.0          # (0, 1]   w- exponent
       u0: 0.0             # reference utility (interactive: offset from the free-driving utility)
       temperature: 1.0    # > 0      soft-max temperature
-      weighting: rank_dependent   # or paper_eq12 (NOTES.md point 1)
+      weighting: rank_dependent   # or paper_eq12 (docs/model.md, point 1)
       asc_yield: 0.0      # alternative-specific constant added to V(a_y) (0 in the paper)
     utility:        # eq. linear_cost and the case study's features
       features: [speed, acceleration, jerk, proximity]

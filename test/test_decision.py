@@ -60,7 +60,7 @@ def test_paper_eq12_pass_value_hand_computed():
 @settings(max_examples=300, deadline=None)
 @given(st.floats(0, 100), st.floats(0, 100), st.floats(0, 1), st.floats(0.3, 1), st.floats(0.3, 1))
 def test_weighting_modes_differ_exactly_as_notes_say(u_a, u_b, p, alpha, gamma):
-    # NOTES.md point 1: all gains, u_py >= u_pny: difference (v(u_py) - v(u_pny)) (2 w+(p) - 1).
+    # docs/model.md, point 1: all gains, u_py >= u_pny: difference (v(u_py) - v(u_pny)) (2 w+(p) - 1).
     u_py, u_pny = max(u_a, u_b), min(u_a, u_b)
     rank = value_pass(u_py, u_pny, p, CptParameters(alpha=alpha, gamma=gamma))
     eq12 = value_pass(u_py, u_pny, p, CptParameters(alpha=alpha, gamma=gamma, weighting="paper_eq12"))

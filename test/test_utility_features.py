@@ -39,7 +39,7 @@ def test_feature_values_and_utility_by_hand():
     np.testing.assert_allclose(speed, np.exp([-(((2 - 8) / 5) ** 2), -(((4 - 8) / 5) ** 2)]))
     np.testing.assert_allclose(acc, np.exp([-4.0, -4.0]))
     np.testing.assert_allclose(jerk, np.exp([-16.0, 0.0]))
-    np.testing.assert_allclose(prox, np.exp([0.0, -1.0]))  # bounded proximity penalty (NOTES.md point 2)
+    np.testing.assert_allclose(prox, np.exp([0.0, -1.0]))  # bounded proximity penalty (docs/model.md, point 2)
     sums = feature_sums(s, MODEL, s_I)
     expected = np.array([speed.sum(), acc.sum(), jerk.sum(), prox.sum()])
     np.testing.assert_allclose(sums, expected)

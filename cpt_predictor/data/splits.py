@@ -4,7 +4,7 @@
   the same side.  :func:`split_by_pair` gives seeded k-fold splits of case indices (k = 5 is the
   paper's 80 % / 20 %); :func:`case_split_to_frames` maps them to frame indices.
 * Experiment 2: shuffle all frames and hold out a fraction (:func:`split_shuffled_frames`);
-  neighbouring windows of one pair then leak into training (NOTES.md point 6).
+  neighbouring windows of one pair then leak into training (docs/model.md, point 6).
 
 Group ids: a target usually forms two cases (the vehicle it yielded to and the one it passed,
 see :mod:`cpt_predictor.data.cases`).  :func:`case_groups` returns ids per pair

@@ -63,7 +63,7 @@ def success_rate(y: ArrayLike, p: ArrayLike, threshold: float = 0.5) -> float:
 def log_loss(y: ArrayLike, p: ArrayLike, eps: float = LOG_LOSS_EPS) -> float:
     """Mean binary cross-entropy in nats, -mean(y ln p + (1 - y) ln(1 - p)), p clipped to [eps, 1 - eps].
 
-    The intended reading of the paper's eq. ``regression`` (NOTES.md point 3).
+    The intended reading of the paper's eq. ``regression`` (docs/model.md, point 3).
     """
     y_f, p_arr = _checked(y, p)
     pc = np.clip(p_arr, eps, 1.0 - eps)

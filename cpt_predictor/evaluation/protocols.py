@@ -3,7 +3,7 @@
 * :func:`experiment_by_pair` — the paper's experiment 1: k-fold cross-validation split *by pair*
   (no frame of a test pair is seen in training);
 * :func:`experiment_shuffled_frames` — experiment 2: frames shuffled and split 80/20 regardless of
-  pair (neighbouring, overlapping windows of one pair land on both sides: a leak, NOTES.md point 6);
+  pair (neighbouring, overlapping windows of one pair land on both sides: a leak, docs/model.md, point 6);
 * :func:`cross_scenario` — train on one FrameSet (e.g. DR_USA_Roundabout_FT), test on another
   (e.g. DR_CHN_Roundabout_LN);
 * :func:`data_efficiency` — metrics against the number of training pairs, on held-out pairs,

@@ -19,7 +19,7 @@ so three history positions are exactly what step 1 needs.  The features (one per
 
 The paper prints the safety feature as exp(+(s_I - s_T)^2), which grows without bound; we use the
 bounded proximity *penalty* above, which a negative weight theta_4 turns into a safety reward
-(NOTES.md point 2).  The scales ``c`` are ``UtilityModel.scales`` (the paper's features have
+(docs/model.md, point 2).  The scales ``c`` are ``UtilityModel.scales`` (the paper's features have
 c = 1 and no v_traffic scale; scales make the weights comparable across units).  An absent
 interacting vehicle (``s_I=None``) is infinitely far away: its proximity feature is 0.
 

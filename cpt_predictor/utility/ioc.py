@@ -32,7 +32,7 @@ demonstration's sub-optimality g costs; exactly optimal demonstrations leave onl
 
 Weights without information stay at the given value (``theta0`` or the model's): the proximity
 weight when no demonstration comes with an interacting vehicle.  Default sign bounds: theta >= 0
-for speed, acceleration and jerk (rewards), theta <= 0 for proximity (a penalty, NOTES.md point 2).
+for speed, acceleration and jerk (rewards), theta <= 0 for proximity (a penalty, docs/model.md, point 2).
 """
 
 from __future__ import annotations
