@@ -1,4 +1,4 @@
-"""Run every benchmark and write ``bench/results.md`` (quoted by the README's Performance section).
+"""Run every benchmark and write ``bench/results.md`` (summarised in docs/performance.md).
 
     .venv/bin/python bench/run_all.py                 # all, full length (about 30 minutes on 2 cores)
     .venv/bin/python bench/run_all.py --quick         # short versions (a few minutes), results to /tmp
