@@ -1,9 +1,12 @@
 """Lint as a test (ROS packages run flake8 as a test; this project uses ruff)."""
 
+import re
 import shutil
 import subprocess
 import sys
 from pathlib import Path
+
+import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -13,3 +16,12 @@ def test_ruff_clean():
     assert ruff, "ruff is not installed (scripts/bootstrap.sh installs it)"
     result = subprocess.run([ruff, "check", "--no-cache", str(ROOT)], capture_output=True, text=True, cwd=ROOT)
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_the_pre_commit_hook_runs_the_pinned_ruff():
+    config = yaml.safe_load((ROOT / ".pre-commit-config.yaml").read_text())
+    pin = re.search(r"^ruff==(\S+)$", (ROOT / "requirements.txt").read_text(), re.M)
+    assert pin, "requirements.txt pins no ruff"
+    repos = [r for r in config["repos"] if r["repo"].endswith("/ruff-pre-commit")]
+    assert len(repos) == 1 and repos[0]["rev"] == f"v{pin.group(1)}", (repos, pin.group(1))
+    assert [h["id"] for h in repos[0]["hooks"]] == ["ruff-check"]
