@@ -17,10 +17,11 @@ target T and the interacting vehicle I: integers for ids of decimal digits, the 
 ids; strings for any other id, e.g. ``car7`` from a per-object topic), ``timestamp_ms`` (integer,
 the observation time), ``p_pass`` / ``p_yield`` (probabilities, eq. ``soft-max-1/2``), ``v_pass`` /
 ``v_yield`` (prospect values, eq. ``CPT``), ``p_interacting_yields`` (p_Iy, eq.
-``probability_approximation``), ``ttc_target`` / ``ttc_interacting`` (s, eq. ``TTC_cal``), ``s_target`` / ``s_interacting`` (signed arc length to the
-conflict point, m, negative before it) and ``decision`` (``"pass"`` or ``"yield"``).  Real-valued
-fields are numbers, or ``null`` where a value is not finite.  Readers ignore keys they do not know
-(later versions may add some); a different ``version`` means an incompatible change.
+``probability_approximation``), ``ttc_target`` / ``ttc_interacting`` (s, eq. ``TTC_cal``),
+``s_target`` / ``s_interacting`` (signed arc length to the conflict point, m, negative before it)
+and ``decision`` (``"pass"`` or ``"yield"``). Real-valued fields are numbers, or ``null`` where a
+value is not finite. Readers ignore keys they do not know (later versions may add some); a different
+``version`` means an incompatible change.
 
 No ROS import: the node builds its rows with :func:`prediction_rows` and the document with
 :func:`predictions_document`; ``cpt-predictor echo`` and tests read them with

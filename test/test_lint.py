@@ -1,10 +1,13 @@
 """Lint as a test (ROS packages run flake8 as a test; this project uses ruff)."""
 
 import ast
+import re
 import shutil
 import subprocess
 import sys
 from pathlib import Path
+
+import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -30,3 +33,12 @@ def test_no_module_imports_another_modules_private_names():
             found += [f"{path.relative_to(ROOT)}:{node.lineno}: {n}" for n in names
                       if n.startswith("_") and not n.startswith("__")]
     assert not found, "\n".join(found)
+
+
+def test_the_pre_commit_hook_runs_the_pinned_ruff():
+    config = yaml.safe_load((ROOT / ".pre-commit-config.yaml").read_text())
+    pin = re.search(r"^ruff==(\S+)$", (ROOT / "requirements.txt").read_text(), re.M)
+    assert pin, "requirements.txt pins no ruff"
+    repos = [r for r in config["repos"] if r["repo"].endswith("/ruff-pre-commit")]
+    assert len(repos) == 1 and repos[0]["rev"] == f"v{pin.group(1)}", (repos, pin.group(1))
+    assert [h["id"] for h in repos[0]["hooks"]] == ["ruff-check"]
