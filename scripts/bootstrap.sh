@@ -1,6 +1,10 @@
 #!/usr/bin/env bash
-# Create .venv and install cpt_predictor with its pinned dependencies (requirements.txt).
-# Idempotent: re-installs only when requirements.txt or setup.py changed since the last run.
+# Create .venv, install cpt_predictor with its pinned dependencies (requirements.txt), and build the
+# workspace's ROS interface packages (msgs/cpt_predictor_msgs, third_party/autoware_perception_msgs)
+# with colcon into .venv/ros_interfaces/install (scripts/ros_env.sh puts it on the paths).
+# Idempotent, in two steps with a stamp each: the pip step re-runs only when requirements.txt or
+# setup.py changed; the interface build only when that, a file under msgs/ or third_party/, or the
+# fix-up script changed (or its install space is gone).
 # Usage: bash scripts/bootstrap.sh        (prints the venv's python path on the last line)
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -8,32 +12,72 @@ venv="${CPT_VENV:-$root/.venv}"
 python="${PYTHON:-python3}"
 stamp="$venv/.cpt_bootstrap_stamp"
 want=$(cat "$root/requirements.txt" "$root/setup.py" | sha256sum | cut -d' ' -f1)
+# The interface packages: colcon workspace, its inputs, its stamp (inside the install space, so
+# removing the install space forces a rebuild).
+ws="$venv/ros_interfaces"
+iface_stamp="$ws/install/.cpt_interfaces_stamp"
+iface_want=$(
+  cd "$root"
+  { echo "$want"; find msgs third_party scripts/fix_rosidl_py_exports.py -type f -print0 | sort -z | xargs -0 sha256sum; } \
+    | sha256sum | cut -d' ' -f1
+)
 
-if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ] && [ -x "$venv/bin/python" ]; then
-  echo "$venv/bin/python"
-  exit 0
-fi
-echo "bootstrap: creating $venv and installing pinned dependencies (about a minute)..." >&2
-if [ ! -x "$venv/bin/python" ]; then
-  "$python" -m venv "$venv"
-fi
 log="$venv/bootstrap.log"
-pip_install() {
-  if ! "$venv/bin/python" -m pip install --disable-pip-version-check "$@" >>"$log" 2>&1; then
-    echo "bootstrap: 'pip install $*' failed; the last lines of $log:" >&2
-    tail -n 30 "$log" >&2
-    exit 1
-  fi
-}
-: >"$log"
-pip_install -r "$root/requirements.txt"
-pip_install --no-deps -e "$root"
-# compile the utility solver's kernel once (numba caches it under cpt_predictor/utility/__pycache__)
-if ! "$venv/bin/python" -c "from cpt_predictor.utility.solver import warm_up; warm_up()" >>"$log" 2>&1; then
-  echo "bootstrap: compiling the solver kernel failed; the last lines of $log:" >&2
+did=
+fail() {
+  echo "bootstrap: $1 failed; the last lines of $log:" >&2
   tail -n 30 "$log" >&2
   exit 1
+}
+
+if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ] && [ -x "$venv/bin/python" ]; then
+  :
+else
+  echo "bootstrap: creating $venv and installing pinned dependencies (about two minutes)..." >&2
+  if [ ! -x "$venv/bin/python" ]; then
+    "$python" -m venv "$venv"
+  fi
+  : >"$log"
+  pip_install() {
+    "$venv/bin/python" -m pip install --disable-pip-version-check "$@" >>"$log" 2>&1 || fail "'pip install $*'"
+  }
+  pip_install -r "$root/requirements.txt"
+  pip_install --no-deps -e "$root"
+  # compile the utility solver's kernel once (numba caches it under cpt_predictor/utility/__pycache__)
+  "$venv/bin/python" -c "from cpt_predictor.utility.solver import warm_up; warm_up()" >>"$log" 2>&1 \
+    || fail "compiling the solver kernel"
+  echo "$want" > "$stamp"
+  did=1
 fi
-echo "$want" > "$stamp"
-echo "bootstrap: done" >&2
+
+if [ ! -f "$iface_stamp" ] || [ "$(cat "$iface_stamp")" != "$iface_want" ]; then
+  for tool in cmake c++ make; do
+    command -v "$tool" >/dev/null || { echo "bootstrap: '$tool' not found; the interface packages need cmake and a C/C++ compiler (e.g. apt-get install cmake g++ make)" >&2; exit 1; }
+  done
+  echo "bootstrap: building the interface packages (cpt_predictor_msgs, autoware_perception_msgs; about two minutes)..." >&2
+  echo "--- interface packages $(date -u +%FT%TZ)" >>"$log"
+  # The registry's message wheels were built under /opt/python/cp311-cp311 and their exported
+  # rosidl Python targets name that Python's and numpy's include directories, which do not exist
+  # here: CMake then refuses to configure any package that depends on those messages. Rewrite
+  # them to this venv's (only where such a missing path is present; see the script's docstring).
+  "$venv/bin/python" "$root/scripts/fix_rosidl_py_exports.py" "$venv" >>"$log" 2>&1 || fail "fixing the rosidl exports"
+  rm -f "$iface_stamp"
+  # The venv is the ROS prefix: the ament/rosidl CMake config files are under $venv/share.
+  # --base-paths: only the interface packages (not the top-level ament_python cpt_predictor).
+  (
+    cd "$root"
+    export VIRTUAL_ENV="$venv" PATH="$venv/bin:$PATH" AMENT_PREFIX_PATH="$venv" CMAKE_PREFIX_PATH="$venv"
+    started=$SECONDS
+    "$venv/bin/colcon" --log-base "$ws/log" build --merge-install \
+      --base-paths msgs third_party --build-base "$ws/build" --install-base "$ws/install" \
+      --event-handlers console_direct- console_cohesion+ summary+ \
+      --cmake-args -DBUILD_TESTING=OFF "-DPython3_EXECUTABLE=$venv/bin/python" >>"$log" 2>&1 || exit 1
+    echo "bootstrap: interface packages built in $((SECONDS - started)) s" >&2
+  ) || fail "colcon build of the interface packages"
+  echo "$iface_want" > "$iface_stamp"
+  did=1
+fi
+if [ -n "$did" ]; then
+  echo "bootstrap: done" >&2
+fi
 echo "$venv/bin/python"
