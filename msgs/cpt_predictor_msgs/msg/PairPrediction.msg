@@ -12,9 +12,12 @@ string DECISION_YIELD="yield"
 # The conflict zone (the map's RightOfWay regulatory element, or a reference-path zone). An integer
 # zone id is written as its decimal text (the document's zone_id may be a JSON integer).
 string zone_id
-# Track ids of the merging target T and of the interacting vehicle I (the circulating one).
-int64 target_id
-int64 interacting_id
+# Object ids of the merging target T and of the interacting vehicle I (the circulating one), as
+# the node knows them: a track id as its decimal text (the document's integer), another input's
+# object id as text (e.g. an Autoware UUID), the node's ego_id for the ego vehicle. Strings, so one
+# field holds every kind of id.
+string target_id
+string interacting_id
 # Observation time of the pair's frame (ms, ROS time; = header stamp of the array in ms).
 int64 timestamp_ms
 
