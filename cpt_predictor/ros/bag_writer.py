@@ -2,7 +2,9 @@
 
 Messages are built with rclpy's own classes and serialized with ``rclpy.serialization`` (the bytes
 any ROS 2 node receives); ``rosbags`` writes the storage and ``metadata.yaml`` (format version 9)
-with the Jazzy message definitions and type hashes, so ``ros2 bag info/play`` read the result.
+with the Jazzy message definitions and type hashes (the typestore of
+:mod:`cpt_predictor.ros.custom_types`, which also knows ``cpt_predictor_msgs`` and
+``autoware_perception_msgs``), so ``ros2 bag info/play`` read the result.
 Topics, frames and stamps follow :mod:`cpt_predictor.track_messages`; each message's bag (receive)
 time equals its header stamp.  Rows are written in timestamp order, ties by track id.
 """
@@ -18,9 +20,9 @@ import numpy as np
 from rclpy.serialization import serialize_message
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.typesys import Stores, get_typestore
 
 from cpt_predictor.data.tracks import TrackTable
+from cpt_predictor.ros.custom_types import typestore as bag_typestore
 from cpt_predictor.ros.messages import odometry_messages, pose_messages
 from cpt_predictor.track_messages import ODOMETRY_TOPIC, ODOMETRY_TYPE, POSE_TYPE, STYLES, pose_topic, stamp_ns
 
@@ -78,7 +80,7 @@ def write_track_bag(
     tid = table.track_id[order]
     t_ns = stamp_ns(table.timestamp_ms[order])
     x, y, psi = table.x[order], table.y[order], table.psi_rad[order]
-    typestore = get_typestore(Stores.ROS2_JAZZY)
+    typestore = bag_typestore()
     writer = Writer(out, version=Writer.VERSION_LATEST, storage_plugin=STORAGES[storage])
     writer.open()
     try:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import importlib
 import re
 
+from cpt_predictor.ros.custom_types import PACKAGES
+
 _TYPE_NAME = re.compile(r"^([A-Za-z][A-Za-z0-9_]*)/(?:(msg|srv|action)/)?([A-Za-z][A-Za-z0-9_]*)$")
 
 
@@ -22,7 +24,10 @@ def message_class(msgtype: str) -> type:
         module = importlib.import_module(f"{pkg}.{kind}")
         cls = getattr(module, name)
     except (ImportError, AttributeError) as exc:
-        raise LookupError(f"message type {msgtype!r} is not installed ({exc})") from None
+        hint = ""
+        if pkg in PACKAGES:  # built in this workspace
+            hint = "; scripts/bootstrap.sh builds it, `source scripts/ros_env.sh` puts it on the paths"
+        raise LookupError(f"message type {msgtype!r} is not installed ({exc}){hint}") from None
     if not hasattr(cls, "_TYPE_SUPPORT") and not hasattr(type(cls), "__import_type_support__"):
         raise LookupError(f"{msgtype!r} resolved to {cls!r}, which is not a ROS message class")
     return cls
