@@ -30,9 +30,33 @@ def free_domain() -> int:
     return _rng.choice(free or list(range(10, 102)))
 
 
+#: Where scripts/bootstrap.sh installs the workspace's interface packages (cpt_predictor_msgs,
+#: autoware_perception_msgs; one merged colcon install space in the venv).
+INTERFACES = Path(sys.prefix) / "ros_interfaces" / "install"
+
+
+def _prepend(env: dict[str, str], key: str, path: str) -> None:
+    parts = [p for p in env.get(key, "").split(os.pathsep) if p]
+    if path not in parts:
+        env[key] = os.pathsep.join([path, *parts])
+
+
+def with_interfaces(env: dict[str, str]) -> dict[str, str]:
+    """``env`` with the interface packages on the paths, as scripts/ros_env.sh sets them (a no-op if not built)."""
+    if (INTERFACES / "lib").is_dir():
+        site = sorted(INTERFACES.glob("lib/python3*/site-packages"))
+        if site:
+            _prepend(env, "PYTHONPATH", str(site[0]))
+        _prepend(env, "LD_LIBRARY_PATH", str(INTERFACES / "lib"))
+        env.setdefault("AMENT_PREFIX_PATH", sys.prefix)  # the venv is ROS's prefix
+        _prepend(env, "AMENT_PREFIX_PATH", str(INTERFACES))
+    return env
+
+
 def ros_env(domain: int | None = None) -> dict[str, str]:
-    """Environment for a ROS subprocess: localhost only, a domain of its own (10..101, unused at the time)."""
-    env = dict(os.environ)
+    """Environment for a ROS subprocess: localhost only, a domain of its own (10..101, unused at the time),
+    the workspace's interface packages importable (:func:`with_interfaces`)."""
+    env = with_interfaces(dict(os.environ))
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["ROS_DOMAIN_ID"] = str(domain if domain is not None else free_domain())
     env["PYTHONUNBUFFERED"] = "1"
