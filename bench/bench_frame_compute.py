@@ -26,8 +26,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_node_latency import object_frames  # noqa: E402
-from machine import machine_line  # noqa: E402
+from bench_node_latency import object_frames
+from machine import machine_line
 
 GAP_S = 0.095
 

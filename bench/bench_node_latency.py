@@ -196,7 +196,7 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
     for prm in node_params:
         node_cmd += ["-p", prm]
     sub_out = workdir / f"sub_{n_objects}.json"
-    logs = {name: open(workdir / f"{name}_{n_objects}.log", "w") for name in ("node", "sub")}  # noqa: SIM115
+    logs = {name: open(workdir / f"{name}_{n_objects}.log", "w") for name in ("node", "sub")}
     node = subprocess.Popen(node_cmd, stdout=logs["node"], stderr=subprocess.STDOUT, env=env)
     sub_cmd = [sys.executable, __file__, "--subscriber", str(sub_out), *(["--markers"] if markers else [])]
     sub = subprocess.Popen(sub_cmd, stdout=subprocess.PIPE, stderr=logs["sub"], env=env, text=True)

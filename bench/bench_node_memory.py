@@ -123,7 +123,7 @@ def run(map_file: Path, bag: Path, seconds: float, work: Path) -> dict:
 
     domain = free_domain()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
-    logs = {k: open(work / f"{k}.log", "w") for k in ("node", "replay")}  # noqa: SIM115
+    logs = {k: open(work / f"{k}.log", "w") for k in ("node", "replay")}
     node = subprocess.Popen([sys.executable, "-m", "cpt_predictor.ros.node", "--ros-args", "-p",
                              f"map_file:={map_file}"], stdout=logs["node"], stderr=subprocess.STDOUT, env=env)
     ctx = rclpy.Context()

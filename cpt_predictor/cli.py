@@ -87,7 +87,7 @@ def _command_in(argv: Sequence[str]) -> str | None:
     return None
 
 
-def _module(name: str):  # noqa: ANN202 - a module object
+def _module(name: str):  # a module object
     return importlib.import_module(f"cpt_predictor.commands.{name}")
 
 

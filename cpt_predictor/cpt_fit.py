@@ -219,7 +219,7 @@ def fit_interactive(
         t_idx = stage.index("temperature") if (scale_prior_sd and "temperature" in stage) else -1
         t_w = 0.5 / (len(y) * float(scale_prior_sd or 1.0) ** 2)
 
-        def objective(x: np.ndarray, split=split, stage=stage, ti=t_idx, tw=t_w) -> float:  # noqa: ANN001
+        def objective(x: np.ndarray, split=split, stage=stage, ti=t_idx, tw=t_w) -> float:
             penalty = belief_prior_penalty(x, stage, len(y), belief_prior_sd)
             if ti >= 0:  # the inverse temperature's prior
                 penalty += tw / float(x[ti]) ** 2

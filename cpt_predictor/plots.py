@@ -10,7 +10,7 @@ from cpt_predictor.decision import CptParameters
 from cpt_predictor.prospect import value, weight
 
 
-def _figure(width: float = 5.0, height: float = 4.0):  # noqa: ANN202 - matplotlib Figure, Agg backend
+def _figure(width: float = 5.0, height: float = 4.0):  # matplotlib Figure, Agg backend
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 

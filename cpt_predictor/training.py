@@ -103,7 +103,7 @@ def _inputs_task(windows: PairWindows, utility: UtilityModel) -> PairInputs:
 class _Serial(Executor):
     """An executor that runs tasks in this process (workers=1, and the tests)."""
 
-    def submit(self, fn, /, *args, **kwargs):  # noqa: ANN001, ANN201, D102
+    def submit(self, fn, /, *args, **kwargs):
         from concurrent.futures import Future
 
         f: Future = Future()
@@ -128,10 +128,10 @@ class _ClusterExecutor(Executor):
         # pure=False: every task runs (no hashing of the frame arrays into task keys)
         self._executor = self.client.get_executor(pure=False)
 
-    def submit(self, fn, /, *args, **kwargs):  # noqa: ANN001, ANN201, D102
+    def submit(self, fn, /, *args, **kwargs):
         return self._executor.submit(fn, *args, **kwargs)
 
-    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:  # noqa: D102
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
         try:
             self._executor.shutdown(wait=wait and not cancel_futures)
         finally:

@@ -21,7 +21,7 @@ from collections import Counter, defaultdict
 import numpy as np
 
 
-def entering_vehicles(topo, entries, tracks):  # noqa: ANN001, ANN201
+def entering_vehicles(topo, entries, tracks):
     """{entry lanelet id: set of track ids}: each vehicle that drives into the ring, under the entry lanelet it
     was first in (inside its polygon, heading along it within 60 degrees) before its first sample in the ring
     (entry lanelets of neighbouring lanes overlap where they reach the ring)."""
@@ -29,7 +29,7 @@ def entering_vehicles(topo, entries, tracks):  # noqa: ANN001, ANN201
 
     from cpt_predictor.scene.reference_path import ReferencePath, wrap_angle
 
-    def polygon(ll):  # noqa: ANN001, ANN202
+    def polygon(ll):
         pts = [[p.x, p.y] for p in ll.leftBound] + [[p.x, p.y] for p in reversed(list(ll.rightBound))]
         return MplPath(np.array(pts))
 
@@ -57,7 +57,7 @@ def entering_vehicles(topo, entries, tracks):  # noqa: ANN001, ANN201
     return out
 
 
-def entry_arms(topo, entries):  # noqa: ANN001, ANN201
+def entry_arms(topo, entries):
     """{entry lanelet: arm}: an arm is named by the lanelets without predecessor its entry lanelets come from."""
     layer = topo.lanelet_map.laneletLayer
     out = {}
@@ -76,7 +76,7 @@ def entry_arms(topo, entries):  # noqa: ANN001, ANN201
     return out
 
 
-def main(argv=None) -> int:  # noqa: ANN001
+def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("map")
     ap.add_argument("--tracks", nargs="*", default=[])

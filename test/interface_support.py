@@ -188,7 +188,7 @@ def _subscribe(prefix: str, out: str, timeout: float) -> int:
         expected = sample_messages()
         got: dict[str, dict[str, Any]] = {}
 
-        def make(topic: str, msgtype: str):  # noqa: ANN202
+        def make(topic: str, msgtype: str):
             cls = message_class(msgtype)
 
             def cb(raw: bytes) -> None:

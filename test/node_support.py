@@ -38,8 +38,8 @@ class Processes:
         self.procs: dict[str, subprocess.Popen] = {}
 
     def start(self, name: str, argv: list[str]) -> subprocess.Popen:
-        out = open(self.tmp / f"{name}.out", "w")  # noqa: SIM115 - closed with the process
-        err = open(self.tmp / f"{name}.err", "w")  # noqa: SIM115
+        out = open(self.tmp / f"{name}.out", "w")  # closed with the process
+        err = open(self.tmp / f"{name}.err", "w")
         proc = subprocess.Popen(argv, stdout=out, stderr=err, text=True, cwd=ROOT, env=self.env)
         out.close()
         err.close()

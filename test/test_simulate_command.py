@@ -6,9 +6,9 @@ import pytest
 
 pytest.importorskip("lanelet2")
 
-from cpt_predictor.cli import main  # noqa: E402
-from cpt_predictor.data.tracks import read_tracks  # noqa: E402
-from cpt_predictor.simulate.scenario import read_decisions  # noqa: E402
+from cpt_predictor.cli import main
+from cpt_predictor.data.tracks import read_tracks
+from cpt_predictor.simulate.scenario import read_decisions
 
 
 def test_simulate_writes_map_tracks_decisions_and_summary(tmp_path, capsys):

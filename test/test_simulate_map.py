@@ -9,13 +9,13 @@ import pytest
 
 pytest.importorskip("lanelet2")
 
-import lanelet2  # noqa: E402
-from lanelet2.io import Origin  # noqa: E402
-from lanelet2.projection import UtmProjector  # noqa: E402
+import lanelet2
+from lanelet2.io import Origin
+from lanelet2.projection import UtmProjector
 
-from cpt_predictor.simulate.map_builder import load_map, routing_graph, write_map  # noqa: E402
-from cpt_predictor.simulate.merge_map import build_merge_map  # noqa: E402
-from cpt_predictor.simulate.roundabout_map import build_roundabout_map  # noqa: E402
+from cpt_predictor.simulate.map_builder import load_map, routing_graph, write_map
+from cpt_predictor.simulate.merge_map import build_merge_map
+from cpt_predictor.simulate.roundabout_map import build_roundabout_map
 
 
 @pytest.fixture(scope="module")

@@ -10,10 +10,10 @@ import pytest
 
 pytest.importorskip("lanelet2")
 
-from cpt_predictor.data.tracks import read_tracks  # noqa: E402
-from cpt_predictor.simulate import drivers  # noqa: E402
-from cpt_predictor.simulate.drivers import PairWindow, ttc_rule_prob_pass_window  # noqa: E402
-from cpt_predictor.simulate.scenario import (  # noqa: E402
+from cpt_predictor.data.tracks import read_tracks
+from cpt_predictor.simulate import drivers
+from cpt_predictor.simulate.drivers import PairWindow, ttc_rule_prob_pass_window
+from cpt_predictor.simulate.scenario import (
     DECISION_COLUMNS,
     MAX_DECEL,
     ScenarioConfig,

@@ -39,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     if args.timeout is not None and not args.timeout > 0:
         raise ValueError(f"--timeout must be > 0 seconds, got {args.timeout}")
 
-    def stop(signum, frame):  # noqa: ANN001, ANN202 - signal handler
+    def stop(signum, frame):  # signal handler
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGTERM, stop)

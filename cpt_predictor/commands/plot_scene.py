@@ -78,7 +78,7 @@ def _colours(n: int) -> list:
     return [cmap(i % cmap.N) for i in range(n)]
 
 
-def _draw_scene(ax, scene) -> None:  # noqa: ANN001
+def _draw_scene(ax, scene) -> None:
     import numpy as np
 
     if scene.lanelet_map is not None:
@@ -136,7 +136,7 @@ def _draw_scene(ax, scene) -> None:  # noqa: ANN001
                  "stop_line_s on the merging path (map's stop lines dotted)", fontsize=9)
 
 
-def _case(scene, args) -> dict:  # noqa: ANN001
+def _case(scene, args) -> dict:
     """The pair to draw: explicit ids (projected with the scene API) or the first extracted yield case."""
     from pathlib import Path
 
@@ -180,7 +180,7 @@ def _case(scene, args) -> dict:  # noqa: ANN001
     if score == 0:
         raise ValueError(f"tracks {tid} and {iid} are not on the merging / circulating path of one zone")
 
-    def arrival(t, on, s) -> float:  # noqa: ANN001
+    def arrival(t, on, s) -> float:
         k = np.flatnonzero(on[:-1] & on[1:] & (s[:-1] < 0) & (s[1:] >= 0))
         if not len(k):
             return np.inf
@@ -208,7 +208,7 @@ def _assignment_params() -> dict:
     return {"merging": cp.assignment("merging"), "circulating": cp.assignment("circulating")}
 
 
-def _draw_case(ax_map, ax_s, scene, case) -> None:  # noqa: ANN001
+def _draw_case(ax_map, ax_s, scene, case) -> None:
     import numpy as np
 
     zone = case["zone"]

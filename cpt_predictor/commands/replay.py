@@ -47,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
 
     from cpt_predictor.ros.bag_player import PlaySummary, play_bag
 
-    def stop(signum, frame):  # noqa: ANN001, ANN202 - signal handler
+    def stop(signum, frame):  # signal handler
         raise KeyboardInterrupt
 
     for rule in args.remap:

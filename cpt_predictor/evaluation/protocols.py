@@ -315,7 +315,7 @@ class EvaluationPlan:
 def run_evaluation(
     frames: Any,
     factories: Mapping[str, ModelFactory],
-    plan: EvaluationPlan = EvaluationPlan(),  # noqa: B008 - frozen dataclass, immutable default
+    plan: EvaluationPlan = EvaluationPlan(),  # frozen dataclass, immutable default
     cross_frames: Any | None = None,
     on_fit: OnFit | None = None,
 ) -> EvaluationResults:

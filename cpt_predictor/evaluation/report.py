@@ -143,7 +143,7 @@ def time_lines(results: EvaluationResults, protocol: str, edges: Sequence[float]
     return _table(header, rows)
 
 
-def _figure(width: float = 6.0, height: float = 4.5):  # noqa: ANN202 - matplotlib Figure
+def _figure(width: float = 6.0, height: float = 4.5):  # matplotlib Figure
     from matplotlib.figure import Figure
 
     return Figure(figsize=(width, height), dpi=100, layout="constrained")

@@ -85,7 +85,7 @@ def _qos(depth: int) -> QoSProfile:
     )
 
 
-def _offered_depth(connection) -> int:  # noqa: ANN001 - rosbags Connection
+def _offered_depth(connection) -> int:  # rosbags Connection
     profiles = getattr(connection.ext, "offered_qos_profiles", None) or []
     return max((int(p.depth) for p in profiles), default=0)
 
@@ -192,7 +192,7 @@ def play_bag(
         return summary
 
 
-def _flush(publishers, log: Callable[[str], None], timeout_s: float = 2.0) -> None:  # noqa: ANN001
+def _flush(publishers, log: Callable[[str], None], timeout_s: float = 2.0) -> None:
     """Wait (bounded) until reliable subscribers acknowledged everything.
 
     Exiting right after the last publish drops the final messages otherwise.
@@ -209,7 +209,7 @@ def _play_pass(
     reader: Reader,
     connections: list,
     topic_pub: dict,
-    clock_pub,  # noqa: ANN001 - Publisher | None
+    clock_pub,  # Publisher | None
     origin: int,
     rate: float,
     period: float,

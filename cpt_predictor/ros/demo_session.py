@@ -148,7 +148,7 @@ class DemoSession:
 
     def start(self, name: str, argv: list[str]) -> subprocess.Popen:
         """Start a child (stdout and stderr to ``WORKDIR/<name>.log``) in this session's environment."""
-        log = open(self.workdir / f"{name}.log", "w")  # noqa: SIM115 - the child holds it
+        log = open(self.workdir / f"{name}.log", "w")  # the child holds it
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, cwd=self.workdir)
         log.close()

@@ -111,7 +111,7 @@ def _finite(name: str, value: float) -> float:
     return value
 
 
-def _position_yaw(pose) -> tuple[float, float, float]:  # noqa: ANN001 - geometry_msgs/Pose
+def _position_yaw(pose) -> tuple[float, float, float]:  # geometry_msgs/Pose
     p, q = pose.position, pose.orientation
     x = _finite("pose.position.x", p.x)
     y = _finite("pose.position.y", p.y)

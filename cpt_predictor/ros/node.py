@@ -405,7 +405,7 @@ class CptPredictorNode(Node):
     def _publish_diagnostics(self) -> None:
         try:
             self._check_foreign_publishers()
-        except Exception:  # noqa: BLE001, S110 - graph queries are best effort
+        except Exception:  # noqa: BLE001 - graph queries are best effort
             pass
         a = self.assembler
         st = DiagnosticStatus(name=f"{NODE_NAME}: predictor", hardware_id=NODE_NAME)

@@ -52,7 +52,7 @@ class AssignmentParams:
     end_margin: float = DEFAULT_END_MARGIN
     search_radius: float = DEFAULT_SEARCH_RADIUS
 
-    def __post_init__(self) -> None:  # noqa: D105
+    def __post_init__(self) -> None:
         for name in ("lateral_tol", "heading_tol", "end_margin", "search_radius"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v >= 0 and not math.isnan(v)):

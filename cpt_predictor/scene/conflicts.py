@@ -84,7 +84,7 @@ class ConflictZone:
     stop_line_s: float | None = None
     rule_id: int | None = None
 
-    def __post_init__(self) -> None:  # noqa: D105
+    def __post_init__(self) -> None:
         pt = np.asarray(self.point, dtype=float).reshape(-1)
         if pt.shape != (2,) or not np.all(np.isfinite(pt)):
             raise ConflictError(f"zone {self.id!r}: point must be 2 finite numbers, got {self.point!r}")
@@ -217,7 +217,7 @@ def _point_on(a: NDArray, a_len: NDArray, s: ArrayLike) -> NDArray:
     return np.stack([np.interp(s, a_len, a[:, 0]), np.interp(s, a_len, a[:, 1])], axis=-1)
 
 
-def _first_crossing(a, a_len, q, sv, q_len, q_s0):  # noqa: ANN001, ANN202
+def _first_crossing(a, a_len, q, sv, q_len, q_s0):
     """(s_a, s_b, segment index) of the first crossing/touch of polyline ``a`` with segments (q, sv)."""
     p = a[:-1]
     r = np.diff(a, axis=0)
@@ -249,7 +249,7 @@ def _first_crossing(a, a_len, q, sv, q_len, q_s0):  # noqa: ANN001, ANN202
     return best
 
 
-def _nearest_on_segments(pts, q, sv, q_len, q_s0):  # noqa: ANN001, ANN202
+def _nearest_on_segments(pts, q, sv, q_len, q_s0):
     """Distance of each point to the union of clamped segments, the s there, and the segment index."""
     rel = pts[:, None, :] - q[None, :, :]
     t = np.clip((rel[..., 0] * sv[None, :, 0] + rel[..., 1] * sv[None, :, 1]) / (q_len[None, :] ** 2), 0.0, 1.0)
@@ -260,7 +260,7 @@ def _nearest_on_segments(pts, q, sv, q_len, q_s0):  # noqa: ANN001, ANN202
     return dist[rows, j], q_s0[j] + t[rows, j] * q_len[j], j
 
 
-def _first_merge(a, a_len, q, sv, q_len, tol, merge_length):  # noqa: ANN001, ANN202
+def _first_merge(a, a_len, q, sv, q_len, tol, merge_length):
     """Arc length along ``a`` from which it stays within ``tol`` of the segments for ``merge_length``."""
     n = max(2, int(np.ceil(a_len[-1] / _MERGE_SAMPLING)) + 1)
     s = np.linspace(0.0, a_len[-1], n)
@@ -370,7 +370,7 @@ def _never_meet(zone_id: str, merge_tolerance: float, merge_length: float) -> st
             f"{merge_tolerance} m for {merge_length} m); give the conflict point explicitly")
 
 
-def conflicts_from_yaml(path: str | os.PathLike[str], lanelet_map=None) -> list[ConflictZone]:  # noqa: ANN001
+def conflicts_from_yaml(path: str | os.PathLike[str], lanelet_map=None) -> list[ConflictZone]:
     """Zones from a YAML file of explicit paths.
 
     Format::
@@ -401,7 +401,7 @@ def conflicts_from_yaml(path: str | os.PathLike[str], lanelet_map=None) -> list[
     return conflicts_from_dict(doc, lanelet_map, source=str(p))
 
 
-def conflicts_from_dict(doc: object, lanelet_map=None, source: str = "<scene>") -> list[ConflictZone]:  # noqa: ANN001
+def conflicts_from_dict(doc: object, lanelet_map=None, source: str = "<scene>") -> list[ConflictZone]:
     """Zones from the parsed YAML document of :func:`conflicts_from_yaml`."""
     if not isinstance(doc, Mapping) or "zones" not in doc:
         raise ConflictError(f"{source}: expected a mapping with a 'zones' list")
@@ -460,7 +460,7 @@ def conflicts_from_dict(doc: object, lanelet_map=None, source: str = "<scene>") 
     return zones
 
 
-def _path_spec(spec: object, key: str, source: str, lanelet_map) -> tuple[NDArray, tuple[int, ...]]:  # noqa: ANN001
+def _path_spec(spec: object, key: str, source: str, lanelet_map) -> tuple[NDArray, tuple[int, ...]]:
     if not isinstance(spec, Mapping) or len(spec) != 1 or next(iter(spec)) not in ("lanelets", "polyline"):
         raise ConflictError(f"{source}: {key} must be a mapping with exactly one of 'lanelets' or 'polyline'")
     kind, value = next(iter(spec.items()))
@@ -500,7 +500,7 @@ def _xy_list(value: object, key: str, source: str, single: bool = False) -> NDAr
 # ---------------------------------------------------------------------------------------------------------------
 # zones from a Lanelet2 map
 def conflicts_from_map(
-    lanelet_map,  # noqa: ANN001 - lanelet2.core.LaneletMap
+    lanelet_map,  # lanelet2.core.LaneletMap
     *,
     before_merging: float = DEFAULT_BEFORE_MERGING,
     before_circulating: float = DEFAULT_BEFORE_CIRCULATING,

@@ -52,12 +52,12 @@ def _warn(message: str) -> None:
     warnings.warn(message, SceneWarning, stacklevel=3)
 
 
-def centerline_xy(lanelet) -> NDArray[np.float64]:  # noqa: ANN001
+def centerline_xy(lanelet) -> NDArray[np.float64]:
     """(n, 2) centerline of a lanelet."""
     return np.array([[p.x, p.y] for p in lanelet.centerline], dtype=float)
 
 
-def lanelets_by_id(lanelet_map, ids: Iterable[int]) -> list:  # noqa: ANN001
+def lanelets_by_id(lanelet_map, ids: Iterable[int]) -> list:
     """The lanelets with ``ids`` (in that order); :class:`LaneletPathError` names an unknown id."""
     out = []
     layer = lanelet_map.laneletLayer
@@ -107,7 +107,7 @@ def _chain(lanelets: Sequence, gap_tolerance: float = CHAIN_GAP_TOLERANCE) -> tu
 class LaneletTopology:
     """Routing graph of a map plus the ring / entry classification used to choose chains."""
 
-    def __init__(self, lanelet_map) -> None:  # noqa: ANN001
+    def __init__(self, lanelet_map) -> None:
         self.lanelet_map = lanelet_map
         rules = lanelet2.traffic_rules.create(Locations.Germany, Participants.Vehicle)
         self.graph = RoutingGraph(lanelet_map, rules)
@@ -128,45 +128,45 @@ class LaneletTopology:
                 yields.update(ll.id for ll in reg.yieldLanelets())
         self.entry = _entry_ids(yields, self._following, self._previous)
 
-    def length(self, lanelet) -> float:  # noqa: ANN001
+    def length(self, lanelet) -> float:
         """Centerline length (m)."""
         return self._length[lanelet.id]
 
-    def following(self, lanelet) -> list:  # noqa: ANN001
+    def following(self, lanelet) -> list:
         """Successors in the routing graph (sorted by id)."""
         return self._following[lanelet.id]
 
-    def previous(self, lanelet) -> list:  # noqa: ANN001
+    def previous(self, lanelet) -> list:
         """Predecessors in the routing graph (sorted by id)."""
         return self._previous[lanelet.id]
 
-    def junction_turn(self, first, second) -> float:  # noqa: ANN001
+    def junction_turn(self, first, second) -> float:
         """|heading change| (rad) from the end of ``first`` to the start of ``second``."""
         a, b = self._xy[first.id], self._xy[second.id]
         h0 = np.arctan2(*(a[-1] - a[-2])[::-1])
         h1 = np.arctan2(*(b[1] - b[0])[::-1])
         return float(abs(wrap_angle(h1 - h0)))
 
-    def ranked_previous(self, lanelet, circulating: bool) -> list:  # noqa: ANN001
+    def ranked_previous(self, lanelet, circulating: bool) -> list:
         """Predecessors, best first (see the module docstring)."""
         on_ring = lanelet.id in self.ring
 
-        def key(p) -> tuple:  # noqa: ANN001
+        def key(p) -> tuple:
             return ((p.id in self.ring) != on_ring, circulating and p.id in self.entry,
                     round(self.junction_turn(p, lanelet), 6), p.id)
 
         return sorted(self.previous(lanelet), key=key)
 
-    def ranked_following(self, lanelet, prefer: frozenset[int] = frozenset()) -> list:  # noqa: ANN001
+    def ranked_following(self, lanelet, prefer: frozenset[int] = frozenset()) -> list:
         """Successors, best first; ids in ``prefer`` come first."""
         on_ring = lanelet.id in self.ring
 
-        def key(n) -> tuple:  # noqa: ANN001
+        def key(n) -> tuple:
             return (n.id not in prefer, (n.id in self.ring) != on_ring, round(self.junction_turn(lanelet, n), 6), n.id)
 
         return sorted(self.following(lanelet), key=key)
 
-    def backward_chain(self, lanelet, length: float, circulating: bool, exclude: Iterable[int] = ()) -> list:  # noqa: ANN001
+    def backward_chain(self, lanelet, length: float, circulating: bool, exclude: Iterable[int] = ()) -> list:
         """Predecessors of ``lanelet`` (driving order, without it) covering ``length`` m where the map allows."""
         chain: list = []
         used = set(exclude) | {lanelet.id}
@@ -185,7 +185,7 @@ class LaneletTopology:
             covered += self.length(cur)
         return chain
 
-    def forward_chain(self, lanelet, length: float, prefer: frozenset[int] = frozenset(),  # noqa: ANN001
+    def forward_chain(self, lanelet, length: float, prefer: frozenset[int] = frozenset(),
                       exclude: Iterable[int] = ()) -> list:
         """Successors of ``lanelet`` (without it) covering ``length`` m where the map allows (greedy)."""
         chain: list = []
@@ -201,7 +201,7 @@ class LaneletTopology:
             covered += self.length(cur)
         return chain
 
-    def forward_tree(self, lanelet, length: float, exclude: Iterable[int] = ()) -> list[list]:  # noqa: ANN001
+    def forward_tree(self, lanelet, length: float, exclude: Iterable[int] = ()) -> list[list]:
         """Every successor chain of ``lanelet`` (without it) up to ``length`` m or a dead end."""
         out: list[list] = []
         base = set(exclude) | {lanelet.id}
@@ -256,7 +256,7 @@ def _entry_ids(yields: set[int], following: dict[int, list], previous: dict[int,
 
 # ---------------------------------------------------------------------------------------------------------------
 def zones_from_right_of_way(
-    lanelet_map,  # noqa: ANN001
+    lanelet_map,
     *,
     before_merging: float,
     before_circulating: float,
@@ -315,7 +315,7 @@ BRANCH_TOLERANCE = 1.75
 BRANCH_CHECK_BEFORE = 10.0
 
 
-def _uncovered_branches(topo: LaneletTopology, y, zones: list[ConflictZone]) -> list:  # noqa: ANN001
+def _uncovered_branches(topo: LaneletTopology, y, zones: list[ConflictZone]) -> list:
     """Successors of yield lanelet ``y`` whose chains no zone's merging path follows up to its conflict point."""
     if not zones:
         return []
@@ -348,9 +348,9 @@ def _distance_to_polyline(p: NDArray, xy: NDArray) -> float:
     return float(np.min(np.linalg.norm(a + t[:, None] * ab - p, axis=1)))
 
 
-def _pair_zone(topo: LaneletTopology, zid: str, rule_id: int, y, r, stop_xy, *, before_merging: float,  # noqa: ANN001
+def _pair_zone(topo: LaneletTopology, zid: str, rule_id: int, y, r, stop_xy, *, before_merging: float,
                before_circulating: float, after: float, search_ahead: float, merge_tolerance: float,
-               merge_length: float, extend: bool, smoothing: float, min_radius: float, first=None,  # noqa: ANN001
+               merge_length: float, extend: bool, smoothing: float, min_radius: float, first=None,
                quiet: bool = False) -> ConflictZone | None:
     """The zone of yield lanelet ``y`` and right-of-way lanelet ``r`` (None if their paths never meet).
 

@@ -143,7 +143,7 @@ def route_xy(topo: LaneletTopology, route: tuple[int, ...], lead_in: float = 0.0
     return xy
 
 
-def approaches_of(path, t: NDArray, xy: NDArray, heading: NDArray, role: str, params=None) -> list[float]:  # noqa: ANN001
+def approaches_of(path, t: NDArray, xy: NDArray, heading: NDArray, role: str, params=None) -> list[float]:
     """Start s of each approach of one synthetic vehicle to ``path``'s conflict point (the data module's rules)."""
     from cpt_predictor.data.cases import CaseParams, PathTrack, approaches
     from cpt_predictor.scene.assignment import assign_along_track
@@ -157,7 +157,7 @@ def approaches_of(path, t: NDArray, xy: NDArray, heading: NDArray, role: str, pa
     return [float(pt.s[a.start]) for a in approaches(pt, dist, params, None, "target")]
 
 
-def _map_coverage_before(topo: LaneletTopology, zone) -> float:  # noqa: ANN001
+def _map_coverage_before(topo: LaneletTopology, zone) -> float:
     """Metres of the merging path before its conflict point that lie on map lanelets (not the extension)."""
     if not zone.merging.lanelet_ids:
         return 0.0
@@ -166,7 +166,7 @@ def _map_coverage_before(topo: LaneletTopology, zone) -> float:  # noqa: ANN001
     return float(-zone.merging.frenet(c[0])[0])
 
 
-def check_map(lanelet_map, zones=None, source: str = "", params=None, lead_in: float = 0.0) -> MapReport:  # noqa: ANN001
+def check_map(lanelet_map, zones=None, source: str = "", params=None, lead_in: float = 0.0) -> MapReport:
     """Zones of ``lanelet_map`` (default: :func:`conflicts_from_map`) checked with synthetic vehicles.
 
     ``params``: :class:`cpt_predictor.data.cases.CaseParams` (tolerances); ``lead_in``: see :func:`route_xy`.
@@ -245,7 +245,7 @@ def check_map(lanelet_map, zones=None, source: str = "", params=None, lead_in: f
     return rep
 
 
-def expected_routes(topo: LaneletTopology, zone, role: str, routes: list[tuple[int, ...]], lead_in: float = 0.0,  # noqa: ANN001
+def expected_routes(topo: LaneletTopology, zone, role: str, routes: list[tuple[int, ...]], lead_in: float = 0.0,
                     min_before: float = EXPECTED_MIN_BEFORE) -> list[int]:
     """Routes that drive ``zone``'s ``role`` path through its conflict point, from at least ``min_before`` m before.
 
@@ -279,7 +279,7 @@ def expected_routes(topo: LaneletTopology, zone, role: str, routes: list[tuple[i
     return out
 
 
-def _beside_before_cp(topo: LaneletTopology, path, lanelet_id: int, width: float = 8.0) -> bool:  # noqa: ANN001
+def _beside_before_cp(topo: LaneletTopology, path, lanelet_id: int, width: float = 8.0) -> bool:
     """Whether the middle of a lanelet's centerline lies beside ``path`` (within ``width``) before its CP."""
     c = topo._xy[lanelet_id]
     mid = c[len(c) // 2]
@@ -287,7 +287,7 @@ def _beside_before_cp(topo: LaneletTopology, path, lanelet_id: int, width: float
     return bool(np.isfinite(s) and s < -1.0 and abs(d) <= width and s >= path.s_start)
 
 
-def _lanelets_before_cp(topo: LaneletTopology, path) -> set[int]:  # noqa: ANN001
+def _lanelets_before_cp(topo: LaneletTopology, path) -> set[int]:
     """Lanelets of ``path`` whose centerline starts more than 1 m before its conflict point."""
     out = set()
     for i in path.lanelet_ids:

@@ -16,7 +16,7 @@ class MapError(ValueError):
     user_facing = True
 
 
-def load_lanelet_map(path: str | os.PathLike[str], origin: tuple[float, float] = (0.0, 0.0), *, strict: bool = True):  # noqa: ANN201
+def load_lanelet_map(path: str | os.PathLike[str], origin: tuple[float, float] = (0.0, 0.0), *, strict: bool = True):
     """The :class:`lanelet2.core.LaneletMap` in ``path``, projected with ``UtmProjector(Origin(lat, lon))``.
 
     Parsing uses ``lanelet2.io.loadRobust`` so that Lanelet2's parser errors are reported.  With

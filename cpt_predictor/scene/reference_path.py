@@ -129,10 +129,10 @@ class ReferencePath:
         object.__setattr__(self, "lanelet_ids", tuple(int(i) for i in lanelet_ids))
         object.__setattr__(self, "_tree", None)
 
-    def __setattr__(self, key: str, value: object) -> None:  # noqa: D105
+    def __setattr__(self, key: str, value: object) -> None:
         raise AttributeError(f"ReferencePath is immutable (cannot set {key!r}); use with_origin() or a new path")
 
-    def __repr__(self) -> str:  # noqa: D105
+    def __repr__(self) -> str:
         return (f"ReferencePath(name={self.name!r}, n={len(self.xy)}, length={self.length:.2f}, "
                 f"s_origin={self.s_origin:.2f}, lanelet_ids={self.lanelet_ids})")
 
@@ -212,7 +212,7 @@ class ReferencePath:
         s = self.arclength[seg] + t - self.s_origin
         return s, d, seg
 
-    def _kdtree(self):  # noqa: ANN202 - scipy.spatial.cKDTree
+    def _kdtree(self):  # scipy.spatial.cKDTree
         tree = self._tree
         if tree is None:
             from scipy.spatial import cKDTree

@@ -46,7 +46,7 @@ class Membership:
 class Scene:
     """The conflict zones of a map; ``.zones`` in a stable order, ``.zone(id)``, ``.paths``."""
 
-    def __init__(self, zones: Iterable[ConflictZone], lanelet_map=None, source: str = "") -> None:  # noqa: ANN001
+    def __init__(self, zones: Iterable[ConflictZone], lanelet_map=None, source: str = "") -> None:
         """Scene of ``zones`` (ids must be unique); ``lanelet_map`` is kept for drawing, if given."""
         self.zones: tuple[ConflictZone, ...] = tuple(zones)
         self.lanelet_map = lanelet_map
@@ -57,13 +57,13 @@ class Scene:
                 raise ConflictError(f"{source or 'scene'}: zone id {z.id!r} is used twice")
             self._by_id[z.id] = z
 
-    def __repr__(self) -> str:  # noqa: D105
+    def __repr__(self) -> str:
         return f"Scene({len(self.zones)} zones from {self.source or '<memory>'}: {', '.join(self._by_id)})"
 
-    def __len__(self) -> int:  # noqa: D105
+    def __len__(self) -> int:
         return len(self.zones)
 
-    def __iter__(self) -> Iterator[ConflictZone]:  # noqa: D105
+    def __iter__(self) -> Iterator[ConflictZone]:
         return iter(self.zones)
 
     # ------------------------------------------------------------------ construction

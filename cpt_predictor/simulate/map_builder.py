@@ -268,7 +268,7 @@ def load_map(path: str | Path) -> object:
         raise FileNotFoundError(f"{path}: no such map file")
     try:
         return lanelet2.io.load(str(path), UtmProjector(Origin(0.0, 0.0)))
-    except Exception as exc:  # noqa: BLE001 - lanelet2 raises its own exception types
+    except Exception as exc:  # lanelet2 raises its own exception types
         raise ValueError(f"{path}: lanelet2 cannot load the map: {exc}") from exc
 
 
