@@ -31,6 +31,8 @@
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
 
+  <test_depend>cpt_predictor_msgs</test_depend>
+  <test_depend>autoware_perception_msgs</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
 

@@ -38,9 +38,9 @@ def _stats(ms: np.ndarray) -> str:
 
 def frame_times(scene, model, n_objects: int, frames: int, gap: float) -> np.ndarray:
     """ms per frame of the node's computation (core step + predictions) on ``frames`` frames."""
-    from cpt_predictor.pair_model import predict_windows
-    from cpt_predictor.predictor import ObjectState, PredictorConfig
-    from cpt_predictor.scene_predictor import predictor_for_zones
+    from cpt_predictor.online.predictor import ObjectState, PredictorConfig
+    from cpt_predictor.online.scene_predictor import predictor_for_zones
+    from cpt_predictor.pair.pair_model import predict_windows
 
     predictor = predictor_for_zones(scene.zones, PredictorConfig())
     out = []
@@ -76,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
 
     import numba
 
-    from cpt_predictor.model_file import default_model_path, load_model
+    from cpt_predictor.model.model_file import default_model_path, load_model
     from cpt_predictor.scene.scene import Scene
     from cpt_predictor.simulate.map_builder import write_map
     from cpt_predictor.simulate.scenario import build_map

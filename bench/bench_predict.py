@@ -68,8 +68,8 @@ def run_command(map_path: Path, tracks: Path, out_csv: Path, workers: int) -> di
 def run_in_process(map_path: Path, tracks: Path) -> None:
     """predict_tracks in this process (for the profile)."""
     from cpt_predictor.data.tracks import read_tracks
-    from cpt_predictor.model_file import default_model_path, load_model
-    from cpt_predictor.offline import predict_tracks
+    from cpt_predictor.model.model_file import default_model_path, load_model
+    from cpt_predictor.online.offline import predict_tracks
     from cpt_predictor.scene.scene import Scene
 
     scene = Scene.from_map(map_path)

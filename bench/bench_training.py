@@ -80,7 +80,7 @@ def parallel_part(osm: str, tracks: list[str], workers: int) -> dict:
     """Extraction + utilities of every frame on ``workers`` (the executor's share of ``train``)."""
     import numpy as np
 
-    from cpt_predictor.model_file import default_model_path, load_model
+    from cpt_predictor.model.model_file import default_model_path, load_model
     from cpt_predictor.training import extract_training_data, frame_inputs, make_executor
 
     utility = load_model(default_model_path()).utility

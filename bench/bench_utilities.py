@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 from machine import _cpu_model  # bench/machine.py, beside this script
 
-from cpt_predictor.model_file import UtilityModel, default_model_path, load_model, paper_model_path
+from cpt_predictor.model.model_file import UtilityModel, default_model_path, load_model, paper_model_path
 from cpt_predictor.utility import pair_utilities
 from cpt_predictor.utility.outcomes import pair_outcomes
 

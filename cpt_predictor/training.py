@@ -11,7 +11,7 @@
    (:data:`PROXIMITY_GRID`) by the logistic loss of step 4 on a seeded subsample of the labelled
    frames: the same criterion as alpha and gamma, so it is part of the decision-level fit.
 4. The three utilities of every labelled frame (Assumption 2) and p_Iy, then alpha and gamma (or
-   the full CPT) by logistic regression (:func:`cpt_predictor.cpt_fit.fit_cpt`).
+   the full CPT) by logistic regression (:func:`cpt_predictor.pair.cpt_fit.fit_cpt`).
 
 Steps 1 and the utilities of step 3 are independent per file / per chunk of frames and run on a
 pool of local processes (``workers``; default all cores).
@@ -30,11 +30,11 @@ from typing import Any
 
 import numpy as np
 
-from cpt_predictor.cpt_fit import PAPER_FREE, CptFit, fit_cpt
 from cpt_predictor.data import CaseParams, FileExtraction, FrameSet, Segment, combine_extractions, extract_file
 from cpt_predictor.data.segments import stack_segments
-from cpt_predictor.model_file import ModelFile, Provenance, UtilityModel
-from cpt_predictor.pair_model import PairInputs, PairWindows, pair_inputs, predict_from_inputs
+from cpt_predictor.model.model_file import ModelFile, Provenance, UtilityModel
+from cpt_predictor.pair.cpt_fit import PAPER_FREE, CptFit, fit_cpt
+from cpt_predictor.pair.pair_model import PairInputs, PairWindows, pair_inputs, predict_from_inputs
 
 #: Frames per utility task (a task is one batched solver call).
 CHUNK = 2000
@@ -315,7 +315,7 @@ def fit_reaction_time(
 ) -> tuple[UtilityModel, dict[float, float]]:
     """The reaction time of ``grid`` whose interactive model (expected-utility stage) has the lowest log loss
     on a seeded subsample of the labelled frames (as the proximity weight of the paper's model)."""
-    from cpt_predictor.cpt_fit import INTERACTIVE_EUT_FREE, fit_interactive
+    from cpt_predictor.pair.cpt_fit import INTERACTIVE_EUT_FREE, fit_interactive
 
     if not grid:
         return utility, {}
@@ -348,9 +348,9 @@ def train(
     ``kind`` ``paper``: the paper's model, ``free`` its fitted CPT parameters, the proximity weight by grid.
     ``interactive``: the interactive model; ``free`` is ignored: the reaction time by grid
     (:func:`fit_reaction_time`), then the interaction weights, the belief, the ASC, the temperature and
-    alpha, gamma, delta (:func:`cpt_predictor.cpt_fit.fit_interactive`).
+    alpha, gamma, delta (:func:`cpt_predictor.pair.cpt_fit.fit_interactive`).
     """
-    from cpt_predictor.cpt_fit import INTERACTIVE_CPT_FREE, fit_interactive
+    from cpt_predictor.pair.cpt_fit import INTERACTIVE_CPT_FREE, fit_interactive
 
     if kind not in ("paper", "interactive"):
         raise ValueError(f"kind = {kind!r}: a model is 'paper' or 'interactive'")

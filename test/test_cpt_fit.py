@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from cpt_predictor.cpt_fit import FULL_FREE, fit_cpt, mean_log_loss
-from cpt_predictor.decision import CptParameters
-from cpt_predictor.pair_model import PairInputs, predict_from_inputs
+from cpt_predictor.model.decision import CptParameters
+from cpt_predictor.pair.cpt_fit import FULL_FREE, fit_cpt, mean_log_loss
+from cpt_predictor.pair.pair_model import PairInputs, predict_from_inputs
 
 
 def synthetic_inputs(n, seed=0):

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cpt_predictor.decision import (
+from cpt_predictor.model.decision import (
     TTC_MAX_S,
     CptParameters,
     Weighting,
@@ -17,7 +17,7 @@ from cpt_predictor.decision import (
     value_pass,
     value_yield,
 )
-from cpt_predictor.prospect import weight
+from cpt_predictor.model.prospect import weight
 
 PAPER = CptParameters(alpha=0.9827, gamma=0.6742)
 EQ12 = CptParameters(alpha=0.9827, gamma=0.6742, weighting=Weighting.PAPER_EQ12)

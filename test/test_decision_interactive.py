@@ -7,10 +7,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cpt_predictor.cpt_fit import INTERACTIVE_EUT_FREE, fit_belief, fit_interactive
-from cpt_predictor.decision import CptParameters, InteractionParameters, belief_interacting_yields, decide_outcomes
-from cpt_predictor.pair_model import PairInputs, predict_from_inputs
-from cpt_predictor.prospect import prospect_value, two_outcome_value
+from cpt_predictor.model.decision import (
+    CptParameters,
+    InteractionParameters,
+    belief_interacting_yields,
+    decide_outcomes,
+)
+from cpt_predictor.model.prospect import prospect_value, two_outcome_value
+from cpt_predictor.pair.cpt_fit import INTERACTIVE_EUT_FREE, fit_belief, fit_interactive
+from cpt_predictor.pair.pair_model import PairInputs, predict_from_inputs
 
 finite = st.floats(-50, 50)
 

@@ -9,7 +9,7 @@ import pytest
 from node_support import CLI_EXE
 from ros_tools_support import ROOT, ros_env
 
-from cpt_predictor.demo_report import (
+from cpt_predictor.ros.demo_report import (
     DECISION_SLACK_MS,
     PredictionRecord,
     agreement_lines,

@@ -6,7 +6,6 @@ from evaluation_synthetic import frames_from_last_samples, synthetic_frames
 from scipy.special import expit
 
 from cpt_predictor.data.splits import split_pairs_holdout
-from cpt_predictor.decision import TTC_MAX_S
 from cpt_predictor.evaluation.baselines import (
     KINEMATIC_FEATURES,
     LogisticModel,
@@ -15,6 +14,7 @@ from cpt_predictor.evaluation.baselines import (
 )
 from cpt_predictor.evaluation.metrics import success_rate
 from cpt_predictor.evaluation.pairs import frames_of_pairs, pair_codes
+from cpt_predictor.model.decision import TTC_MAX_S
 
 
 def test_ttc_rule_matches_a_hand_computation():

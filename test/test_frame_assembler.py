@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_predictor import make_predictor
 
-from cpt_predictor.frame_assembler import AssemblerConfig, FrameAssembler
-from cpt_predictor.predictor import ObjectState
+from cpt_predictor.online.frame_assembler import AssemblerConfig, FrameAssembler
+from cpt_predictor.online.predictor import ObjectState
 
 MS = 1_000_000  # ns
 

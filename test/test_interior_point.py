@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from cpt_predictor.model_file import UtilityModel
+from cpt_predictor.model.model_file import UtilityModel
 from cpt_predictor.utility.interior_point import band_cholesky, band_solve, sparse_product
 from cpt_predictor.utility.solver import NO_BOUND, solve_batch, structure_for, warm_up
 from cpt_predictor.utility.trajectories import constant_speed_positions

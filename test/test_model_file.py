@@ -10,8 +10,8 @@ import pytest
 import yaml
 
 from cpt_predictor.commands.train import PATH_OPTIONS as TRAIN_PATH_OPTIONS
-from cpt_predictor.decision import CptParameters, Weighting
-from cpt_predictor.model_file import (
+from cpt_predictor.model.decision import CptParameters, Weighting
+from cpt_predictor.model.model_file import (
     ModelFile,
     ModelFileError,
     Provenance,

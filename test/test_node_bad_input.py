@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 from node_support import NODE, Processes, claim_domain, node_argv, run_cli
 
+from cpt_predictor.formats.track_messages import ODOMETRY_TOPIC
 from cpt_predictor.scene.scene import Scene
-from cpt_predictor.track_messages import ODOMETRY_TOPIC
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -360,8 +360,8 @@ def test_pose_style_a_topic_of_the_wrong_type_is_reported_and_the_others_predict
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import String
 
+    from cpt_predictor.formats.track_messages import pose_topic
     from cpt_predictor.ros.messages import pose_message
-    from cpt_predictor.track_messages import pose_topic
 
     probe, env = claim_domain()  # a node of its own (same name as the module's): a domain of its own
     procs = Processes(tmp_path, env)

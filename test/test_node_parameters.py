@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from cpt_predictor.frame_assembler import AssemblerConfig
-from cpt_predictor.predictor import PredictorConfig
+from cpt_predictor.online.frame_assembler import AssemblerConfig
+from cpt_predictor.online.predictor import PredictorConfig
 from cpt_predictor.ros.parameters import BY_NAME, PARAMETERS, choice_problem
 
 ROOT = Path(__file__).resolve().parents[1]

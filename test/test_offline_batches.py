@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from cpt_predictor.data.tracks import read_tracks
-from cpt_predictor.model_file import default_model_path, load_model
-from cpt_predictor.offline import (
+from cpt_predictor.model.model_file import default_model_path, load_model
+from cpt_predictor.online.offline import (
     CSV_COLUMNS,
     format_float,
     predict_batches,

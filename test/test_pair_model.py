@@ -5,9 +5,9 @@ from dataclasses import fields
 import numpy as np
 import pytest
 
-from cpt_predictor.decision import belief_interacting_yields
-from cpt_predictor.model_file import load_model
-from cpt_predictor.pair_model import (
+from cpt_predictor.model.decision import belief_interacting_yields
+from cpt_predictor.model.model_file import load_model
+from cpt_predictor.pair.pair_model import (
     PairPrediction,
     PairWindows,
     explain,
@@ -117,7 +117,7 @@ def test_window_shape_errors():
 @pytest.mark.parametrize("x", [0.5, 0.25, 1.0, 0.0, 9.359197306046951e-09, 1e-10, -8.52825517354588, -3.0,
                                0.9999999906408027, 123.0, 1e22, 5e-324])
 def test_csv_floats_are_exact_with_six_decimals(x):
-    from cpt_predictor.offline import format_float
+    from cpt_predictor.online.offline import format_float
 
     s = format_float(x)
     assert float(s) == x

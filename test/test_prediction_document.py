@@ -4,8 +4,7 @@ from dataclasses import fields
 
 import numpy as np
 
-from cpt_predictor.pair_model import PairPrediction
-from cpt_predictor.prediction_document import (
+from cpt_predictor.formats.prediction_document import (
     FLOAT_FIELDS,
     PAIR_FIELDS,
     decision_label,
@@ -14,7 +13,8 @@ from cpt_predictor.prediction_document import (
     prediction_rows,
     predictions_document,
 )
-from cpt_predictor.predictor import PairKey
+from cpt_predictor.online.predictor import PairKey
+from cpt_predictor.pair.pair_model import PairPrediction
 
 NAMES = [f.name for f in fields(PairPrediction)]
 
@@ -69,7 +69,7 @@ def test_decision_rule_and_label():
 
 def test_ids_of_digits_are_integers_and_any_other_id_a_string():
     """A per-object topic's ``car7`` (or a non-ASCII id) must not cost the frame: it travels as a string."""
-    from cpt_predictor.prediction_document import parse_predictions_document, predictions_document
+    from cpt_predictor.formats.prediction_document import parse_predictions_document, predictions_document
 
     base = {"zone_id": "z", "timestamp_ms": 100, "decision": "pass",
             **{k: 0.5 for k in ("p_pass", "p_yield", "v_pass", "v_yield", "p_interacting_yields", "ttc_target",

@@ -5,7 +5,7 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from cpt_predictor.predictor import ObjectState, Predictor, PredictorConfig, ZonePaths
+from cpt_predictor.online.predictor import ObjectState, Predictor, PredictorConfig, ZonePaths
 
 
 class AxisTracker:

@@ -17,13 +17,13 @@ from hypothesis import strategies as st
 from node_support import CLI_EXE
 from ros_tools_support import ROOT
 
-from cpt_predictor.model_file import default_model_path, load_model
-from cpt_predictor.pair_model import predict_windows
-from cpt_predictor.predictor import ObjectState, Predictor
+from cpt_predictor.model.model_file import default_model_path, load_model
+from cpt_predictor.online.predictor import ObjectState, Predictor
+from cpt_predictor.online.scene_predictor import BatchPathTracker, predictor_for_zones
+from cpt_predictor.pair.pair_model import predict_windows
 from cpt_predictor.scene.assignment import AssignmentParams
 from cpt_predictor.scene.conflicts import ROLES
 from cpt_predictor.scene.scene import Scene
-from cpt_predictor.scene_predictor import BatchPathTracker, predictor_for_zones
 
 pytestmark = pytest.mark.timeout(120)
 

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cpt_predictor.prospect import decision_weights, expected_utility, prospect_value, value, weight
+from cpt_predictor.model.prospect import decision_weights, expected_utility, prospect_value, value, weight
 
 finite = st.floats(min_value=-1e3, max_value=1e3, allow_nan=False)
 unit_exp = st.floats(min_value=0.3, max_value=1.0)

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from cpt_predictor.formats.track_messages import odometry_fields_of, pose_fields_of
 from cpt_predictor.ros.cdr_fast import odometry_fields, pose_stamped_fields
-from cpt_predictor.track_messages import odometry_fields_of, pose_fields_of
 
 typesys = pytest.importorskip("rosbags.typesys")
 TS = typesys.get_typestore(typesys.Stores.ROS2_JAZZY)

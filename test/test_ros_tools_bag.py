@@ -9,7 +9,7 @@ from ros_tools_support import run_cli, small_table
 from rosbags.rosbag2 import Reader
 
 from cpt_predictor.data.tracks import read_tracks, write_tracks
-from cpt_predictor.track_messages import ODOMETRY_TOPIC, pose_topic, track_id_from_pose_topic
+from cpt_predictor.formats.track_messages import ODOMETRY_TOPIC, pose_topic, track_id_from_pose_topic
 
 
 def _installed_type_hash(msgtype: str) -> str:

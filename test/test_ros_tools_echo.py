@@ -7,7 +7,7 @@ import time
 import pytest
 from ros_tools_support import CLI, ros_env, start, stop, unique_prefix
 
-from cpt_predictor.prediction_document import parse_predictions_document, predictions_document
+from cpt_predictor.formats.prediction_document import parse_predictions_document, predictions_document
 
 pytestmark = pytest.mark.timeout(60)
 

@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cpt_predictor import track_messages as tm
-from cpt_predictor.prediction_document import (
+from cpt_predictor.formats import track_messages as tm
+from cpt_predictor.formats.prediction_document import (
     PAIR_FIELDS,
     PredictionDocumentError,
     parse_predictions_document,

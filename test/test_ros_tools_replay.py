@@ -8,8 +8,14 @@ import numpy as np
 import pytest
 from ros_tools_support import CLI, ros_env, run_cli, small_table, start, start_probe, stop, unique_prefix
 
+from cpt_predictor.formats.track_messages import (
+    ODOMETRY_TOPIC,
+    ODOMETRY_TYPE,
+    POSE_TYPE,
+    pose_topic,
+    track_id_from_pose_topic,
+)
 from cpt_predictor.ros.bag_writer import write_track_bag
-from cpt_predictor.track_messages import ODOMETRY_TOPIC, ODOMETRY_TYPE, POSE_TYPE, pose_topic, track_id_from_pose_topic
 
 pytestmark = pytest.mark.timeout(60)
 

@@ -11,7 +11,7 @@ from dataclasses import fields
 import numpy as np
 import pytest
 
-from cpt_predictor.model_file import default_model_path, load_model
+from cpt_predictor.model.model_file import default_model_path, load_model
 from cpt_predictor.simulate import ScenarioConfig, simulate_scenario, write_scenario
 from cpt_predictor.training import extract_training_data, frame_inputs, make_executor, train
 

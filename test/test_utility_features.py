@@ -4,7 +4,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from cpt_predictor.model_file import UtilityModel
+from cpt_predictor.model.model_file import UtilityModel
 from cpt_predictor.utility.features import (
     HISTORY,
     feature_arguments,

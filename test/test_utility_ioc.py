@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from cpt_predictor.model_file import UtilityModel
+from cpt_predictor.model.model_file import UtilityModel
 from cpt_predictor.utility import ioc
 from cpt_predictor.utility.features import HISTORY, feature_sums, trajectory
 from cpt_predictor.utility.ioc import feature_derivatives, fit_theta

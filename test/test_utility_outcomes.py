@@ -5,13 +5,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from cpt_predictor.decision import (
+from cpt_predictor.model.decision import (
     InteractionParameters,
     interactive_outcome_utilities,
     shared_zone_time,
     waiting_time,
 )
-from cpt_predictor.model_file import UtilityModel
+from cpt_predictor.model.model_file import UtilityModel
 from cpt_predictor.utility.outcomes import commit_then_brake, constant_speed_times, crossing_times, pair_outcomes
 from cpt_predictor.utility.trajectories import pair_utilities
 

@@ -4,7 +4,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from cpt_predictor.model_file import UtilityModel
+from cpt_predictor.model.model_file import UtilityModel
 from cpt_predictor.utility import features as F  # noqa: N812
 from cpt_predictor.utility import pair_utilities
 from cpt_predictor.utility.solver import NO_BOUND, _newton_band, objective, solve_batch, structure_for

@@ -1,6 +1,6 @@
 """``cpt-predictor bag``: convert an INTERACTION track file into a rosbag2 of tracked-object messages.
 
-Styles and conventions: :mod:`cpt_predictor.track_messages` (``odometry``: one
+Styles and conventions: :mod:`cpt_predictor.formats.track_messages` (``odometry``: one
 ``/tracked_objects/odometry`` topic of ``nav_msgs/Odometry``; ``pose``: one
 ``/tracked_objects/track_<id>/pose`` topic of ``geometry_msgs/PoseStamped`` per track).
 """

@@ -12,7 +12,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Load the file (raising a ModelFileError that names the bad key) and print a summary."""
-    from cpt_predictor.model_file import default_model_path, load_model, model_to_dict
+    from cpt_predictor.model.model_file import default_model_path, load_model, model_to_dict
 
     path = args.model or default_model_path()
     model = load_model(path)

@@ -11,7 +11,7 @@ The README's first command; needs nothing but this package (no licensed data).  
    the full ``echo`` table), and a line at each of the generator's decision moments comparing its
    decision with the node's P(pass) then;
 5. the summary: frames and pairs predicted, agreement with the generator's decisions
-   (:mod:`cpt_predictor.demo_report`), the node's latency and cycle time from ``/diagnostics``.
+   (:mod:`cpt_predictor.ros.demo_report`), the node's latency and cycle time from ``/diagnostics``.
 """
 
 from __future__ import annotations
@@ -40,9 +40,9 @@ def run(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
 
-    from cpt_predictor import demo_report as rep
-    from cpt_predictor.model_file import default_model_path, load_model
-    from cpt_predictor.prediction_document import predictions_table
+    from cpt_predictor.formats.prediction_document import predictions_table
+    from cpt_predictor.model.model_file import default_model_path, load_model
+    from cpt_predictor.ros import demo_report as rep
     from cpt_predictor.ros.bag_writer import write_track_bag
     from cpt_predictor.ros.demo_session import DemoSession
     from cpt_predictor.simulate.drivers import model_prob_pass

@@ -2,14 +2,14 @@
 
 Malformed documents are counted and warned about (throttled), never fatal.  Ends after
 ``--count`` valid documents, after ``--timeout`` seconds, or on Ctrl-C; exit status 1 if
-``--count`` was not reached before ``--timeout``.  Schema: :mod:`cpt_predictor.prediction_document`.
+``--count`` was not reached before ``--timeout``.  Schema: :mod:`cpt_predictor.formats.prediction_document`.
 """
 
 from __future__ import annotations
 
 import argparse
 
-from cpt_predictor.track_messages import PREDICTIONS_TOPIC
+from cpt_predictor.formats.track_messages import PREDICTIONS_TOPIC
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

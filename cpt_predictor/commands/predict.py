@@ -17,7 +17,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, help="predictions CSV to write")
     parser.add_argument("--workers", type=int, default=None,
                         help="processes for the utilities (default: all cores; 1: this process only)")
-    from cpt_predictor.predictor import PredictorConfig
+    from cpt_predictor.online.predictor import PredictorConfig
 
     defaults = PredictorConfig()
     parser.add_argument("--max-target-dist", type=float, default=defaults.max_target_dist_m,
@@ -31,9 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Load map, model and tracks, predict, write the CSV, print the rate."""
     from cpt_predictor.data.tracks import read_tracks
-    from cpt_predictor.model_file import default_model_path, load_model
-    from cpt_predictor.offline import predict_tracks, track_file_name, write_predictions_csv
-    from cpt_predictor.predictor import PredictorConfig
+    from cpt_predictor.model.model_file import default_model_path, load_model
+    from cpt_predictor.online.offline import predict_tracks, track_file_name, write_predictions_csv
+    from cpt_predictor.online.predictor import PredictorConfig
     from cpt_predictor.scene.scene import Scene
 
     model = load_model(args.model or default_model_path())

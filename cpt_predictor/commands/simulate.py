@@ -27,7 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--decision",
         choices=("cpt", "ttc"),
         default="cpt",
-        help="decision model: cpt (the parameter file, via cpt_predictor.pair_model; default) or ttc (the TTC rule)",
+        help="decision model: cpt (the parameter file, via cpt_predictor.pair.pair_model; default) or ttc "
+        "(the TTC rule)",
     )
     parser.add_argument(
         "--rate", type=float, default=None, metavar="VEH_PER_S", help="arrival rate per entry/ramp (default 0.07)"
@@ -63,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError("--model is only used with --decision cpt")
         prob_pass, name = ttc_rule_prob_pass_window, "TTC rule (eq. TTC_model)"
     else:
-        from cpt_predictor.model_file import default_model_path, load_model
+        from cpt_predictor.model.model_file import default_model_path, load_model
 
         path = args.model or default_model_path()
         prob_pass, name = model_prob_pass(load_model(path)), f"CPT model from {path}"

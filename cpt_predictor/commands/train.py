@@ -37,9 +37,9 @@ def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
     from pathlib import Path
 
-    from cpt_predictor.cpt_fit import EUT_FREE, FULL_FREE, PAPER_FREE
-    from cpt_predictor.decision import CptParameters, Weighting
-    from cpt_predictor.model_file import default_model_path, load_model, portable_command, save_model
+    from cpt_predictor.model.decision import CptParameters, Weighting
+    from cpt_predictor.model.model_file import default_model_path, load_model, portable_command, save_model
+    from cpt_predictor.pair.cpt_fit import EUT_FREE, FULL_FREE, PAPER_FREE
     from cpt_predictor.training import train
 
     base = load_model(args.base or default_model_path())
@@ -93,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
     print("  train: " + ", ".join(f"{k}={v:.4g}" for k, v in result.metrics.items() if k.startswith("train_")))
     print("  seconds: " + ", ".join(f"{k}={v:.1f}" for k, v in result.seconds.items()))
     if args.plots:
-        from cpt_predictor.plots import plot_value, plot_weighting
+        from cpt_predictor.model.plots import plot_value, plot_weighting
 
         out = Path(args.plots)
         out.mkdir(parents=True, exist_ok=True)

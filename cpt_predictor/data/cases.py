@@ -62,7 +62,7 @@ import numpy as np
 
 from cpt_predictor.data.frames import DT_MS, WINDOW
 from cpt_predictor.data.tracks import TrackTable
-from cpt_predictor.predictor import PredictorConfig
+from cpt_predictor.online.predictor import PredictorConfig
 
 #: T must be within this distance (m) before the CP while I approaches, and I within this one while T
 #: approaches: the online pair ranges (the paper gives no value; see PredictorConfig).

@@ -13,7 +13,7 @@ import numpy as np
 from scipy.optimize import minimize
 from scipy.special import expit, logit
 
-from cpt_predictor.decision import time_to_conflict, ttc_rule_prob_pass
+from cpt_predictor.model.decision import time_to_conflict, ttc_rule_prob_pass
 
 #: Columns of :func:`kinematic_features`.
 KINEMATIC_FEATURES: tuple[str, ...] = (

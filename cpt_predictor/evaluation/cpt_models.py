@@ -3,7 +3,7 @@
 The utilities of a frame (Assumption 2) depend only on the frame and the utility weights theta,
 not on the CPT parameters or the labels, so they are computed once per frame and cached for all
 folds and models (:func:`cached_inputs`); each fold then fits only the CPT parameters by logistic
-regression (:func:`cpt_predictor.cpt_fit.fit_cpt`) on its training frames.  theta comes from a
+regression (:func:`cpt_predictor.pair.cpt_fit.fit_cpt`) on its training frames.  theta comes from a
 parameter file (default: the shipped ``config/cpt_params.yaml`` for the interactive model and
 ``config/cpt_params_paper.yaml`` for the paper's, both learned by IOC on decision-free segments, i.e.
 without labels).
@@ -16,7 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from cpt_predictor.cpt_fit import (
+from cpt_predictor.model.decision import CptParameters, InteractionParameters, Weighting
+from cpt_predictor.model.model_file import ModelFile, UtilityModel, default_model_path, load_model, paper_model_path
+from cpt_predictor.pair.cpt_fit import (
     FULL_FREE,
     INTERACTIVE_CPT_FREE,
     INTERACTIVE_EUT_FREE,
@@ -24,9 +26,7 @@ from cpt_predictor.cpt_fit import (
     fit_cpt,
     fit_interactive,
 )
-from cpt_predictor.decision import CptParameters, InteractionParameters, Weighting
-from cpt_predictor.model_file import ModelFile, UtilityModel, default_model_path, load_model, paper_model_path
-from cpt_predictor.pair_model import PairInputs, predict_from_inputs
+from cpt_predictor.pair.pair_model import PairInputs, predict_from_inputs
 
 _CACHE: dict[UtilityModel, tuple[dict[tuple, int], list[PairInputs]]] = {}
 
@@ -102,7 +102,7 @@ def eut(seed: int = 0) -> CptModel:
 class InteractiveModel:
     """The interactive model (issue 11) with theta fixed and its decision-level parameters fitted per fold.
 
-    ``stages``: the parameters fitted, stage by stage (:func:`~cpt_predictor.cpt_fit.fit_interactive`);
+    ``stages``: the parameters fitted, stage by stage (:func:`~cpt_predictor.pair.cpt_fit.fit_interactive`);
     ``interaction``: the starting / fixed interaction parameters (an ablation fixes a weight at 0 by
     leaving it out of the stages); ``utility``: overrides of the utility settings (e.g. the reaction time).
     theta and the reaction time come from the shipped parameter file if it is interactive.

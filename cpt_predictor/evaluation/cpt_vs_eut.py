@@ -23,8 +23,8 @@ from typing import Any
 import numpy as np
 from scipy.stats import chi2
 
-from cpt_predictor.cpt_fit import INTERACTIVE_CPT_FREE, INTERACTIVE_EUT_FREE, fit_interactive
 from cpt_predictor.evaluation.pairs import pair_codes
+from cpt_predictor.pair.cpt_fit import INTERACTIVE_CPT_FREE, INTERACTIVE_EUT_FREE, fit_interactive
 
 #: The CPT parameters the EUT special case fixes.
 CPT_EXTRA = tuple(k for k in INTERACTIVE_CPT_FREE if k not in INTERACTIVE_EUT_FREE)

@@ -5,7 +5,7 @@ any ROS 2 node receives); ``rosbags`` writes the storage and ``metadata.yaml`` (
 with the Jazzy message definitions and type hashes (the typestore of
 :mod:`cpt_predictor.ros.custom_types`, which also knows ``cpt_predictor_msgs`` and
 ``autoware_perception_msgs``), so ``ros2 bag info/play`` read the result.
-Topics, frames and stamps follow :mod:`cpt_predictor.track_messages`; each message's bag (receive)
+Topics, frames and stamps follow :mod:`cpt_predictor.formats.track_messages`; each message's bag (receive)
 time equals its header stamp.  Rows are written in timestamp order, ties by track id.
 """
 
@@ -22,9 +22,9 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from rosbags.rosbag2 import StoragePlugin, Writer
 
 from cpt_predictor.data.tracks import TrackTable
+from cpt_predictor.formats.track_messages import ODOMETRY_TOPIC, ODOMETRY_TYPE, POSE_TYPE, STYLES, pose_topic, stamp_ns
 from cpt_predictor.ros.custom_types import typestore as bag_typestore
 from cpt_predictor.ros.messages import odometry_messages, pose_messages
-from cpt_predictor.track_messages import ODOMETRY_TOPIC, ODOMETRY_TYPE, POSE_TYPE, STYLES, pose_topic, stamp_ns
 
 STORAGES = {"sqlite3": StoragePlugin.SQLITE3, "mcap": StoragePlugin.MCAP}
 

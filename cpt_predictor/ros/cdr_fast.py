@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import struct
 
-from cpt_predictor.track_messages import OdometryFields, PoseFields
+from cpt_predictor.formats.track_messages import OdometryFields, PoseFields
 
 #: ``header.stamp.sec``, ``header.stamp.nanosec``, the length of ``header.frame_id`` (from byte 4).
 _HEADER = struct.Struct("<iII")
@@ -65,7 +65,7 @@ def _aligned(offset: int, to: int) -> int:
 
 
 def odometry_fields(raw: bytes) -> OdometryFields | None:
-    """The :class:`~cpt_predictor.track_messages.OdometryFields` of an Odometry's CDR bytes, or None."""
+    """The :class:`~cpt_predictor.formats.track_messages.OdometryFields` of an Odometry's CDR bytes, or None."""
     head = _header(raw)
     if head is None:
         return None
@@ -84,7 +84,7 @@ def odometry_fields(raw: bytes) -> OdometryFields | None:
 
 
 def pose_stamped_fields(raw: bytes) -> PoseFields | None:
-    """The :class:`~cpt_predictor.track_messages.PoseFields` of a PoseStamped's CDR bytes, or None."""
+    """The :class:`~cpt_predictor.formats.track_messages.PoseFields` of a PoseStamped's CDR bytes, or None."""
     head = _header(raw)
     if head is None:
         return None

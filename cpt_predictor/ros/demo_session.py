@@ -26,8 +26,8 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
-from cpt_predictor.prediction_document import PredictionDocumentError, parse_predictions_document
-from cpt_predictor.track_messages import NODE_NAME, PREDICTIONS_TOPIC
+from cpt_predictor.formats.prediction_document import PredictionDocumentError, parse_predictions_document
+from cpt_predictor.formats.track_messages import NODE_NAME, PREDICTIONS_TOPIC
 
 #: Domain ids the session picks from (the default port mapping allows 0..101; keep off 0).
 DOMAINS = range(10, 102)

@@ -1,7 +1,7 @@
 """Tracked-object messages: track-file rows -> ``nav_msgs/Odometry`` / ``geometry_msgs/PoseStamped`` and back.
 
 The conventions (topics, frames, time base, body-frame twist) are those of
-:mod:`cpt_predictor.track_messages`; this module only fills and reads the rclpy message objects.
+:mod:`cpt_predictor.formats.track_messages`; this module only fills and reads the rclpy message objects.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from numpy.typing import ArrayLike
 
-from cpt_predictor.track_messages import (
+from cpt_predictor.formats.track_messages import (
     MAP_FRAME,
     body_velocity,
     child_frame_id,
@@ -51,8 +51,9 @@ def odometry_messages(
 ) -> Iterator[Odometry]:
     """The ``odometry``-style messages of track rows given as equal-length columns, in that order.
 
-    The world-frame velocity is rotated into the body frame (:func:`~cpt_predictor.track_messages.body_velocity`);
-    the conversions are vectorized, only the message filling loops.
+    The world-frame velocity is rotated into the body frame
+    (:func:`~cpt_predictor.formats.track_messages.body_velocity`); the conversions are vectorized, only
+    the message filling loops.
     """
     sec, nsec = stamp_sec_nanosec(t_ns)
     _, _, qz, qw = yaw_quaternion(psi)

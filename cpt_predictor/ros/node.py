@@ -1,9 +1,9 @@
 """``cpt_predictor_node``: the ROS 2 adapter over the predictor core.
 
-Thin by design: a message becomes an :class:`~cpt_predictor.track_messages.ObjectState`
-(:func:`~cpt_predictor.track_messages.observed_state`), the
-:class:`~cpt_predictor.frame_assembler.FrameAssembler` turns states into complete frames (every rule
-about stamps, frames and time jumps lives there), :func:`~cpt_predictor.pair_model.predict_windows`
+Thin by design: a message becomes an :class:`~cpt_predictor.formats.track_messages.ObjectState`
+(:func:`~cpt_predictor.formats.track_messages.observed_state`), the
+:class:`~cpt_predictor.online.frame_assembler.FrameAssembler` turns states into complete frames (every rule
+about stamps, frames and time jumps lives there), :func:`~cpt_predictor.pair.pair_model.predict_windows`
 predicts (the code path of ``cpt-predictor predict``), and the result goes out as JSON, RViz markers
 and diagnostics.  This module holds subscriptions, timers, publishers and parameters
 (:mod:`cpt_predictor.ros.parameters`).
@@ -55,16 +55,8 @@ from std_msgs.msg import ColorRGBA, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
-from cpt_predictor.frame_assembler import AssembledFrame, AssemblerConfig, FrameAssembler
-from cpt_predictor.model_file import ModelFile, ModelFileError, default_model_path, load_model
-from cpt_predictor.pair_model import predict_windows
-from cpt_predictor.prediction_document import prediction_rows, predictions_document
-from cpt_predictor.predictor import PredictorConfig
-from cpt_predictor.ros.cdr_fast import odometry_fields, pose_stamped_fields
-from cpt_predictor.ros.parameters import PARAMETERS, ParameterSpec, choice_problem
-from cpt_predictor.scene.scene import Scene
-from cpt_predictor.scene_predictor import predictor_for_zones
-from cpt_predictor.track_messages import (
+from cpt_predictor.formats.prediction_document import prediction_rows, predictions_document
+from cpt_predictor.formats.track_messages import (
     STAMP_EPOCH_NS,
     InputError,
     ObjectState,
@@ -72,6 +64,14 @@ from cpt_predictor.track_messages import (
     odometry_fields_of,
     pose_fields_of,
 )
+from cpt_predictor.model.model_file import ModelFile, ModelFileError, default_model_path, load_model
+from cpt_predictor.online.frame_assembler import AssembledFrame, AssemblerConfig, FrameAssembler
+from cpt_predictor.online.predictor import PredictorConfig
+from cpt_predictor.online.scene_predictor import predictor_for_zones
+from cpt_predictor.pair.pair_model import predict_windows
+from cpt_predictor.ros.cdr_fast import odometry_fields, pose_stamped_fields
+from cpt_predictor.ros.parameters import PARAMETERS, ParameterSpec, choice_problem
+from cpt_predictor.scene.scene import Scene
 from cpt_predictor.utility.solver import warm_up
 
 NODE_NAME = "cpt_predictor"
@@ -357,7 +357,7 @@ class CptPredictorNode(Node):
             self._arm_flush_timer()
 
     def _rows(self, frame: AssembledFrame) -> list[dict[str, Any]]:
-        """The prediction rows of a frame's pairs (:func:`~cpt_predictor.prediction_document.prediction_rows`)."""
+        """The prediction rows of a frame's pairs (:func:`~.prediction_document.prediction_rows`)."""
         res = frame.result
         if res is None or res.windows is None:
             return []

@@ -1,7 +1,7 @@
 """The node's parameters: one declaration table (name, default, range, description, settable at run time).
 
-Defaults come from the core's configuration classes (:class:`~cpt_predictor.predictor.PredictorConfig`,
-:class:`~cpt_predictor.frame_assembler.AssemblerConfig`), so the node, ``predict`` and
+Defaults come from the core's configuration classes (:class:`~cpt_predictor.online.predictor.PredictorConfig`,
+:class:`~cpt_predictor.online.frame_assembler.AssemblerConfig`), so the node, ``predict`` and
 ``config/params.yaml`` (checked by ``test/test_node_parameters.py``) cannot drift apart.  Ranges go
 into the descriptors, where rclpy enforces them on every set (at start and at run time).
 """
@@ -10,12 +10,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from cpt_predictor.frame_assembler import AssemblerConfig
-from cpt_predictor.predictor import PredictorConfig
-from cpt_predictor.track_messages import MAP_FRAME, ODOMETRY_TOPIC
+from cpt_predictor.formats.track_messages import MAP_FRAME, ODOMETRY_TOPIC
+from cpt_predictor.online.frame_assembler import AssemblerConfig
+from cpt_predictor.online.predictor import PredictorConfig
 
 #: Per-object topics; group 1 is the object id (``/tracked_objects/track_12/pose`` -> ``12``, the
-#: naming of :func:`cpt_predictor.track_messages.pose_topic`; ``/tracked_objects/car7/pose`` -> ``car7``).
+#: naming of :func:`cpt_predictor.formats.track_messages.pose_topic`; ``/tracked_objects/car7/pose`` -> ``car7``).
 DEFAULT_POSE_REGEX = r"^/tracked_objects/(?:track_)?([A-Za-z0-9_]+)/pose$"
 
 

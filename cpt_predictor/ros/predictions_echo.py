@@ -1,9 +1,9 @@
 """Subscribe to the predictions topic and show each document (``cpt-predictor echo``).
 
-Documents are checked with :func:`cpt_predictor.prediction_document.parse_predictions_document`;
+Documents are checked with :func:`cpt_predictor.formats.prediction_document.parse_predictions_document`;
 a malformed one is counted and reported by a throttled warning (rclpy logger,
 ``throttle_duration_sec``), never fatal.  Output per valid document: the raw JSON on one line
-(``json_lines``), or the table of :func:`~cpt_predictor.prediction_document.predictions_table`,
+(``json_lines``), or the table of :func:`~cpt_predictor.formats.prediction_document.predictions_table`,
 redrawn in place on a terminal and printed as plain blocks of lines otherwise.
 """
 
@@ -20,7 +20,11 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
-from cpt_predictor.prediction_document import PredictionDocumentError, parse_predictions_document, predictions_table
+from cpt_predictor.formats.prediction_document import (
+    PredictionDocumentError,
+    parse_predictions_document,
+    predictions_table,
+)
 
 CLEAR_SCREEN = "\x1b[H\x1b[2J"
 WARN_PERIOD_S = 2.0

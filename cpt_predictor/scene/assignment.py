@@ -14,7 +14,7 @@ Three interfaces with identical results for the same samples:
   many tracks in one call);
 * :class:`PathTracker`: online, one sample at a time (the ROS node), with hysteresis.
 
-All three (and the batch trackers of :mod:`cpt_predictor.scene_predictor`) judge a sample with
+All three (and the batch trackers of :mod:`cpt_predictor.online.scene_predictor`) judge a sample with
 :func:`assignment_conditions` and differ only in how they run the Schmitt trigger over time.
 """
 
@@ -92,7 +92,7 @@ def assignment_conditions(
     ``end_margin`` of the path's ends.  ``s``, ``d`` as :meth:`ReferencePath.project` with
     ``max_distance = p.search_radius`` (NaN farther away, and then off).  Stateless and vectorized
     over samples (``xy`` (..., 2), ``heading`` (...)); every assignment interface here, and the batch
-    trackers of :mod:`cpt_predictor.scene_predictor`, apply their Schmitt trigger to these.
+    trackers of :mod:`cpt_predictor.online.scene_predictor`, apply their Schmitt trigger to these.
     """
     s, d, path_heading = path.project(xy, max_distance=p.search_radius)
     h = np.asarray(heading, dtype=float)

@@ -16,7 +16,7 @@ The pass/yield choice is made by an injectable :data:`ProbPass` function of a :c
 (the same inputs the predictor sees: the last second of the Frenet s and speed of both vehicles,
 s signed relative to the conflict point).  :func:`ttc_rule_prob_pass_window` is the paper's TTC
 rule (eq. ``TTC_model``); :func:`model_prob_pass` builds the CPT model's Pr(pass) from a
-:class:`~cpt_predictor.model_file.ModelFile`.
+:class:`~cpt_predictor.model.model_file.ModelFile`.
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cpt_predictor.decision import time_to_conflict, ttc_rule_prob_pass
-from cpt_predictor.model_file import ModelFile
+from cpt_predictor.model.decision import time_to_conflict, ttc_rule_prob_pass
+from cpt_predictor.model.model_file import ModelFile
 
 
 @dataclass(frozen=True)
@@ -147,9 +147,9 @@ def ttc_rule_prob_pass_window(window: PairWindow) -> float:
 
 
 def model_prob_pass(model: ModelFile) -> ProbPass:
-    """Pr(pass) of the CPT model in ``model``: :func:`cpt_predictor.pair_model.predict_windows`, the
+    """Pr(pass) of the CPT model in ``model``: :func:`cpt_predictor.pair.pair_model.predict_windows`, the
     chain the predictor itself uses (Assumption-2 utilities, CPT value, soft-max; section III)."""
-    from cpt_predictor.pair_model import PairWindows, predict_windows
+    from cpt_predictor.pair.pair_model import PairWindows, predict_windows
 
     def prob_pass(window: PairWindow) -> float:
         windows = PairWindows(

@@ -40,7 +40,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from cpt_predictor.model_file import KNOWN_FEATURES, UtilityModel
+from cpt_predictor.model.model_file import KNOWN_FEATURES, UtilityModel
 
 #: Observed positions a trajectory starts with (``s_{-2}, s_{-1}, s_0``): enough for the jerk at step 1.
 HISTORY = 3

@@ -46,7 +46,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from cpt_predictor.model_file import UtilityModel
+from cpt_predictor.model.model_file import UtilityModel
 from cpt_predictor.utility.features import HISTORY, feature_sums, kinematics, trajectory
 
 FloatArray = NDArray[np.float64]

@@ -4,7 +4,7 @@ yielding cost when the conflict zone is shared in time.
 The paper's Assumption-2 utilities (:mod:`.trajectories`) stay inside a 3 s horizon and do not depend on
 when the interacting vehicle I leaves the conflict zone.  Here each outcome is a trajectory of the target T
 that a driver can picture, priced by the IOC utility of its first N steps plus two interaction terms whose
-weights are learned from the labelled decisions (:class:`cpt_predictor.decision.InteractionParameters`):
+weights are learned from the labelled decisions (:class:`cpt_predictor.model.decision.InteractionParameters`):
 
 ``pass``  (I yields)  xi*_T,p: the free-driving optimum (I absent), extended past the horizon at its final
     speed.  It reaches T's bound (stop line, or the conflict point minus the margin) at ``t_T,bound`` and the
@@ -21,7 +21,7 @@ weights are learned from the labelled decisions (:class:`cpt_predictor.decision.
 
 This module computes what does not depend on the learned weights: the three trajectories' IOC utilities
 and the times each vehicle enters and leaves the zone; the wait and the shared zone time, which depend on
-the learned headways, are computed from them by :func:`cpt_predictor.decision.interactive_outcome_utilities`.
+the learned headways, are computed from them by :func:`cpt_predictor.model.decision.interactive_outcome_utilities`.
 All times are seconds from now on a grid of the model's dt up to ``lookahead_s``; a crossing that does not
 happen within the lookahead is reported as the lookahead.  Crossing times are interpolated linearly between
 grid steps, so every reported time is continuous in the inputs.
@@ -34,8 +34,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from cpt_predictor.decision import ZoneTimes
-from cpt_predictor.model_file import UtilityModel
+from cpt_predictor.model.decision import ZoneTimes
+from cpt_predictor.model.model_file import UtilityModel
 from cpt_predictor.utility.features import HISTORY
 from cpt_predictor.utility.solver import objective
 from cpt_predictor.utility.trajectories import CLEARANCE_M, CONFLICT_MARGIN_M, braking_positions, pair_utilities

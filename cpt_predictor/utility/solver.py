@@ -38,7 +38,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
-from cpt_predictor.model_file import UtilityModel
+from cpt_predictor.model.model_file import UtilityModel
 from cpt_predictor.utility.features import HISTORY, feature_arguments, kinematics, trajectory
 from cpt_predictor.utility.interior_point import OK, affine_rows, gaussian_utilities, solve_problems, sparse_product
 

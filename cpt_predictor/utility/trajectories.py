@@ -45,7 +45,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from cpt_predictor.model_file import UtilityModel
+from cpt_predictor.model.model_file import UtilityModel
 from cpt_predictor.utility.features import HISTORY
 from cpt_predictor.utility.solver import NO_BOUND, objective, quadratic_start, solve_batch
 

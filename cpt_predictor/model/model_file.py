@@ -25,7 +25,7 @@ Layout (schema ``cpt_predictor/params``, version 2)::
       decel_max: 6.0      # m/s^2, braking bound for the forced-braking trajectory
       reaction_time_s: 1.0  # [0, 5] s, interactive: commitment before a failed pass can brake
       lookahead_s: 10.0     # (0, 60] s, interactive: how far ahead zone times and waits are followed
-    interaction:    # interactive only (cpt_predictor.decision.InteractionParameters)
+    interaction:    # interactive only (cpt_predictor.model.decision.InteractionParameters)
       wait_weight: -20.0       # <= 0, utility per second of waiting
       occupancy_weight: -60.0  # <= 0, utility per second in the zone within headway_s of I
       headway_s: 7.0           # [0, 60] s, critical headway
@@ -58,7 +58,7 @@ from typing import Any
 
 import yaml
 
-from cpt_predictor.decision import CptParameters, InteractionParameters, Weighting
+from cpt_predictor.model.decision import CptParameters, InteractionParameters, Weighting
 
 SCHEMA_NAME = "cpt_predictor/params"
 SCHEMA_VERSION = 2
@@ -452,8 +452,8 @@ def paper_model_path() -> Path:
 
 
 def _shipped(name: str) -> Path:
-    here = Path(__file__).resolve().parent
-    candidates = [here.parent / "config" / name]
+    source_tree = Path(__file__).resolve().parents[2]  # cpt_predictor/model/model_file.py -> the checkout
+    candidates = [source_tree / "config" / name]
     try:
         from ament_index_python.packages import get_package_share_directory
 

@@ -37,8 +37,8 @@ from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from cpt_predictor.pair_model import PairPrediction
-    from cpt_predictor.predictor import PairKey
+    from cpt_predictor.online.predictor import PairKey
+    from cpt_predictor.pair.pair_model import PairPrediction
 
 SCHEMA = "cpt_predictor/predictions"
 VERSION = 1
@@ -46,7 +46,7 @@ INT_FIELDS = ("target_id", "interacting_id", "timestamp_ms")
 #: Object ids: integers when they are decimal digits, else strings.
 ID_FIELDS = ("target_id", "interacting_id")
 #: The prediction's values per pair, in order: the document's real-valued fields and the value
-#: columns of ``cpt-predictor predict`` (:data:`cpt_predictor.offline.CSV_COLUMNS`).
+#: columns of ``cpt-predictor predict`` (:data:`cpt_predictor.online.offline.CSV_COLUMNS`).
 FLOAT_FIELDS = (
     "p_pass",
     "p_yield",
@@ -74,7 +74,7 @@ def decision_label(decision: str) -> str:
 
 
 def prediction_rows(keys: Sequence[PairKey], prediction: PairPrediction | None) -> list[dict[str, Any]]:
-    """One row (dict) per pair of a batch: every :class:`~cpt_predictor.pair_model.PairPrediction` field,
+    """One row (dict) per pair of a batch: every :class:`~cpt_predictor.pair.pair_model.PairPrediction` field,
     then ``zone_id``, ``target_id``, ``interacting_id``, ``timestamp_ms`` of its key and the ``decision``.
 
     Values are plain Python numbers (``float`` fields, ``int`` stamp), ids as the keys hold them;

@@ -16,10 +16,10 @@ Per frame (:meth:`Predictor.step`):
    path at most ``max_interacting_dist_m`` before it, neither past it, both seen at this frame
    and with a complete trailing window (``window`` samples at ``dt_ms`` spacing, 1 s by default);
 4. the windows of all active pairs are returned together (:class:`FrameResult`), ready for
-   :func:`cpt_predictor.pair_model.predict_windows`.
+   :func:`cpt_predictor.pair.pair_model.predict_windows`.
 
 The predictor trusts the order of the frames it is given: which stamps form a frame, and when time
-jumps (a looped bag), is the frame assembler's business (:mod:`cpt_predictor.frame_assembler`), which
+jumps (a looped bag), is the frame assembler's business (:mod:`cpt_predictor.online.frame_assembler`), which
 calls :meth:`Predictor.reset`.
 """
 
@@ -34,9 +34,9 @@ from typing import Protocol
 
 import numpy as np
 
-from cpt_predictor.pair_model import PairWindows
+from cpt_predictor.formats.track_messages import ObjectState
+from cpt_predictor.pair.pair_model import PairWindows
 from cpt_predictor.scene.conflicts import DEFAULT_BEFORE_CIRCULATING, DEFAULT_BEFORE_MERGING
-from cpt_predictor.track_messages import ObjectState
 
 __all__ = ["FrameResult", "ObjectState", "PairKey", "PathTracker", "Predictor", "PredictorConfig", "ZonePaths",
            "value_problem"]
@@ -163,7 +163,7 @@ class Predictor:
                     raise ValueError(f"zone {z.zone_id}: no path tracker for path {key!r}")
         self.config = config or PredictorConfig()
         # Trackers that are updated together (a ``group`` with ``update(ids, xy, heading) -> {key: (on, s)}``,
-        # e.g. :class:`cpt_predictor.scene_predictor.PathGroup`): one call per group and frame.
+        # e.g. :class:`cpt_predictor.online.scene_predictor.PathGroup`): one call per group and frame.
         groups = {id(g): g for g in (getattr(t, "group", None) for t in self.trackers.values()) if g is not None}
         self._groups = [g for g in groups.values()
                         if all(self.trackers.get(k) is t for k, t in zip(g.keys, g.trackers, strict=True))]

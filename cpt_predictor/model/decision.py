@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.special import expit
 
-from cpt_predictor.prospect import FloatArray, prospect_value, two_outcome_value, value, weight
+from cpt_predictor.model.prospect import FloatArray, prospect_value, two_outcome_value, value, weight
 
 #: A TTC is capped at this many seconds: a stopped (or reversing) vehicle never arrives.
 TTC_MAX_S = 60.0
@@ -106,7 +106,7 @@ def value_pass(
 
     The prospect is {(u_pass_yield, p_Iy), (u_pass_noyield, 1 - p_Iy)}.
 
-    * ``rank_dependent``: :func:`~cpt_predictor.prospect.prospect_value` of that prospect; when
+    * ``rank_dependent``: :func:`~cpt_predictor.model.prospect.prospect_value` of that prospect; when
       both outcomes are gains and u_pass_yield >= u_pass_noyield this is
       v(u_py) w+(p_Iy) + v(u_pny) (1 - w+(p_Iy)).
     * ``paper_eq12``: the printed pairing, v(u_py) (1 - w+(p_Iy)) + v(u_pny) w+(p_Iy),

@@ -41,7 +41,7 @@ A bag's message (receive) time equals the header stamp, and ``replay`` publishes
 Predictions
 -----------
 The node publishes on ``~/predictions``; for the node named :data:`NODE_NAME` that is
-:data:`PREDICTIONS_TOPIC` (schema in :mod:`cpt_predictor.prediction_document`).
+:data:`PREDICTIONS_TOPIC` (schema in :mod:`cpt_predictor.formats.prediction_document`).
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike
 
-from cpt_predictor.prospect import FloatArray
+from cpt_predictor.model.prospect import FloatArray
 
 #: The frame of positions and of the header of every tracked-object message.
 MAP_FRAME = "map"

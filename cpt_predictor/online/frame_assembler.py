@@ -4,7 +4,7 @@ A tracker publishes one observation per object and time step, on one topic (``od
 topic per object (``pose``), with no message that says "the frame is complete".  The
 :class:`FrameAssembler` takes the observations one at a time (:meth:`FrameAssembler.add`) and hands
 back each frame once it can get no more observations, in stamp order, already run through the
-:class:`~cpt_predictor.predictor.Predictor` (:class:`AssembledFrame`).  It holds every rule about
+:class:`~cpt_predictor.online.predictor.Predictor` (:class:`AssembledFrame`).  It holds every rule about
 stamps and time; the node only decodes messages, calls it and publishes.
 
 Checks, in order (each rejection is counted by its reason in :attr:`FrameAssembler.rejected` and
@@ -14,7 +14,7 @@ reported to the ``report`` callback, which the node throttles into warnings):
 2. the stamp: ``zero_stamp`` (unset, or before the epoch), ``stamp_ahead_of_clock`` (more than
    ``max_stamp_ahead_ms`` ahead of the node's clock, sim or wall, when one is given);
 3. the values: ``wrong_frame_id``, ``non_finite_pose`` / ``non_finite_speed``
-   (:func:`~cpt_predictor.predictor.value_problem`), ``off_map`` (a finite position outside the
+   (:func:`~cpt_predictor.online.predictor.value_problem`), ``off_map`` (a finite position outside the
    map's box);
 4. the time line (below); then ``duplicate_stamp`` for a second observation of an object in a frame.
 
@@ -63,8 +63,8 @@ from collections import Counter, deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from cpt_predictor.predictor import FrameResult, ObjectState, Predictor, value_problem
-from cpt_predictor.track_messages import MAP_FRAME
+from cpt_predictor.formats.track_messages import MAP_FRAME
+from cpt_predictor.online.predictor import FrameResult, ObjectState, Predictor, value_problem
 
 #: Report callback: (reason, detail) of every rejection and time-line event.
 Report = Callable[[str, str], None]

@@ -1,6 +1,6 @@
 """Step 2 of the paper's hierarchical learning: the CPT parameters by nonlinear logistic regression.
 
-With the utilities and p_Iy of every labelled frame fixed (:class:`~cpt_predictor.pair_model.PairInputs`),
+With the utilities and p_Iy of every labelled frame fixed (:class:`~cpt_predictor.pair.pair_model.PairInputs`),
 the parameters minimise the binary cross-entropy of Pr(a_p) (eqs. regression, optimal_al_gamma;
 docs/model.md, point 3: the printed log(1 - Pr(a_y)) for yield labels is read as the ordinary
 log Pr(a_y)).  The paper fits alpha and gamma only (the default, ``PAPER_FREE``); the full CPT
@@ -19,8 +19,8 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 from scipy.optimize import minimize
 
-from cpt_predictor.decision import CptParameters, InteractionParameters
-from cpt_predictor.pair_model import PairInputs, predict_from_inputs
+from cpt_predictor.model.decision import CptParameters, InteractionParameters
+from cpt_predictor.pair.pair_model import PairInputs, predict_from_inputs
 
 PAPER_FREE = ("alpha", "gamma")
 EUT_FREE: tuple[str, ...] = ()

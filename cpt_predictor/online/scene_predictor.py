@@ -5,7 +5,7 @@
   :func:`cpt_predictor.scene.assignment.assign_along_track` (on = enter or (was on and stay)).
 * :class:`PathGroup`: several :class:`BatchPathTracker` updated together, one vectorized pass over
   all their paths per frame (the same numbers as updating each on its own, with less overhead);
-* :func:`predictor_for_zones`: a :class:`~cpt_predictor.predictor.Predictor` with two trackers
+* :func:`predictor_for_zones`: a :class:`~cpt_predictor.online.predictor.Predictor` with two trackers
   per zone (merging and circulating path), all in one group.
 * :func:`track_assignments`: the offline equivalent over a whole track table at once.
 """
@@ -18,14 +18,14 @@ import numpy as np
 
 from cpt_predictor.data.cases import CaseParams
 from cpt_predictor.data.tracks import TrackTable
-from cpt_predictor.predictor import Predictor, PredictorConfig, ZonePaths
+from cpt_predictor.online.predictor import Predictor, PredictorConfig, ZonePaths
 from cpt_predictor.scene.assignment import AssignmentParams, assignment_conditions
 from cpt_predictor.scene.conflicts import ROLES, ConflictZone, path_key
 from cpt_predictor.scene.reference_path import ReferencePath, feet_on_adjacent_segments, wrap_angle
 
 
 class BatchPathTracker:
-    """Many objects on one path, one frame at a time (see :class:`cpt_predictor.predictor.PathTracker`)."""
+    """Many objects on one path, one frame at a time (see :class:`cpt_predictor.online.predictor.PathTracker`)."""
 
     def __init__(self, path: ReferencePath, params: AssignmentParams | None = None) -> None:
         """Tracker of ``path`` with the assignment tolerances ``params``."""

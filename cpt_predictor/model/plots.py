@@ -6,8 +6,8 @@ import os
 
 import numpy as np
 
-from cpt_predictor.decision import CptParameters
-from cpt_predictor.prospect import value, weight
+from cpt_predictor.model.decision import CptParameters
+from cpt_predictor.model.prospect import value, weight
 
 
 def _figure(width: float = 5.0, height: float = 4.0):  # matplotlib Figure, Agg backend

@@ -20,7 +20,7 @@ from typing import TypeVar
 import numpy as np
 from scipy.special import expit
 
-from cpt_predictor.decision import (
+from cpt_predictor.model.decision import (
     CptParameters,
     InteractionParameters,
     ZoneTimes,
@@ -31,8 +31,8 @@ from cpt_predictor.decision import (
     prob_interacting_yields,
     time_to_conflict,
 )
-from cpt_predictor.model_file import ModelFile, UtilityModel
-from cpt_predictor.prospect import FloatArray
+from cpt_predictor.model.model_file import ModelFile, UtilityModel
+from cpt_predictor.model.prospect import FloatArray
 
 _Batch = TypeVar("_Batch", bound="PairBatch")
 
@@ -102,7 +102,7 @@ class PairInputs(PairBatch):
     interactive``) reads ``u_pass_yield`` as the free-driving optimum, ``u_pass_noyield`` as the
     commit-then-brake trajectory's utility and ``u_yield`` as the let-I-go-first optimum's, without
     their interaction terms, plus the optional fields below (NaN where not computed); its decision
-    weights them (:func:`cpt_predictor.decision.interactive_outcome_utilities`).
+    weights them (:func:`cpt_predictor.model.decision.interactive_outcome_utilities`).
     """
 
     u_pass_yield: FloatArray
@@ -270,9 +270,9 @@ def predict_from_inputs(
     """Pr(a_p) of the CPT model on precomputed inputs (eqs. decision_making_formulation_1/2, soft-max-1).
 
     ``interaction`` None: the paper's model on its three utilities and the TTC p_Iy.  Otherwise the
-    interactive model: the outcome utilities of :func:`~cpt_predictor.decision.interactive_outcome_utilities`,
+    interactive model: the outcome utilities of :func:`~cpt_predictor.model.decision.interactive_outcome_utilities`,
     the learned belief p_Iy, and outcomes measured from the free-driving utility
-    (:func:`~cpt_predictor.decision.decide_outcomes`); the prediction reports those outcome utilities.
+    (:func:`~cpt_predictor.model.decision.decide_outcomes`); the prediction reports those outcome utilities.
     """
     if interaction is None:
         u_py, u_pny, u_y, p_iy = inputs.u_pass_yield, inputs.u_pass_noyield, inputs.u_yield, inputs.p_interacting_yields

@@ -1,7 +1,7 @@
 """What ``cpt-predictor demo`` shows: compact live lines, the node's predictions per pair, the summary.
 
 No ROS import: the demo's subscriber feeds every predictions document (parsed, schema of
-:mod:`cpt_predictor.prediction_document`) to :class:`PredictionRecord`; the summary compares the
+:mod:`cpt_predictor.formats.prediction_document`) to :class:`PredictionRecord`; the summary compares the
 recorded predictions with the synthetic generator's ground-truth decisions (``decisions.csv`` of
 ``cpt-predictor simulate``, :class:`cpt_predictor.simulate.scenario.DecisionRecord`).
 
@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from cpt_predictor.prediction_document import decision_label, decision_of
+from cpt_predictor.formats.prediction_document import decision_label, decision_of
 
 PairId = tuple[str, int, int]  # (zone id, target id, interacting id)
 #: How much later than the decision moment the node's first prediction may come (ms).

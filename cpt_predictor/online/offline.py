@@ -1,10 +1,10 @@
 """Offline prediction over recorded track files: the predictor core fed from a CSV.
 
-``cpt-predictor predict`` and the node share :class:`~cpt_predictor.predictor.Predictor` and
-:func:`~cpt_predictor.pair_model.predict_windows`; this module only replays a track file frame by
+``cpt-predictor predict`` and the node share :class:`~cpt_predictor.online.predictor.Predictor` and
+:func:`~cpt_predictor.pair.pair_model.predict_windows`; this module only replays a track file frame by
 frame (every distinct timestamp is a frame, all objects seen at it are its states) and writes the
 rows.  Path assignment is precomputed per track with the time-series trackers
-(:func:`~cpt_predictor.scene_predictor.track_assignments`), which give the same results as the
+(:func:`~cpt_predictor.online.scene_predictor.track_assignments`), which give the same results as the
 node's online trackers; the utilities are computed in tasks of about :data:`BATCH` pair-frames
 (whole frames), handed to a pool of processes while the replay goes on, which gives the same numbers
 as computing them frame by frame: the solver treats every problem on its own, cold-started from a
@@ -24,15 +24,15 @@ from pathlib import Path
 import numpy as np
 
 from cpt_predictor.data.tracks import TrackTable
-from cpt_predictor.model_file import ModelFile
-from cpt_predictor.pair_model import PairInputs, PairPrediction, PairWindows, pair_inputs, predict_from_inputs
-from cpt_predictor.prediction_document import FLOAT_FIELDS, prediction_rows
-from cpt_predictor.predictor import FrameResult, ObjectState, PairKey, Predictor, PredictorConfig
+from cpt_predictor.formats.prediction_document import FLOAT_FIELDS, prediction_rows
+from cpt_predictor.model.model_file import ModelFile
+from cpt_predictor.online.predictor import FrameResult, ObjectState, PairKey, Predictor, PredictorConfig
+from cpt_predictor.online.scene_predictor import predictor_for_zones, track_assignments
+from cpt_predictor.pair.pair_model import PairInputs, PairPrediction, PairWindows, pair_inputs, predict_from_inputs
 from cpt_predictor.scene.conflicts import ConflictZone
-from cpt_predictor.scene_predictor import predictor_for_zones, track_assignments
 
 #: The columns of ``cpt-predictor predict`` (the evaluation issue's CSV contract): the keys, then the
-#: prediction's values (:data:`~cpt_predictor.prediction_document.FLOAT_FIELDS`, as in the node's document).
+#: prediction's values (:data:`~cpt_predictor.formats.prediction_document.FLOAT_FIELDS`, as in the node's document).
 CSV_COLUMNS = ("file", "timestamp_ms", "target_id", "interacting_id", *FLOAT_FIELDS)
 #: Pair-frames per utility task (whole frames).  Small enough that the workers start while the replay
 #: goes on and share the load evenly, large enough that per-call overhead does not matter: on
@@ -188,7 +188,7 @@ def window_batches(windows: PairWindows, batch: int = BATCH) -> Iterator[PairWin
 def predict_batches(
     windows: PairWindows, model: ModelFile, executor: Executor | None = None, batch: int = BATCH
 ) -> PairPrediction:
-    """:func:`~cpt_predictor.pair_model.predict_windows` of all pairs, the utilities in batches of ``batch``
+    """:func:`~cpt_predictor.pair.pair_model.predict_windows` of all pairs, the utilities in batches of ``batch``
     (one task each on ``executor`` if given, e.g. :func:`cpt_predictor.training.make_executor`)."""
     parts = list(window_batches(windows, batch))
     if executor is None:

@@ -1,0 +1,1 @@
+"""What travels between processes: tracked-object message conventions and the predictions document (no ROS)."""
