@@ -17,10 +17,12 @@ from numpy.typing import ArrayLike
 
 from cpt_predictor.formats.track_messages import (
     MAP_FRAME,
+    ObjectState,
     body_velocity,
     child_frame_id,
-    quaternion_yaw,
-    stamp_ms,
+    observed_state,
+    odometry_fields_of,
+    pose_fields_of,
     stamp_sec_nanosec,
     track_id_from_child_frame,
     world_velocity,
@@ -105,39 +107,32 @@ def pose_message(t_ns: int, x: float, y: float, psi: float) -> PoseStamped:
     return next(pose_messages([t_ns], [x], [y], [psi]))
 
 
-def _finite(name: str, value: float) -> float:
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"{name} is not finite: {value}")
-    return value
-
-
-def _position_yaw(pose) -> tuple[float, float, float]:  # geometry_msgs/Pose
-    p, q = pose.position, pose.orientation
-    x = _finite("pose.position.x", p.x)
-    y = _finite("pose.position.y", p.y)
-    psi = float(quaternion_yaw(q.x, q.y, q.z, q.w))
-    return x, y, psi
+def _checked(state: ObjectState) -> ObjectState:
+    """``state`` if its position is finite (the tools read recordings: a bad value is an error there)."""
+    for name, value in (("pose.position.x", state.x), ("pose.position.y", state.y)):
+        if not math.isfinite(value):
+            raise ValueError(f"{name} is not finite: {value}")
+    return state
 
 
 def state_from_odometry(msg: Odometry) -> TrackState:
-    """The observation in an ``odometry``-style message.
+    """The observation in an ``odometry``-style message, read by the one decoder the node uses
+    (:func:`~cpt_predictor.formats.track_messages.observed_state`), with the world-frame velocity.
 
     ValueError (naming the field) for a ``child_frame_id`` that is not a track id, a non-finite
     position or velocity, or a zero/non-finite orientation quaternion.
     """
     track_id = track_id_from_child_frame(msg.child_frame_id)
-    x, y, psi = _position_yaw(msg.pose.pose)
-    lin = msg.twist.twist.linear
-    forward = _finite("twist.twist.linear.x", lin.x)
-    lateral = _finite("twist.twist.linear.y", lin.y)
-    vx, vy = world_velocity(forward, lateral, psi)
-    t = int(stamp_ms(msg.header.stamp.sec, msg.header.stamp.nanosec))
-    return TrackState(track_id, t, x, y, psi, float(vx), float(vy), msg.header.frame_id)
+    fields = odometry_fields_of(msg)
+    for name, value in (("twist.twist.linear.x", fields.vx), ("twist.twist.linear.y", fields.vy)):
+        if not math.isfinite(value):
+            raise ValueError(f"{name} is not finite: {value}")
+    st = _checked(observed_state(fields, str(track_id)))
+    vx, vy = world_velocity(fields.vx, fields.vy, st.heading)
+    return TrackState(track_id, st.t_ms, st.x, st.y, st.heading, float(vx), float(vy), st.frame_id)
 
 
 def state_from_pose(msg: PoseStamped, track_id: int) -> TrackState:
     """The observation in a ``pose``-style message of track ``track_id`` (no velocity)."""
-    x, y, psi = _position_yaw(msg.pose)
-    t = int(stamp_ms(msg.header.stamp.sec, msg.header.stamp.nanosec))
-    return TrackState(int(track_id), t, x, y, psi, None, None, msg.header.frame_id)
+    st = _checked(observed_state(pose_fields_of(msg), str(track_id)))
+    return TrackState(int(track_id), st.t_ms, st.x, st.y, st.heading, None, None, st.frame_id)
