@@ -135,7 +135,7 @@ class Probe:
     def diag_int(self, key: str) -> int:
         return int(self.diag.get(key, 0))
 
-    def fresh_diagnostics(self, timeout: float = 5.0) -> dict[str, str]:
+    def fresh_diagnostics(self, timeout: float = 15.0) -> dict[str, str]:
         """/diagnostics values published after this call: the second to arrive after it.
 
         (Not by header stamp: that is the node's clock, which is the replay's /clock with use_sim_time.)

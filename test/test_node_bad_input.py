@@ -374,6 +374,12 @@ def test_pose_style_a_topic_of_the_wrong_type_is_reported_and_the_others_predict
         wrong = probe.node.create_publisher(String, pose_topic(99), qos)
         probe.spin_until(lambda: all(p.get_subscription_count() for p in pubs.values()), 30,
                          "the node subscribed to both pose topics", lambda: procs.alive("node"))
+        # wait for the node's predictions publisher to match this probe (as the module fixture does):
+        # without it, on a loaded machine the frames were processed before the match and only the last
+        # frame's document arrived (issue 13: [32100] instead of 30900..32100)
+        probe.spin_until(lambda: probe.diag_count > 0 and probe.diag_int("predictions_subscribers") >= 1, 30,
+                         "the node publishing diagnostics and its predictions matched to the probe",
+                         lambda: procs.alive("node"))
         wrong.publish(String(data="not a pose"))
         stamps = [30_000 + DT_MS * k for k in range(FRAMES)]
         for k, t in enumerate(stamps):
