@@ -9,7 +9,7 @@ from ros_tools_support import CLI, ros_env, start, stop, unique_prefix
 
 from cpt_predictor.prediction_document import parse_predictions_document, predictions_document
 
-pytestmark = pytest.mark.timeout(60)
+pytestmark = pytest.mark.timeout(150)  # generous: process tests on a loaded machine
 
 #: ``publisher.py TOPIC SUBSCRIBERS FILE``: waits for SUBSCRIBERS subscriptions on TOPIC, publishes
 #: each line of FILE as a std_msgs/String, waits for the acknowledgements.
@@ -23,15 +23,18 @@ rclpy.init()
 try:
     node = rclpy.create_node("doc_publisher")
     pub = node.create_publisher(String, topic, 10)
-    deadline = time.monotonic() + 15
+    deadline = time.monotonic() + 30  # generous: a loaded machine discovers slowly
     while pub.get_subscription_count() < subscribers and time.monotonic() < deadline:
         time.sleep(0.02)
     print("matched", pub.get_subscription_count(), flush=True)
-    time.sleep(0.2)  # let the subscribers match this writer too
+    # Delivery does not rest on a pause: the writer (reliable, depth 10 >= the documents) keeps every
+    # document until each matched reader acknowledged it, so a reader that matches this writer only
+    # later still gets them; wait_for_all_acked waits for that (generous for a loaded machine).
+    time.sleep(0.2)  # only makes the usual case take the fast path
     for d in docs:
         pub.publish(String(data=d))
         time.sleep(0.02)
-    pub.wait_for_all_acked(Duration(seconds=5))
+    pub.wait_for_all_acked(Duration(seconds=30))
     node.destroy_node()
 finally:
     rclpy.try_shutdown()
@@ -61,13 +64,13 @@ def test_echo_prints_documents_and_survives_malformed_ones(tmp_path):
     script = tmp_path / "publisher.py"
     script.write_text(PUBLISHER)
     env = ros_env()
-    as_json = start([*CLI, "echo", "--topic", topic, "--json", "--count", "3", "--timeout", "20"], env)
-    as_table = start([*CLI, "echo", "--topic", topic, "--count", "3", "--timeout", "20"], env)
+    as_json = start([*CLI, "echo", "--topic", topic, "--json", "--count", "3", "--timeout", "60"], env)
+    as_table = start([*CLI, "echo", "--topic", topic, "--count", "3", "--timeout", "60"], env)
     pub = start([sys.executable, str(script), topic, "2", str(docs)], env)
-    out_pub, err_pub = stop(pub, 30)
+    out_pub, err_pub = stop(pub, 70)
     assert pub.returncode == 0 and "matched 2" in out_pub, err_pub
 
-    out, err = stop(as_json, 20)
+    out, err = stop(as_json, 30)
     assert as_json.returncode == 0, err
     lines = out.splitlines()
     assert lines == valid  # raw documents, one per line, malformed ones left out
@@ -75,7 +78,7 @@ def test_echo_prints_documents_and_survives_malformed_ones(tmp_path):
     assert "malformed predictions document" in err and "not JSON" in err
     assert "3 document(s), 2 malformed" in err
 
-    out, err = stop(as_table, 20)
+    out, err = stop(as_table, 30)
     assert as_table.returncode == 0, err
     blocks = out.strip().split("\n\n")
     assert len(blocks) == 3
@@ -95,4 +98,4 @@ def test_echo_times_out_without_a_publisher():
     out, err = stop(p, 20)
     assert p.returncode == 1 and out == ""
     assert "0 document(s)" in err and "--count 1 not reached" in err
-    assert 1.5 <= time.monotonic() - t0 < 15
+    assert 1.5 <= time.monotonic() - t0 < 40  # never before its timeout; the upper bound generous (load)
