@@ -37,7 +37,7 @@ def test_lstm_is_deterministic_learns_and_restores_threads():
     assert torch.get_num_threads() == threads
     pa = a.predict_proba(test)
     pb = LstmModel(seed=3, **kw).fit(train).predict_proba(test)
-    np.testing.assert_array_equal(pa, pb)
+    np.testing.assert_array_equal(pa, pb)  # the same seeded fit twice in one process: bit-identical here
     assert pa.shape == (len(test),) and np.all((pa >= 0) & (pa <= 1))
     pc = LstmModel(seed=4, **kw).fit(train).predict_proba(test)
     assert not np.array_equal(pa, pc)

@@ -110,7 +110,10 @@ def test_a_valid_pair_is_predicted_whatever_noise_comes_with_it(scene, model, no
                                                                    HealthCheck.too_slow])
 @given(frames=frames, t0=st.integers(0, 10**9), unbounded=st.booleans())
 def test_path_group_gives_the_windows_of_trackers_updated_one_by_one(scene, frames, t0, unbounded):
-    """The node's trackers run as one PathGroup; each tracker on its own must give bit-identical frames."""
+    """The node's trackers run as one PathGroup; each tracker on its own must give bit-identical frames.
+
+    Both run in this process on one CPU: bit identity of two code paths on one machine, not a claim
+    across machines."""
     grouped = predictor_for_zones(scene.zones, assignment=AssignmentParams(search_radius=np.inf) if unbounded else None)
     assert grouped._groups, "predictor_for_zones groups its trackers"
     alone = Predictor(grouped.zones, {k: BatchPathTracker(t.path, t.params) for k, t in grouped.trackers.items()},

@@ -46,6 +46,8 @@ def run(request, roundabout_run, merge_run):
 
 
 def test_same_seed_same_files(tmp_path):
+    # Byte identity of two runs in one process: same inputs, seed, CPU and libraries, so the same floating
+    # point operations in the same order. It holds on any one machine, not across CPUs (docs/reproducibility.md).
     cfg = ScenarioConfig(duration_s=120.0, seed=7)
     a = write_scenario(simulate_scenario(cfg), tmp_path / "a")
     b = write_scenario(simulate_scenario(cfg), tmp_path / "b")
@@ -244,7 +246,9 @@ def test_sampled_decisions_follow_the_model_probabilities():
     """Among sampled decisions the number of passes in each Pr(pass) bin matches the sum of the
     probabilities: under Bernoulli(p) draws the count has mean sum(p) and variance sum(p (1 - p)),
     so a deviation beyond 3.5 standard deviations (+1 for discreteness) would happen by chance with
-    probability < 0.1 %; the run is deterministic, so this is a fixed check, not a flaky one."""
+    probability < 0.1 %. The run is deterministic on one machine (a fixed check there, not a flaky one), but
+    the chaotic simulation takes another path on another CPU: what is asserted is a statistic that holds for
+    any path, with counts far below a run's (98 sampled, 22 below 0.5, 76 above on the reference machine)."""
     result = simulate_scenario(ScenarioConfig(duration_s=1200.0, seed=11))
     sampled = [d for d in result.decisions if d.kind == "sampled"]
     p = np.array([d.p_pass for d in sampled])
@@ -262,7 +266,8 @@ def test_sampled_decisions_follow_the_model_probabilities():
 
 def test_constant_probability_gives_that_pass_rate():
     # The seeded simulation is chaotic: its decision count differs between CPUs (58 of 900 s on one machine,
-    # 60+ on another), so the test runs long enough that any machine gets plenty and asserts statistics only.
+    # 60+ on another), so the test runs long enough that any machine gets plenty (108 on the reference
+    # machine) and asserts statistics only.
     result = simulate_scenario(ScenarioConfig(duration_s=1500.0, seed=5), prob_pass=lambda w: 0.3)
     sampled = [d for d in result.decisions if d.kind == "sampled"]
     n = len(sampled)
@@ -337,6 +342,7 @@ def test_busy_roundabout_keeps_flowing():
             longest = max(longest, int((np.nonzero(d == -1)[0] - np.nonzero(d == 1)[0]).max()))
     assert longest < 600, f"a car stood still for {longest / 10:.0f} s"
     per_frame = np.bincount(tr.frame_id)
+    # bounds, not a seeded run's numbers (37 cars at most, 303 vehicles on the reference machine)
     assert per_frame[-600:].max() < 50
     assert result.n_vehicles > 250
 

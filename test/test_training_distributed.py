@@ -59,6 +59,8 @@ def cluster():
 
 
 def assert_same_data(a, b):
+    # Byte identity of one process vs two dask workers on this machine: the same code on the same CPU and
+    # libraries gives the same bits whatever the process; across CPUs only tolerances hold.
     assert a.files == b.files and a.n_rows == b.n_rows and a.drop_counts == b.drop_counts
     assert len(a.cases) == len(b.cases) and len(a.frames) == len(b.frames) and len(a.segments) == len(b.segments)
     for f in fields(a.frames):
