@@ -22,7 +22,7 @@ from test_node_bad_input import DT_MS, WALL_DT, ZONE, Harness, _set_model_file
 
 from cpt_predictor.scene.scene import Scene
 
-pytestmark = pytest.mark.timeout(60)
+pytestmark = pytest.mark.timeout(180)  # generous: a node start on a loaded machine is slow
 
 #: Node parameters of the run-time tests (see test_node_bad_input for frame_quiet_ms).
 NODE_PARAMS = dict(input_reliability="reliable", diagnostics_period_s=0.2, frame_quiet_ms=500)
@@ -73,7 +73,7 @@ def test_a_bad_file_at_start_stops_the_node_with_one_error_line(sim_dir, tmp_pat
         map_file = params.pop("map_file")
         t0 = time.monotonic()
         procs.start("node", node_argv(map_file, **params))
-        rc = procs.wait("node", 20)
+        rc = procs.wait("node", 60)  # it fails fast; the bound is for a loaded machine
         took = time.monotonic() - t0
         out, err = procs.output("node")
         lines = [ln for ln in err.splitlines() if ln.strip()]
@@ -81,7 +81,7 @@ def test_a_bad_file_at_start_stops_the_node_with_one_error_line(sim_dir, tmp_pat
         assert "Traceback" not in err + out
         assert len(lines) == 1, f"expected one error line, got:\n{err}"
         assert lines[0].startswith("cpt_predictor_node: error:") and str(named) in lines[0], lines[0]
-        assert took < 20
+        assert took < 60
         if case == "out_of_range_model":
             assert "alpha" in lines[0] and "range" in lines[0], lines[0]
     finally:

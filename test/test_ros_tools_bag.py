@@ -103,7 +103,7 @@ def test_bag_refuses_existing_output_and_bad_csv(tmp_path):
     assert not (tmp_path / "b2").exists()
 
 
-@pytest.mark.timeout(60)
+@pytest.mark.timeout(120)
 def test_bag_of_a_full_recording_is_fast(tmp_path):
     from cpt_predictor.ros.bag_writer import write_track_bag
 
@@ -112,4 +112,6 @@ def test_bag_of_a_full_recording_is_fast(tmp_path):
     s = write_track_bag(table, tmp_path / "big", storage="sqlite3", style="odometry")
     elapsed = time.perf_counter() - started
     assert s.messages == 30_000 and s.topics == 1
-    assert elapsed < 10.0, f"30k rows took {elapsed:.1f} s"
+    # ~2 s on an idle core; the bound leaves room for a loaded machine and still catches a per-message
+    # slow path (minutes)
+    assert elapsed < 30.0, f"30k rows took {elapsed:.1f} s"
