@@ -71,7 +71,8 @@ def test_structure_tables_reproduce_the_dense_maps():
 
 
 def test_solutions_do_not_depend_on_the_batch():
-    """Each problem is solved on its own: any subset, any order, gives the same bits."""
+    """Each problem is solved on its own: any subset, any order, gives the same bits (on this machine:
+    both solves run here; no fastmath, so vectorised and scalar rows round alike)."""
     model = UtilityModel()
     rng = np.random.default_rng(3)
     B = 12

@@ -24,7 +24,8 @@ from cpt_predictor.simulate import ScenarioConfig, simulate_scenario, write_scen
 from cpt_predictor.training import make_executor
 
 #: The solver is batch independent (a non-positive-definite Newton block gets its ridge alone), so
-#: any batching gives the same numbers to the last bit.
+#: any batching gives the same numbers to the last bit -- on one machine (same CPU and libraries, all
+#: batchings run here); across CPUs the numbers differ in the last bits (docs/reproducibility.md).
 TOL = 0.0
 
 
