@@ -1,1 +1,1 @@
-"""What travels between processes: tracked-object message conventions and the predictions document (no ROS)."""
+"""What travels between processes: tracked-object messages (odometry, pose, Autoware) and the predictions document."""
