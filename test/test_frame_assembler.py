@@ -248,3 +248,51 @@ def test_a_ghost_that_came_first_cannot_hold_the_line():
         frames += feed(a, pair_states(k), clock)
     assert sorted(pairs_by_stamp(frames)) == [10_000 + 100 * k for k in range(9, 14)]
     assert a.rejected == {"time_jumped_back": 1}
+
+
+def _ego_states(k_from: int, k_to: int, every_ms: int = 20, offset_ms: int = 7):
+    """The interacting vehicle of pair_states as the ego: its own 50 Hz odometry, stamps off the frames'."""
+    out = []
+    for t in range(10_000 + 100 * k_from + offset_ms, 10_000 + 100 * k_to, every_ms):
+        k = (t - 10_000) / 100
+        out.append(ObjectState("ego", t, 0.0, 0.8 * k, np.pi / 2, 8.0))
+    return out
+
+
+def test_the_ego_joins_every_frame_at_its_stamp_and_is_never_waited_for():
+    a, _ = assembler(ego_id="ego")
+    ref, _ = assembler()
+    clock = Clock()
+    frames, want = [], []
+    ego = _ego_states(0, 16)
+    for k in range(15):
+        for st in [e for e in ego if e.t_ms <= 10_000 + 100 * k + 50]:
+            a.add_ego(st)
+        ego = [e for e in ego if e.t_ms > 10_000 + 100 * k + 50]
+        frames += feed(a, pair_states(k)[:1], clock)  # the tracker reports only the target
+        want += feed(ref, [pair_states(k)[0], ObjectState("ego", 10_000 + 100 * k, 0.0, 0.8 * k, np.pi / 2, 8.0)],
+                     clock)
+    assert [f.stamp_ms for f in frames] == [10_000 + 100 * k for k in range(15)]
+    assert all("ego" in f.states for f in frames)
+    assert pairs_by_stamp(frames) == {s: [("z", "T", "ego")] for s in range(10_900, 11_500, 100)}
+    got, exp = windows_by_stamp(frames), windows_by_stamp(want)
+    for s in exp:
+        np.testing.assert_allclose(got[s], exp[s], atol=1e-9)  # interpolated = the track at the stamp
+
+
+def test_a_stale_or_bad_ego_is_rejected_and_counted_and_the_others_go_on():
+    a, _ = assembler(ego_id="ego")
+    clock = Clock()
+    frames = []
+    for k in range(12):
+        frames += feed(a, pair_states(k), clock)
+    a.add_ego(ObjectState("ego", 11_100, math.nan, 0.0, 0.0, 1.0))
+    a.add_ego(ObjectState("ego", 11_100, 1.0, 0.0, 0.0, 1.0))
+    a.add_ego(ObjectState("ego", 11_050, 1.0, 0.0, 0.0, 1.0))
+    a.add_ego(ObjectState("ego", 5_000, 1.0, 0.0, 0.0, 1.0))
+    feed(a, [ObjectState("ego", 11_200, 1.0, 0.0, 0.0, 1.0)], clock)  # the tracker must not report the ego
+    for k in range(12, 15):
+        frames += feed(a, pair_states(k), clock)
+    assert a.rejected == {"ego_non_finite_pose": 1, "ego_out_of_order_stamp": 1, "ego_stale": 1,
+                          "ego_id_in_input": 1}
+    assert sorted(pairs_by_stamp(frames)) == [10_000 + 100 * k for k in range(9, 15)]

@@ -58,6 +58,8 @@ never blinds the stream, and a looped bag or a forward seek costs ``jump_confirm
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import time
 from collections import Counter, deque
 from collections.abc import Callable
@@ -98,6 +100,10 @@ class AssemblerConfig:
     max_held: int = 50
     #: An object silent for this long (wall time) is forgotten by the assembler (not by the predictor).
     forget_after_ms: int = 5000
+    #: The ego vehicle's id ("" without an ego): its observations come through :meth:`FrameAssembler.add_ego`.
+    ego_id: str = ""
+    #: The ego joins a frame if it has a sample this close to the frame's stamp (or two around it).
+    ego_sync_ms: int = 100
 
 
 @dataclass
@@ -174,6 +180,8 @@ class FrameAssembler:
         self._tracks_off_line: set[str] = set()
         self._clock_high_ms: int | None = None
         self._arrivals = 0
+        #: The ego's latest observations (:meth:`add_ego`).
+        self._ego: deque[ObjectState] = deque(maxlen=64)
         self._next_sweep_ns = 0
 
     # -- the time line ---------------------------------------------------------------------
@@ -201,6 +209,7 @@ class FrameAssembler:
         self._quiet_since.clear()
         self.last_flushed_ms = None
         self.expected = set()
+        self._ego.clear()
         self.predictor.reset()
         self._reject("time_jumped_back", detail)
 
@@ -226,40 +235,18 @@ class FrameAssembler:
         """
         now_ns = time.monotonic_ns() if now_ns is None else now_ns
         out = self.observe_clock(clock_ms, now_ns) if clock_ms is not None else []
-        cfg, oid, t = self.config, state.object_id, state.t_ms
         if now_ns >= self._next_sweep_ns:
             self._forget_silent(now_ns)
-        if not oid:
-            self._reject("missing_object_id", "an observation with an empty object id")
-            return out
-        if len(oid) > cfg.max_object_id_len:
-            self._reject("object_id_too_long", f"object id of {len(oid)} characters ({oid[:32]!r}...)")
-            return out
-        if t <= 0:
-            self._reject("zero_stamp", f"object {oid}: header stamp is zero (unset) or before the epoch")
-            return out
-        if clock_ms is not None and t > clock_ms + cfg.max_stamp_ahead_ms:
-            self._reject("stamp_ahead_of_clock", f"object {oid}: stamp {t} ms is {t - clock_ms} ms ahead of the "
-                         f"clock ({clock_ms} ms)")
-            return out
-        latest = self.latest_ms()
-        obj = self.objects.get(oid)
-        off_line = self._off_line_reason(t, latest, obj)
-        problem = (("wrong_frame_id", f"object {oid}: frame_id {state.frame_id!r}, expected {cfg.frame_id!r}")
-                   if state.frame_id != cfg.frame_id else None)
-        if problem is None:
-            reason = value_problem(state)
-            if reason is not None:
-                problem = (reason, f"object {oid}: x={state.x}, y={state.y}, heading={state.heading}, "
-                           f"speed={state.speed}")
-            elif cfg.map_box is not None:
-                x0, y0, x1, y1 = cfg.map_box
-                if not (x0 <= state.x <= x1 and y0 <= state.y <= y1):
-                    problem = ("off_map", f"object {oid}: ({state.x:.1f}, {state.y:.1f}) is outside the map's "
-                               f"area x {x0:.0f}..{x1:.0f}, y {y0:.0f}..{y1:.0f}")
+        problem = self._problem(state, clock_ms)
+        if problem is None and self.config.ego_id and state.object_id == self.config.ego_id:
+            problem = ("ego_id_in_input", f"an input object has the ego's id {state.object_id!r}: the ego comes "
+                       "from its own odometry only, never twice")
         if problem is not None:
             self._reject(*problem)
             return out
+        oid = state.object_id
+        obj = self.objects.get(oid)
+        off_line = self._off_line_reason(state.t_ms, self.latest_ms(), obj)
         if obj is None:
             obj = self.objects[oid] = _Object(oid)
         obj.seen_ns = now_ns
@@ -267,6 +254,73 @@ class FrameAssembler:
             self._hold(obj, state, off_line, now_ns, out)
         else:
             self._on_line(obj, state, now_ns, out)
+        return out
+
+    def add_ego(self, state: ObjectState, clock_ms: int | None = None) -> None:
+        """Take one observation of the ego vehicle (its own odometry, any rate).
+
+        Checked like any observation (rejections prefixed ``ego_``), kept in a short buffer, and
+        joined to every frame the assembler processes, at the frame's stamp (interpolated between
+        the two samples around it, or the nearest within ``ego_sync_ms``), so the ego pairs like any
+        tracked object without ever being waited for.  A stamp at or before the ego's last is
+        ``ego_out_of_order_stamp``; one more than ``time_jump_ms`` behind the time line, ``ego_stale``.
+        """
+        problem = self._problem(state, clock_ms)
+        buf, latest = self._ego, self.latest_ms()
+        if problem is None and latest is not None and state.t_ms < latest - self.config.time_jump_ms:
+            problem = ("stale", f"ego stamp {state.t_ms} ms is more than {self.config.time_jump_ms} ms behind the "
+                       f"frames ({latest} ms)")
+        if problem is None and buf and state.t_ms <= buf[-1].t_ms:
+            problem = ("out_of_order_stamp", f"ego stamp {state.t_ms} ms, last {buf[-1].t_ms} ms")
+        if problem is not None:
+            self._reject("ego_" + problem[0], problem[1])
+            return
+        buf.append(state)
+
+    def _ego_at(self, stamp: int) -> ObjectState | None:
+        """The ego's state at ``stamp``: interpolated between its samples around it, else the nearest in sync."""
+        buf, sync = self._ego, self.config.ego_sync_ms
+        after = next((i for i, st in enumerate(buf) if st.t_ms >= stamp), None)
+        if after is not None and after > 0 and buf[after].t_ms - buf[after - 1].t_ms <= 2 * sync:
+            a, b = buf[after - 1], buf[after]
+            w = (stamp - a.t_ms) / (b.t_ms - a.t_ms)
+            turn = math.remainder(b.heading - a.heading, math.tau)
+            speed = a.speed + w * (b.speed - a.speed)
+            return ObjectState(a.object_id, stamp, a.x + w * (b.x - a.x), a.y + w * (b.y - a.y),
+                               math.remainder(a.heading + w * turn, math.tau), speed, a.frame_id)
+        near = min(buf, key=lambda st: abs(st.t_ms - stamp), default=None)
+        if near is None or abs(near.t_ms - stamp) > sync:
+            return None
+        return dataclasses.replace(near, t_ms=stamp)
+
+    def _problem(self, state: ObjectState, clock_ms: int | None) -> tuple[str, str] | None:
+        """(reason, detail) if the observation itself is unusable (checks 1-3 of the module's docstring)."""
+        cfg, oid, t = self.config, state.object_id, state.t_ms
+        if not oid:
+            return "missing_object_id", "an observation with an empty object id"
+        if len(oid) > cfg.max_object_id_len:
+            return "object_id_too_long", f"object id of {len(oid)} characters ({oid[:32]!r}...)"
+        if t <= 0:
+            return "zero_stamp", f"object {oid}: header stamp is zero (unset) or before the epoch"
+        if clock_ms is not None and t > clock_ms + cfg.max_stamp_ahead_ms:
+            return ("stamp_ahead_of_clock",
+                    f"object {oid}: stamp {t} ms is {t - clock_ms} ms ahead of the clock ({clock_ms} ms)")
+        if state.frame_id != cfg.frame_id:
+            return "wrong_frame_id", f"object {oid}: frame_id {state.frame_id!r}, expected {cfg.frame_id!r}"
+        reason = value_problem(state)
+        if reason is not None:
+            return reason, f"object {oid}: x={state.x}, y={state.y}, heading={state.heading}, speed={state.speed}"
+        if cfg.map_box is not None:
+            x0, y0, x1, y1 = cfg.map_box
+            if not (x0 <= state.x <= x1 and y0 <= state.y <= y1):
+                return ("off_map", f"object {oid}: ({state.x:.1f}, {state.y:.1f}) is outside the map's area "
+                        f"x {x0:.0f}..{x1:.0f}, y {y0:.0f}..{y1:.0f}")
+        return None
+
+    def complete_through(self, stamp_ms: int, now_ns: int | None = None) -> list[AssembledFrame]:
+        """Process every pending frame up to ``stamp_ms`` now (an input whose message is a whole frame)."""
+        out: list[AssembledFrame] = []
+        self._process_up_to(stamp_ms, out, time.monotonic_ns() if now_ns is None else now_ns)
         return out
 
     def _off_line_reason(self, t: int, latest: int | None, obj: _Object | None) -> str | None:
@@ -449,13 +503,18 @@ class FrameAssembler:
             return
         t0 = time.perf_counter()
         result = None
+        expected = set(states)  # the ego is joined below, never waited for
+        if self._ego:
+            ego = self._ego_at(stamp)
+            if ego is not None:
+                states = {**states, ego.object_id: ego}
         try:
             result = self.predictor.step(stamp, list(states.values()))
             for reason, n in result.rejected.items():
                 self._reject(reason, f"{n} observation(s) at stamp {stamp} ms")
         except Exception as exc:  # noqa: BLE001 - a bug must cost one frame, not the stream
             self._reject("internal_error", f"frame {stamp} ms: {type(exc).__name__}: {exc}")
-        self.expected = set(states)
+        self.expected = expected
         self.last_flushed_ms = stamp
         out.append(AssembledFrame(stamp, states, result, arrived, (time.perf_counter() - t0) * 1000.0))
 
