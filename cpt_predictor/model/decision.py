@@ -175,6 +175,44 @@ def decide(
     return PassYieldDecision(p_pass=p_pass, v_pass=v_p, v_yield=v_y, p_interacting_yields=p_iy_arr)
 
 
+def conditional_p_pass(
+    u_pass_yield: ArrayLike,
+    u_pass_noyield: ArrayLike,
+    v_yield: ArrayLike,
+    params: CptParameters,
+    reference: ArrayLike = 0.0,
+    weighting: Weighting | str | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    """Pr(a_p) with the belief p_Iy fixed to 1 and to 0: (if I yields, if I does not yield).
+
+    The same prospect {(u_py - r, p_Iy), (u_pny - r, 1 - p_Iy)}, the same V(a_y) (``v_yield``, with any
+    alternative-specific constant in it) and soft-max, with a degenerate belief: every weighting function
+    has w(1) = 1 and w(0) = 0, so
+
+    * ``rank_dependent``: V(a_p | p_Iy = 1) = v(u_py - r) and V(a_p | p_Iy = 0) = v(u_pny - r), whatever
+      the signs and the order of the two outcomes;
+    * ``paper_eq12`` (the printed pairing, w+(p_Iy) on the non-yield outcome): the other way round,
+      V(a_p | 1) = v(u_pny), V(a_p | 0) = v(u_py).
+
+    ``weighting`` None: ``params.weighting`` (the paper's :func:`decide`); the interactive model's
+    :func:`decide_outcomes` is rank-dependent whatever ``params.weighting`` says, so it passes
+    ``rank_dependent``.  The numbers equal :func:`decide` / :func:`decide_outcomes` with ``p_iy`` 1 and 0
+    (tested); NaN where either passing utility is not finite, as there.
+    """
+    r = np.asarray(reference, dtype=float)
+    u_py = np.asarray(u_pass_yield, dtype=float)
+    u_pny = np.asarray(u_pass_noyield, dtype=float)
+    v_py = value(u_py - r, params.u0, params.alpha, params.beta, params.lam)
+    v_pny = value(u_pny - r, params.u0, params.alpha, params.beta, params.lam)
+    if Weighting(params.weighting if weighting is None else weighting) is Weighting.PAPER_EQ12:
+        v_py, v_pny = v_pny, v_py
+    finite = np.isfinite(v_py) & np.isfinite(v_pny)
+    v_y = np.asarray(v_yield, dtype=float)
+    yields = prob_pass_from_values(np.where(finite, v_py, np.nan), v_y, params.temperature)
+    continues = prob_pass_from_values(np.where(finite, v_pny, np.nan), v_y, params.temperature)
+    return yields, continues
+
+
 # --- the interactive model (issue 11): outcome utilities with interaction terms, a belief model ---------
 
 #: The belief model's inputs are scaled by these (s, m, m/s) so that its coefficients are comparable.

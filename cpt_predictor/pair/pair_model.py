@@ -23,8 +23,10 @@ from scipy.special import expit
 from cpt_predictor.model.decision import (
     CptParameters,
     InteractionParameters,
+    Weighting,
     ZoneTimes,
     belief_log_odds,
+    conditional_p_pass,
     decide,
     decide_outcomes,
     interactive_outcome_utilities,
@@ -158,7 +160,15 @@ _OPTIONAL_INPUTS = ("v_target", "v_interacting", "t_target", "t_interacting", *_
 
 @dataclass(frozen=True)
 class PairPrediction(PairBatch):
-    """The model's output per pair (the columns of ``cpt-predictor predict``)."""
+    """The model's output per pair (the value columns of ``cpt-predictor predict`` are its first nine fields).
+
+    ``p_pass_if_ego_yields`` / ``p_pass_if_ego_continues``: Pr(a_p) with the belief p_Iy fixed to 1 and to
+    0 (the same prospects, utilities and CPT parameters; :func:`~cpt_predictor.model.decision.conditional_p_pass`):
+    what T would do if I made its intention plain.  Computed for every pair; they are the conditional
+    predictions an interaction-aware planner queries when I is the ego vehicle (docs/model.md,
+    "Conditional predictions for the ego vehicle").  Not in the CSV of ``predict`` nor (yet) in the JSON
+    document, whose columns are :data:`~cpt_predictor.formats.prediction_document.FLOAT_FIELDS`.
+    """
 
     p_pass: FloatArray
     p_yield: FloatArray
@@ -172,6 +182,8 @@ class PairPrediction(PairBatch):
     u_pass_yield: FloatArray
     u_pass_noyield: FloatArray
     u_yield: FloatArray
+    p_pass_if_ego_yields: FloatArray
+    p_pass_if_ego_continues: FloatArray
 
     def __len__(self) -> int:
         """Number of pairs."""
@@ -273,16 +285,21 @@ def predict_from_inputs(
     interactive model: the outcome utilities of :func:`~cpt_predictor.model.decision.interactive_outcome_utilities`,
     the learned belief p_Iy, and outcomes measured from the free-driving utility
     (:func:`~cpt_predictor.model.decision.decide_outcomes`); the prediction reports those outcome utilities.
+    Both kinds also give Pr(a_p) with p_Iy fixed to 1 and 0 (``p_pass_if_ego_yields`` / ``_continues``:
+    :func:`~cpt_predictor.model.decision.conditional_p_pass` on the same outcomes and V(a_y)).
     """
     if interaction is None:
         u_py, u_pny, u_y, p_iy = inputs.u_pass_yield, inputs.u_pass_noyield, inputs.u_yield, inputs.p_interacting_yields
         d = decide(u_py, u_pny, u_y, p_iy, cpt)
+        if_yields, if_continues = conditional_p_pass(u_py, u_pny, d.v_yield, cpt)
     else:
         out = interactive_outcome_utilities(inputs.u_pass_yield, inputs.u_yield, inputs.u_pass_noyield,
                                             inputs.zone_times(), interaction)
         u_py, u_pny, u_y = out.pass_yield, out.pass_noyield, out.yield_
         p_iy = expit(inputs.belief_log_odds(interaction))
         d = decide_outcomes(u_py, u_pny, u_y, p_iy, cpt, reference=u_py)
+        if_yields, if_continues = conditional_p_pass(u_py, u_pny, d.v_yield, cpt, reference=u_py,
+                                                     weighting=Weighting.RANK_DEPENDENT)
     return PairPrediction(
         p_pass=d.p_pass,
         p_yield=d.p_yield,
@@ -296,6 +313,8 @@ def predict_from_inputs(
         u_pass_yield=np.asarray(u_py, dtype=float),
         u_pass_noyield=np.asarray(u_pny, dtype=float),
         u_yield=np.asarray(u_y, dtype=float),
+        p_pass_if_ego_yields=np.asarray(if_yields, dtype=float),
+        p_pass_if_ego_continues=np.asarray(if_continues, dtype=float),
     )
 
 
