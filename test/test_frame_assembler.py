@@ -266,8 +266,8 @@ def test_the_ego_joins_every_frame_at_its_stamp_and_is_never_waited_for():
     frames, want = [], []
     ego = _ego_states(0, 16)
     for k in range(15):
-        for st in [e for e in ego if e.t_ms <= 10_000 + 100 * k + 50]:
-            a.add_ego(st)
+        for sample in [e for e in ego if e.t_ms <= 10_000 + 100 * k + 50]:
+            a.add_ego(sample)
         ego = [e for e in ego if e.t_ms > 10_000 + 100 * k + 50]
         frames += feed(a, pair_states(k)[:1], clock)  # the tracker reports only the target
         want += feed(ref, [pair_states(k)[0], ObjectState("ego", 10_000 + 100 * k, 0.0, 0.8 * k, np.pi / 2, 8.0)],
