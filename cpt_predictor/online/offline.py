@@ -14,12 +14,14 @@ deterministic initial guess (see the tests).
 from __future__ import annotations
 
 import csv
+import io
 import os
 from collections import Counter
 from collections.abc import Iterator, Sequence
 from concurrent.futures import Executor, Future
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TextIO
 
 import numpy as np
 
@@ -241,21 +243,33 @@ def write_predictions_csv(tables: Sequence[PredictionTable], path: str | os.Path
 
     The same text as writing :meth:`PredictionTable.rows` cell by cell, formatted a column at a time.
     """
-    n = 0
     with open(path, "w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(CSV_COLUMNS)
-        for table in tables:
-            if table.prediction is None or not table.keys:
-                continue
-            keys = table.keys
-            cols = [
-                [table.file] * len(keys),
-                [_format_cell(k.t_ms) for k in keys],
-                [_format_cell(k.target_id) for k in keys],
-                [_format_cell(k.interacting_id) for k in keys],
-            ]
-            cols += [format_floats(np.asarray(getattr(table.prediction, c))[: len(keys)]) for c in FLOAT_FIELDS]
-            w.writerows(zip(*cols, strict=True))
-            n += len(keys)
+        return write_predictions(tables, f)
+
+
+def predictions_csv_bytes(tables: Sequence[PredictionTable]) -> tuple[bytes, int]:
+    """The bytes :func:`write_predictions_csv` writes (UTF-8, csv line ends) and the number of rows."""
+    buf = io.StringIO(newline="")
+    n = write_predictions(tables, buf)
+    return buf.getvalue().encode("utf-8"), n
+
+
+def write_predictions(tables: Sequence[PredictionTable], f: TextIO) -> int:
+    """The CSV of :func:`write_predictions_csv` into an open text file (opened with ``newline=""``)."""
+    n = 0
+    w = csv.writer(f)
+    w.writerow(CSV_COLUMNS)
+    for table in tables:
+        if table.prediction is None or not table.keys:
+            continue
+        keys = table.keys
+        cols = [
+            [table.file] * len(keys),
+            [_format_cell(k.t_ms) for k in keys],
+            [_format_cell(k.target_id) for k in keys],
+            [_format_cell(k.interacting_id) for k in keys],
+        ]
+        cols += [format_floats(np.asarray(getattr(table.prediction, c))[: len(keys)]) for c in FLOAT_FIELDS]
+        w.writerows(zip(*cols, strict=True))
+        n += len(keys)
     return n
