@@ -7,9 +7,9 @@ a directory (created if missing) and each input gets its own ``<out>/<input name
 then one task each on the executor of ``train`` (``--workers`` local processes, default all cores,
 or the Dask cluster of ``--scheduler``), each task predicting its file in one process (no pool
 inside a pool).  An output that exists with other contents is left alone and that file counts as
-failed unless ``--force``; one with the same contents is left as it is.  A file that fails
-(missing, unreadable) is reported with its name, the others are still written, and the exit code
-is 1.
+failed unless ``--force``; one with the same contents is left as it is.  Two inputs of the same
+file name are refused before any work.  A file that fails (missing, unreadable) is reported with
+its name, the others are still written, and the exit code is 1.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ import time
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``predict``."""
+    parser.epilog = " ".join(__doc__.split("\n", 2)[2].replace("``", "").split())  # one or many files
     parser.add_argument("--map", required=True, help="Lanelet2 map (.osm); conflict zones from its RightOfWay rules")
     parser.add_argument("--tracks", required=True, nargs="+", help="INTERACTION-format track files")
     parser.add_argument("--model", help="CPT parameter file (default: the shipped config/cpt_params.yaml)")
@@ -33,7 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="local processes (default: all cores; 1: this process only); one track file: they "
                         "share its utilities; several: one file per process at a time, each file in one process")
     parser.add_argument("--scheduler", help="Dask distributed scheduler address, e.g. tcp://HOST:8786, instead of "
-                        "local processes (optional extra 'distributed'; the workers must read the map, model and "
+                        "local processes (optional extra 'distributed'; the workers must read the map and the "
                         "track paths)")
     parser.add_argument("--force", action="store_true", help="several files: overwrite outputs that exist with "
                         "other contents (default: leave them and count that file as failed)")
