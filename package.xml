@@ -12,6 +12,8 @@
   <license>BSD-3-Clause</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>cpt_predictor_msgs</exec_depend>
+  <exec_depend>autoware_perception_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>std_msgs</exec_depend>
@@ -31,8 +33,6 @@
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
 
-  <test_depend>cpt_predictor_msgs</test_depend>
-  <test_depend>autoware_perception_msgs</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
 

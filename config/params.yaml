@@ -6,8 +6,15 @@ cpt_predictor:
   ros__parameters:
     map_file: ../shared/data/interaction/maps/DR_USA_Roundabout_FT.osm
     model_file: ""                       # empty: the shipped config/cpt_params.yaml
-    input_style: odometry                # or: pose (one topic per object)
+    input_style: odometry                # or: pose (one topic per object), autoware (TrackedObjects)
     odometry_topic: /tracked_objects/odometry
+    tracked_objects_topic: /perception/object_recognition/tracking/objects   # style autoware
+    autoware_classes: [BUS, CAR, MOTORCYCLE, TRAILER, TRUCK]                  # style autoware: predicted classes
+    ego_odometry_topic: ""               # the AV's odometry (Autoware: /localization/kinematic_state); "" = no ego
+    ego_id: ego
+    ego_reliability: reliable
+    predict_ego_decision: false          # the ego as target: report p_Iy and TTCs, not its own decision
+    publish_typed: true                  # cpt_predictor_msgs/PairPredictionArray on ~/pair_predictions
     pose_topic_regex: ^/tracked_objects/(?:track_)?([A-Za-z0-9_]+)/pose$   # group 1: the object id
     topic_discovery_period_s: 1.0        # how often to look for new per-object topics (style pose)
     input_reliability: best_effort       # sensor-data QoS; 'reliable' to match a reliable recorder

@@ -296,3 +296,16 @@ def test_a_stale_or_bad_ego_is_rejected_and_counted_and_the_others_go_on():
     assert a.rejected == {"ego_non_finite_pose": 1, "ego_out_of_order_stamp": 1, "ego_stale": 1,
                           "ego_id_in_input": 1}
     assert sorted(pairs_by_stamp(frames)) == [10_000 + 100 * k for k in range(9, 15)]
+
+
+def test_a_frame_waits_for_the_ego_like_for_any_tracked_object():
+    a, _ = assembler(ego_id="ego")
+    clock = Clock()
+    ego = {k: ObjectState("ego", 10_000 + 100 * k, 0.0, 0.8 * k, np.pi / 2, 8.0) for k in range(5)}
+    a.add_ego(ego[0])
+    assert a.add(pair_states(0)[0], clock()) == []
+    assert [f.stamp_ms for f in a.quiet_frames(clock(60))] == [10_000]  # the first frame: by the quiet rule
+    frames = a.add(pair_states(1)[0], clock())  # the target of frame 1 is in, the ego of frame 1 is not yet
+    assert frames == [] and list(a.pending) == [10_100]
+    frames = a.add_ego(ego[1])
+    assert [f.stamp_ms for f in frames] == [10_100] and frames[0].states["ego"] == ego[1]

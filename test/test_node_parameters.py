@@ -23,6 +23,7 @@ def test_config_params_yaml_sets_exactly_the_table_with_its_defaults():
     for name, value in params.items():
         if name != "map_file":  # the example points at the INTERACTION map
             default = BY_NAME[name].default
+            default = list(default) if isinstance(default, tuple) else default
             assert value == default, f"{name}: params.yaml {value!r}, node default {default!r}"
 
 

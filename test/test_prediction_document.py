@@ -37,14 +37,16 @@ def test_rows_have_every_prediction_field_then_the_key_and_the_decision():
     rows = prediction_rows(KEYS, pred)
     assert len(rows) == 4
     for i, (row, key) in enumerate(zip(rows, KEYS, strict=True)):
-        assert list(row) == [*NAMES, "zone_id", "target_id", "interacting_id", "timestamp_ms", "decision"]
+        # the conditional probabilities only where the interacting vehicle is the ego (none here)
+        assert list(row) == [*(n for n in NAMES if not n.startswith("p_pass_if_ego")), "zone_id", "target_id",
+                             "interacting_id", "timestamp_ms", "decision"]
         assert set(PAIR_FIELDS) <= set(row)
         assert (row["zone_id"], row["target_id"], row["interacting_id"]) == (key.zone_id, key.target_id,
                                                                                 key.interacting_id)
         assert type(row["timestamp_ms"]) is int and row["timestamp_ms"] == key.t_ms
-        assert all(type(row[name]) is float for name in NAMES)
+        assert all(type(row[name]) is float for name in NAMES if name in row)
         assert {k: v for k, v in row.items() if k in NAMES and not np.isnan(v)} == {
-            k: v for k, v in pred.row(i).items() if not np.isnan(v)}
+            k: v for k, v in pred.row(i).items() if not np.isnan(v) and k in row}
     assert [r["decision"] for r in rows] == ["pass", "pass", "yield", "yield"]
     assert prediction_rows(KEYS[:0], pred.subset(slice(0, 0))) == [] and prediction_rows(KEYS, None) == []
 
@@ -76,5 +78,17 @@ def test_ids_of_digits_are_integers_and_any_other_id_a_string():
                                 "ttc_interacting", "s_target", "s_interacting")}}
     doc = parse_predictions_document(predictions_document(
         0.1, [{**base, "target_id": "12", "interacting_id": "car7"},
-              {**base, "target_id": "\u00e9\u4e2d", "interacting_id": "\u0663"}]))
-    assert [(p["target_id"], p["interacting_id"]) for p in doc["pairs"]] == [(12, "car7"), ("\u00e9\u4e2d", "\u0663")]
+              {**base, "target_id": "\u00e9\u4e2d", "interacting_id": "\u0663"},
+              {**base, "target_id": "0" * 31 + "3", "interacting_id": "0"}]))
+    assert [(p["target_id"], p["interacting_id"]) for p in doc["pairs"]] == [
+        (12, "car7"), ("\u00e9\u4e2d", "\u0663"), ("0" * 31 + "3", 0)]  # a UUID's hex keeps its zeros
+
+
+def test_the_conditional_probabilities_are_in_the_ego_rows_and_documents_only():
+    from cpt_predictor.formats.prediction_document import EGO_FIELDS
+
+    rows = prediction_rows(KEYS, _prediction([0.8, 0.5, 0.2, 0.9]), ego_id="7")
+    assert [all(k in r for k in EGO_FIELDS) for r in rows] == [True, True, False, False]
+    doc = parse_predictions_document(predictions_document(1.2, rows))
+    assert [all(k in p for k in EGO_FIELDS) for p in doc["pairs"]] == [True, True, False, False]
+    assert all(p[k] == r[k] for p, r in zip(doc["pairs"][:2], rows[:2], strict=True) for k in EGO_FIELDS)

@@ -19,9 +19,13 @@ the observation time), ``p_pass`` / ``p_yield`` (probabilities, eq. ``soft-max-1
 ``v_yield`` (prospect values, eq. ``CPT``), ``p_interacting_yields`` (p_Iy, eq.
 ``probability_approximation``), ``ttc_target`` / ``ttc_interacting`` (s, eq. ``TTC_cal``),
 ``s_target`` / ``s_interacting`` (signed arc length to the conflict point, m, negative before it)
-and ``decision`` (``"pass"`` or ``"yield"``). Real-valued fields are numbers, or ``null`` where a
-value is not finite. Readers ignore keys they do not know (later versions may add some); a different
-``version`` means an incompatible change.
+and ``decision`` (``"pass"`` or ``"yield"``; ``"none"`` for a pair whose target is the ego vehicle
+when the node does not predict the ego's own decision: then its probabilities and values are
+``null``). Pairs whose interacting vehicle is the ego also carry ``p_pass_if_ego_yields`` and
+``p_pass_if_ego_continues`` (P(pass) with the belief p_Iy fixed to 1 and 0); without an ego no
+document has them or ``"none"``, so a version-1 reader of before sees exactly what it knew.
+Real-valued fields are numbers, or ``null`` where a value is not finite. Readers ignore keys they do
+not know (later versions may add some); a different ``version`` means an incompatible change.
 
 No ROS import: the node builds its rows with :func:`prediction_rows` and the document with
 :func:`predictions_document`; ``cpt-predictor echo`` and tests read them with
@@ -60,7 +64,13 @@ FLOAT_FIELDS = (
 )
 #: Every field of a pair, in document order.
 PAIR_FIELDS = ("zone_id", *INT_FIELDS, *FLOAT_FIELDS, "decision")
-DECISIONS = ("pass", "yield")
+#: The decision of a pair whose target is the ego vehicle when the node does not predict the ego's own
+#: decision (``predict_ego_decision: false``): its probabilities and values are null.
+NO_DECISION = "none"
+DECISIONS = ("pass", "yield", NO_DECISION)
+#: Optional per pair: P(pass) if the ego (the interacting vehicle) yields / continues; present only on
+#: pairs whose interacting vehicle is the ego (docs/model.md, "Conditional predictions").
+EGO_FIELDS = ("p_pass_if_ego_yields", "p_pass_if_ego_continues")
 
 
 def decision_of(p_pass: float) -> str:
@@ -73,13 +83,16 @@ def decision_label(decision: str) -> str:
     return decision.upper() if decision == "pass" else decision
 
 
-def prediction_rows(keys: Sequence[PairKey], prediction: PairPrediction | None) -> list[dict[str, Any]]:
+def prediction_rows(keys: Sequence[PairKey], prediction: PairPrediction | None,
+                    ego_id: str = "") -> list[dict[str, Any]]:
     """One row (dict) per pair of a batch: every :class:`~cpt_predictor.pair.pair_model.PairPrediction` field,
     then ``zone_id``, ``target_id``, ``interacting_id``, ``timestamp_ms`` of its key and the ``decision``.
 
     Values are plain Python numbers (``float`` fields, ``int`` stamp), ids as the keys hold them;
     a row has every :data:`PAIR_FIELDS` key, so a cycle's rows are what :func:`predictions_document`
     takes (which writes ids of decimal digits as integers).  ``keys[i]`` is the key of the prediction's pair ``i``.
+    The conditional probabilities (:data:`EGO_FIELDS`) stay only in the rows whose interacting vehicle
+    is ``ego_id`` (none without an ego): they are what the ego's planner asks, meaningless for others.
     """
     if prediction is None or not keys:
         return []
@@ -90,6 +103,9 @@ def prediction_rows(keys: Sequence[PairKey], prediction: PairPrediction | None) 
         row = dict(zip(names, values, strict=True))
         row.update(zone_id=key.zone_id, target_id=key.target_id, interacting_id=key.interacting_id,
                    timestamp_ms=key.t_ms, decision=decision_of(row["p_pass"]))
+        if not ego_id or key.interacting_id != ego_id:
+            for k in EGO_FIELDS:
+                row.pop(k, None)
         rows.append(row)
     return rows
 
@@ -121,17 +137,22 @@ def predictions_document(stamp: float, pairs: Sequence[Mapping[str, Any]], frame
         if pair["decision"] not in DECISIONS:
             raise ValueError(f"pair {i}: decision must be one of {DECISIONS}, got {pair['decision']!r}")
         item["decision"] = str(pair["decision"])
+        if all(k in pair for k in EGO_FIELDS):
+            item.update({k: _number_or_null(pair[k]) for k in EGO_FIELDS})
         out.append(item)
     doc = {"schema": SCHEMA, "version": VERSION, "stamp": float(stamp), "frame_id": str(frame_id), "pairs": out}
     return json.dumps(doc, separators=(",", ":"), allow_nan=False)
 
 
 def _id_value(oid: Any) -> int | str:
-    """An object id as the document writes it: an integer for decimal digits (ASCII), else the string."""
+    """An object id as the document writes it: an integer for a canonical decimal (ASCII digits, no
+    leading zero, at most 18 digits), else the string (so the string's text survives the round trip)."""
     if _is_int(oid):
         return int(oid)
     text = str(oid)
-    return int(text) if text.isascii() and text.isdigit() else text
+    if text.isascii() and text.isdigit() and len(text) <= 18 and text == str(int(text)):
+        return int(text)  # canonical decimal only: a UUID's hex "000...03" stays the string it is
+    return text
 
 
 def _is_int(v: Any) -> bool:
@@ -179,7 +200,10 @@ def parse_predictions_document(text: str | bytes) -> dict[str, Any]:
             if pair[k] is not None and not _is_number(pair[k]):
                 raise PredictionDocumentError(f"pairs[{i}].{k} must be a number or null, got {pair[k]!r}")
         if pair["decision"] not in DECISIONS:
-            raise PredictionDocumentError(f"pairs[{i}].decision must be 'pass' or 'yield', got {pair['decision']!r}")
+            raise PredictionDocumentError(f"pairs[{i}].decision must be one of {DECISIONS}, got {pair['decision']!r}")
+        for k in EGO_FIELDS:
+            if k in pair and pair[k] is not None and not _is_number(pair[k]):
+                raise PredictionDocumentError(f"pairs[{i}].{k} must be a number or null, got {pair[k]!r}")
     return doc
 
 

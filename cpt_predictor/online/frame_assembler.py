@@ -182,6 +182,8 @@ class FrameAssembler:
         self._arrivals = 0
         #: The ego's latest observations (:meth:`add_ego`).
         self._ego: deque[ObjectState] = deque(maxlen=64)
+        #: The ego joined the last processed frame: the next waits for its sample.
+        self._ego_expected = False
         self._next_sweep_ns = 0
 
     # -- the time line ---------------------------------------------------------------------
@@ -210,6 +212,7 @@ class FrameAssembler:
         self.last_flushed_ms = None
         self.expected = set()
         self._ego.clear()
+        self._ego_expected = False
         self.predictor.reset()
         self._reject("time_jumped_back", detail)
 
@@ -256,14 +259,17 @@ class FrameAssembler:
             self._on_line(obj, state, now_ns, out)
         return out
 
-    def add_ego(self, state: ObjectState, clock_ms: int | None = None) -> None:
+    def add_ego(self, state: ObjectState, clock_ms: int | None = None,
+                now_ns: int | None = None) -> list[AssembledFrame]:
         """Take one observation of the ego vehicle (its own odometry, any rate).
 
         Checked like any observation (rejections prefixed ``ego_``), kept in a short buffer, and
         joined to every frame the assembler processes, at the frame's stamp (interpolated between
         the two samples around it, or the nearest within ``ego_sync_ms``), so the ego pairs like any
-        tracked object without ever being waited for.  A stamp at or before the ego's last is
-        ``ego_out_of_order_stamp``; one more than ``time_jump_ms`` behind the time line, ``ego_stale``.
+        tracked object; like one, it is waited for (a frame is complete once the ego has a sample at
+        or after its stamp, or after ``frame_quiet_ms``).  Returns the frames it completed.  A stamp at
+        or before the ego's last is ``ego_out_of_order_stamp``; one more than ``time_jump_ms`` behind
+        the time line, ``ego_stale``.
         """
         problem = self._problem(state, clock_ms)
         buf, latest = self._ego, self.latest_ms()
@@ -274,8 +280,12 @@ class FrameAssembler:
             problem = ("out_of_order_stamp", f"ego stamp {state.t_ms} ms, last {buf[-1].t_ms} ms")
         if problem is not None:
             self._reject("ego_" + problem[0], problem[1])
-            return
+            return []
         buf.append(state)
+        out: list[AssembledFrame] = []
+        if self.pending:
+            self._process_complete(max(self.pending), out, time.monotonic_ns() if now_ns is None else now_ns)
+        return out
 
     def _ego_at(self, stamp: int) -> ObjectState | None:
         """The ego's state at ``stamp``: interpolated between its samples around it, else the nearest in sync."""
@@ -455,19 +465,28 @@ class FrameAssembler:
     # -- frames ----------------------------------------------------------------------------
 
     def _process_complete(self, t_ms: int, out: list[AssembledFrame], now_ns: int) -> None:
-        """Process the pending frames that can get no more observations, oldest first."""
+        """Process the pending frames that can get no more observations, oldest first.
+
+        With an ego that joined the last frame, a frame also waits for an ego sample at or after its
+        stamp (the ego is waited for like any tracked object; ``frame_quiet_ms`` still ends the wait).
+        """
         if self.config.single_stream:
-            older = [s for s in self.pending if s < t_ms]
-            if older:
-                self._process_up_to(max(older), out, now_ns)
+            for stamp in sorted(s for s in self.pending if s < t_ms):
+                if not self._ego_ready(stamp):
+                    return
+                self._process(stamp, out, now_ns)
         for stamp in sorted(self.pending):
             expected = self.expected
-            if not expected:
+            if not expected or not self._ego_ready(stamp):
                 return
             frame = self.pending[stamp]
             if not (expected.issubset(frame) or all(self._reported(o) >= stamp for o in expected)):
                 return
             self._process(stamp, out, now_ns)
+
+    def _ego_ready(self, stamp: int) -> bool:
+        """Whether the ego (if it joined the last frame) has a sample at or after ``stamp``."""
+        return not self._ego_expected or (bool(self._ego) and self._ego[-1].t_ms >= stamp)
 
     def _reported(self, oid: str) -> int:
         obj = self.objects.get(oid)
@@ -503,11 +522,11 @@ class FrameAssembler:
             return
         t0 = time.perf_counter()
         result = None
-        expected = set(states)  # the ego is joined below, never waited for
-        if self._ego:
-            ego = self._ego_at(stamp)
-            if ego is not None:
-                states = {**states, ego.object_id: ego}
+        expected = set(states)  # the ego is joined below: _ego_expected says whether to wait for it
+        ego = self._ego_at(stamp) if self._ego else None
+        self._ego_expected = ego is not None
+        if ego is not None:
+            states = {**states, ego.object_id: ego}
         try:
             result = self.predictor.step(stamp, list(states.values()))
             for reason, n in result.rejected.items():

@@ -29,7 +29,7 @@ import math
 import re
 import sys
 import time
-from collections import deque
+from collections import Counter, deque
 from pathlib import Path
 from typing import Any
 
@@ -55,7 +55,8 @@ from std_msgs.msg import ColorRGBA, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
-from cpt_predictor.formats.prediction_document import prediction_rows, predictions_document
+from cpt_predictor.formats.autoware import LABEL_NAMES, TRACKED_OBJECTS_TYPE, tracked_object_states
+from cpt_predictor.formats.prediction_document import NO_DECISION, prediction_rows, predictions_document
 from cpt_predictor.formats.track_messages import (
     STAMP_EPOCH_NS,
     InputError,
@@ -69,8 +70,10 @@ from cpt_predictor.online.frame_assembler import AssembledFrame, AssemblerConfig
 from cpt_predictor.online.predictor import PredictorConfig
 from cpt_predictor.online.scene_predictor import predictor_for_zones
 from cpt_predictor.pair.pair_model import predict_windows
+from cpt_predictor.ros import custom_types
 from cpt_predictor.ros.cdr_fast import odometry_fields, pose_stamped_fields
 from cpt_predictor.ros.parameters import PARAMETERS, ParameterSpec, choice_problem
+from cpt_predictor.ros.typed_predictions import TypedPredictions
 from cpt_predictor.scene.scene import Scene
 from cpt_predictor.utility.solver import warm_up
 
@@ -115,9 +118,10 @@ class CptPredictorNode(Node):
         """Declare parameters, load map and model (errors are fatal at start), create the I/O."""
         super().__init__(NODE_NAME, **kwargs)
         for spec in PARAMETERS:
-            self.declare_parameter(spec.name, spec.default, descriptor(spec))
+            default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
+            self.declare_parameter(spec.name, default, descriptor(spec))
         prm = {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS}
-        for name in ("input_style", "input_reliability"):
+        for name in ("input_style", "input_reliability", "ego_reliability", "autoware_classes"):
             problem = choice_problem(name, prm[name])
             if problem:
                 raise ValueError(problem)
@@ -141,14 +145,19 @@ class CptPredictorNode(Node):
         self.assembler = FrameAssembler(
             predictor_for_zones(self.scene.zones, self.config),
             AssemblerConfig(frame_id=self.frame_id, map_box=self.scene.bounds(float(prm["off_map_margin_m"])),
-                            single_stream=self.style == "odometry", frame_quiet_ms=int(prm["frame_quiet_ms"]),
+                            single_stream=self.style != "pose", frame_quiet_ms=int(prm["frame_quiet_ms"]),
+                            ego_id=prm["ego_id"] if prm["ego_odometry_topic"] else "",
                             time_jump_ms=int(prm["time_jump_ms"]), jump_confirm_ms=int(prm["jump_confirm_ms"]),
                             max_stamp_ahead_ms=int(prm["max_stamp_ahead_ms"])),
             report=self._warn)
+        self.ego_id = prm["ego_id"] if prm["ego_odometry_topic"] else ""
+        self.predict_ego_decision = bool(prm["predict_ego_decision"])
         self.marker_lifetime = float(prm["marker_lifetime_s"])
         self.publish_markers = bool(prm["publish_markers"])
         #: Models loaded by the on-set callback, taken by the post-set callback.
         self._checked_models: dict[str, ModelFile] = {}
+        #: Objects left out on purpose, not bad input (style autoware: a pedestrian is ``not_a_vehicle``).
+        self.skipped: Counter[str] = Counter()
         self._warned: dict[str, float] = {}
         self._last_tick_ns = time.monotonic_ns()
         self.cycle_ms: deque[float] = deque(maxlen=1000)
@@ -159,6 +168,7 @@ class CptPredictorNode(Node):
 
         self.pub_predictions = self.create_publisher(String, "~/predictions", 100)
         self.pub_markers = self.create_publisher(MarkerArray, "~/markers", 10)
+        self.typed = TypedPredictions.create(self) if prm["publish_typed"] else None
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_service(Trigger, "~/reload_model", self._on_reload)
         self.add_on_set_parameters_callback(self._check_parameters)
@@ -178,12 +188,20 @@ class CptPredictorNode(Node):
         if self.style == "odometry":
             self.input_topics = [prm["odometry_topic"]]
             self._subscribe(Odometry, self.input_topics[0], None)
+        elif self.style == "autoware":
+            self.input_topics = [prm["tracked_objects_topic"]]
+            self._subscribe_tracked_objects(self.input_topics[0], prm["autoware_classes"])
         else:
             self.pose_regex = re.compile(prm["pose_topic_regex"])
             if self.pose_regex.groups < 1:
                 raise ValueError("pose_topic_regex needs a group for the object id")
             self.input_topics = []
             self.create_timer(float(prm["topic_discovery_period_s"]), self._discover_topics, clock=self._steady)
+        if self.ego_id:
+            ego_qos = copy.copy(self.qos)
+            ego_qos.reliability = (ReliabilityPolicy.RELIABLE if prm["ego_reliability"] == "reliable"
+                                   else ReliabilityPolicy.BEST_EFFORT)
+            self._subscribe(Odometry, prm["ego_odometry_topic"], self.ego_id, qos=ego_qos, ego=True)
         # armed only while frames are pending (:meth:`_arm_flush_timer`): idle, a 500 Hz timer would cost
         # the executor a wait-set rebuild per tick
         self._flush_timer = self.create_timer(FLUSH_PERIOD_S, self._flush_quiet_frames, clock=self._steady)
@@ -215,7 +233,7 @@ class CptPredictorNode(Node):
 
     # -- input ------------------------------------------------------------------------------
 
-    def _subscribe(self, cls: type, topic: str, object_id: str | None) -> Any:
+    def _subscribe(self, cls: type, topic: str, object_id: str | None, qos: Any = None, ego: bool = False) -> Any:
         """A raw subscription whose callback decodes every queued message and hands the states on.
 
         Per message, rclpy's executor costs a wait-set rebuild and its deserializer ~70 us; a burst
@@ -223,11 +241,13 @@ class CptPredictorNode(Node):
         queued on the subscription (in order); :mod:`cpt_predictor.ros.cdr_fast` reads the fields of
         a usual message in ~1.5 us, anything else goes through rosbags' deserializer (~13 us).
         ``object_id`` None: the id is the odometry's ``child_frame_id`` (one topic for all objects).
+        ``ego``: the ego vehicle's odometry (its ``child_frame_id`` is its body frame, not an id).
         """
         odometry = cls is Odometry
         typename = "nav_msgs/msg/Odometry" if odometry else "geometry_msgs/msg/PoseStamped"
         fast, of_msg = (odometry_fields, odometry_fields_of) if odometry else (pose_stamped_fields, pose_fields_of)
-        sub = self.create_subscription(cls, topic, lambda raw: None, self.qos, raw=True)
+        sub = self.create_subscription(cls, topic, lambda raw: None, qos or self.qos, raw=True)
+        prefix = "ego_" if ego else ""
 
         def on_raw(raw: bytes, clock_ms: int | None) -> list[AssembledFrame]:
             fields = fast(raw)
@@ -235,16 +255,18 @@ class CptPredictorNode(Node):
                 try:
                     fields = of_msg(self._deserialize(raw, typename))
                 except Exception as exc:  # noqa: BLE001 - bad bytes must never stop the node
-                    self._reject("malformed_message", f"{topic}: {type(exc).__name__}: {exc}")
+                    self._reject(prefix + "malformed_message", f"{topic}: {type(exc).__name__}: {exc}")
                     return []
             oid = fields.child_frame_id if object_id is None else object_id
-            if object_id is not None:
+            if object_id is not None and not ego:
                 self.pose_last_seen[object_id] = time.monotonic()
             try:
                 state = observed_state(fields, oid)
             except InputError as exc:
-                self._reject(exc.reason, str(exc))
+                self._reject(prefix + exc.reason, str(exc))
                 return []
+            if ego:
+                return self.assembler.add_ego(state, clock_ms=clock_ms)
             return self.assembler.add(state, clock_ms=clock_ms)
 
         def callback(raw: bytes) -> None:
@@ -260,6 +282,48 @@ class CptPredictorNode(Node):
                         frames += on_raw(taken[0], clock_ms)
             except Exception as exc:  # noqa: BLE001 - e.g. the subscription was destroyed meanwhile
                 self._reject("internal_error", f"{topic}: {type(exc).__name__}: {exc}")
+            self._publish_frames(frames)
+
+        sub.callback = callback
+        return sub
+
+    def _subscribe_tracked_objects(self, topic: str, class_names: list[str]) -> Any:
+        """Style ``autoware``: one ``TrackedObjects`` message is a whole frame (decoded by :mod:`~.autoware`)."""
+        from autoware_perception_msgs.msg import TrackedObjects  # style autoware only: the vendored package
+
+        classes = {label for label, name in LABEL_NAMES.items() if name in class_names}
+        deserialize = custom_types.typestore().deserialize_cdr
+        sub = self.create_subscription(TrackedObjects, topic, lambda raw: None, self.qos, raw=True)
+
+        def on_raw(raw: bytes, clock_ms: int | None) -> list[AssembledFrame]:
+            try:
+                res = tracked_object_states(deserialize(raw, TRACKED_OBJECTS_TYPE), classes)
+            except Exception as exc:  # noqa: BLE001 - bad bytes must never stop the node
+                self._reject("malformed_message", f"{topic}: {type(exc).__name__}: {exc}")
+                return []
+            self.skipped.update(res.skipped)
+            for err in res.errors:
+                self._reject(err.reason, str(err))
+            frames: list[AssembledFrame] = []
+            for state in res.states:
+                frames += self.assembler.add(state, clock_ms=clock_ms)
+            if res.states:
+                frames += self.assembler.complete_through(max(st.t_ms for st in res.states))
+            return frames
+
+        def callback(raw: bytes) -> None:
+            clock_ms = self._clock_ms()
+            try:
+                frames = on_raw(raw, clock_ms)
+                with sub.handle:
+                    for _ in range(DRAIN_MAX):
+                        taken = sub.handle.take_message(sub.msg_type, True)
+                        if taken is None:
+                            break
+                        frames += on_raw(taken[0], clock_ms)
+            except Exception as exc:  # noqa: BLE001 - e.g. the subscription was destroyed meanwhile
+                self._reject("internal_error", f"{topic}: {type(exc).__name__}: {exc}")
+                frames = []
             self._publish_frames(frames)
 
         sub.callback = callback
@@ -361,11 +425,20 @@ class CptPredictorNode(Node):
         res = frame.result
         if res is None or res.windows is None:
             return []
-        return prediction_rows(res.keys, predict_windows(res.windows, self.model))
+        rows = prediction_rows(res.keys, predict_windows(res.windows, self.model), self.ego_id)
+        return [self._ego_view(row) for row in rows] if self.ego_id else rows
+
+    def _ego_view(self, row: dict[str, Any]) -> dict[str, Any]:
+        """The ego as the target: its own decision only with ``predict_ego_decision`` (p_Iy and TTCs stay)."""
+        if row["target_id"] == self.ego_id and not self.predict_ego_decision:
+            row.update(p_pass=math.nan, p_yield=math.nan, v_pass=math.nan, v_yield=math.nan, decision=NO_DECISION)
+        return row
 
     def _publish(self, stamp: int, pairs: list[dict[str, Any]], states: dict[str, ObjectState]) -> None:
         text = predictions_document(stamp / 1000.0, pairs, self.frame_id)
         self.pub_predictions.publish(String(data=text))
+        if self.typed is not None:
+            self.typed.publish(stamp, pairs, self.frame_id)
         self.predictions_published += 1
         self.pairs_last = len(pairs)
         if self.publish_markers and self.pub_markers.get_subscription_count() > 0:
@@ -437,6 +510,8 @@ class CptPredictorNode(Node):
             "input_topics": len(self.input_topics),
         }
         values.update({f"rejected.{k}": v for k, v in sorted(a.rejected.items())})
+        values.update({f"skipped.{k}": v for k, v in sorted(self.skipped.items())})
+        values["typed_output"] = "on" if self.typed is not None and self.typed.publisher is not None else "off"
         st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
         arr = DiagnosticArray(status=[st])
         arr.header.stamp = self.get_clock().now().to_msg()

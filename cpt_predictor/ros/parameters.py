@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from cpt_predictor.formats.autoware import LABEL_NAMES, TRACKED_OBJECTS_TOPIC, VEHICLE_LABELS
 from cpt_predictor.formats.track_messages import MAP_FRAME, ODOMETRY_TOPIC
 from cpt_predictor.online.frame_assembler import AssemblerConfig
 from cpt_predictor.online.predictor import PredictorConfig
@@ -24,7 +25,7 @@ class ParameterSpec:
     """One node parameter."""
 
     name: str
-    default: str | float | int | bool
+    default: str | float | int | bool | tuple[str, ...]
     description: str
     #: Settable at run time (else read-only after start).
     dynamic: bool = False
@@ -41,9 +42,23 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("paths_file", "", "optional reference-path YAML instead of the map's rules"),
     ParameterSpec("model_file", "", "CPT parameter file (empty: the shipped config/cpt_params.yaml); settable at "
                   "run time: a file that does not load is rejected and the old model kept", dynamic=True),
-    ParameterSpec("input_style", "odometry", "'odometry' (one topic) or 'pose' (one topic per object)",
-                  choices=("odometry", "pose")),
+    ParameterSpec("input_style", "odometry", "'odometry' (one nav_msgs/Odometry topic), 'pose' (one topic per "
+                  "object) or 'autoware' (autoware_perception_msgs/TrackedObjects)",
+                  choices=("odometry", "pose", "autoware")),
     ParameterSpec("odometry_topic", ODOMETRY_TOPIC, "nav_msgs/Odometry input topic (style odometry)"),
+    ParameterSpec("tracked_objects_topic", TRACKED_OBJECTS_TOPIC,
+                  "autoware_perception_msgs/TrackedObjects input topic (style autoware)"),
+    ParameterSpec("autoware_classes", tuple(sorted(LABEL_NAMES[label] for label in VEHICLE_LABELS)),
+                  "style autoware: the classes (ObjectClassification labels) that are predicted; others skipped"),
+    ParameterSpec("ego_odometry_topic", "", "the ego vehicle's nav_msgs/Odometry in frame_id (empty: no ego; "
+                  "Autoware: /localization/kinematic_state); the ego then pairs like any tracked object"),
+    ParameterSpec("ego_id", "ego", "the ego vehicle's object id in the pairs"),
+    ParameterSpec("ego_reliability", "reliable", "QoS reliability of the ego topic",
+                  choices=("best_effort", "reliable")),
+    ParameterSpec("predict_ego_decision", False, "predict the ego's own decision when it is the target (default: "
+                  "no; the pair still reports p_Iy and the TTCs)"),
+    ParameterSpec("publish_typed", True, "also publish cpt_predictor_msgs/PairPredictionArray on ~/pair_predictions "
+                  "(needs the interface package; without it the node warns once and publishes JSON only)"),
     ParameterSpec("pose_topic_regex", DEFAULT_POSE_REGEX,
                   "per-object topics (input_style pose); group 1 is the object id"),
     ParameterSpec("topic_discovery_period_s", 1.0, "how often to look for new per-object topics", range=(0.01, 60.0)),
@@ -85,4 +100,9 @@ def choice_problem(name: str, value: object) -> str | None:
     spec = BY_NAME.get(name)
     if spec is not None and spec.choices and value not in spec.choices:
         return f"{name} must be one of {', '.join(spec.choices)}, got {value!r}"
+    if name == "autoware_classes":
+        known = set(LABEL_NAMES.values())
+        unknown = [c for c in value if c not in known]  # type: ignore[union-attr]
+        if unknown:
+            return f"autoware_classes: unknown classes {unknown} (known: {', '.join(sorted(known))})"
     return None

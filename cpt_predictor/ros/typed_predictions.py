@@ -1,0 +1,57 @@
+"""The typed output: ``cpt_predictor_msgs/msg/PairPredictionArray`` on ``~/pair_predictions``.
+
+Every field of a pair of the JSON document (ids as strings), the two conditional probabilities
+(NaN unless the interacting vehicle is the ego) and, later, the predicted modes.  The message
+classes come from the interface package the bootstrap builds (``msgs/cpt_predictor_msgs``); a node
+whose environment lacks it warns once and publishes the JSON document only.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+#: The node-relative topic of the typed output.
+TOPIC = "~/pair_predictions"
+_FLOATS = ("p_pass", "p_yield", "v_pass", "v_yield", "p_interacting_yields", "ttc_target", "ttc_interacting",
+           "s_target", "s_interacting", "p_pass_if_ego_yields", "p_pass_if_ego_continues")
+
+
+class TypedPredictions:
+    """A publisher of PairPredictionArray, or a no-op when the interface package is missing."""
+
+    def __init__(self, publisher: Any, array_cls: Any, pair_cls: Any) -> None:
+        """Use :meth:`create`."""
+        self.publisher, self._array, self._pair = publisher, array_cls, pair_cls
+
+    @classmethod
+    def create(cls, node: Any) -> TypedPredictions:
+        """The typed output of ``node`` (a warning and a no-op publisher without cpt_predictor_msgs)."""
+        try:
+            from cpt_predictor_msgs.msg import PairPrediction, PairPredictionArray
+        except ImportError as exc:
+            node.get_logger().warning(
+                f"cpt_predictor_msgs is not importable ({exc}): publishing the JSON document only; build the "
+                "interface packages (scripts/bootstrap.sh) and source scripts/ros_env.sh for the typed output")
+            return cls(None, None, None)
+        return cls(node.create_publisher(PairPredictionArray, TOPIC, 100), PairPredictionArray, PairPrediction)
+
+    def message(self, stamp_ms: int, rows: list[dict[str, Any]], frame_id: str) -> Any:
+        """The PairPredictionArray of one frame's prediction rows."""
+        arr = self._array()
+        arr.header.frame_id = frame_id
+        arr.header.stamp.sec, arr.header.stamp.nanosec = divmod(int(stamp_ms), 1000)
+        arr.header.stamp.nanosec *= 1_000_000
+        for row in rows:
+            p = self._pair(zone_id=str(row["zone_id"]), target_id=str(row["target_id"]),
+                           interacting_id=str(row["interacting_id"]), timestamp_ms=int(row["timestamp_ms"]),
+                           decision=str(row["decision"]))
+            for name in _FLOATS:
+                setattr(p, name, float(row.get(name, math.nan)))
+            arr.pairs.append(p)
+        return arr
+
+    def publish(self, stamp_ms: int, rows: list[dict[str, Any]], frame_id: str) -> None:
+        """Publish a frame's rows (nothing without the interface package)."""
+        if self.publisher is not None:
+            self.publisher.publish(self.message(stamp_ms, rows, frame_id))
