@@ -14,6 +14,8 @@ cpt_predictor:
     ego_id: ego
     ego_reliability: reliable
     predict_ego_decision: false          # the ego as target: report p_Iy and TTCs, not its own decision
+    publish_modes: true                  # the two predicted trajectories per pair (document, typed, markers)
+    predicted_objects_topic: ~/predicted_objects   # autoware_perception_msgs/PredictedObjects; "" = off
     publish_typed: true                  # cpt_predictor_msgs/PairPredictionArray on ~/pair_predictions
     pose_topic_regex: ^/tracked_objects/(?:track_)?([A-Za-z0-9_]+)/pose$   # group 1: the object id
     topic_discovery_period_s: 1.0        # how often to look for new per-object topics (style pose)

@@ -1,12 +1,15 @@
 """Prediction rows: one builder for the node's document and the offline table."""
 
+import json
 from dataclasses import fields
 
 import numpy as np
+import pytest
 
 from cpt_predictor.formats.prediction_document import (
     FLOAT_FIELDS,
     PAIR_FIELDS,
+    PredictionDocumentError,
     decision_label,
     decision_of,
     parse_predictions_document,
@@ -92,3 +95,23 @@ def test_the_conditional_probabilities_are_in_the_ego_rows_and_documents_only():
     doc = parse_predictions_document(predictions_document(1.2, rows))
     assert [all(k in p for k in EGO_FIELDS) for p in doc["pairs"]] == [True, True, False, False]
     assert all(p[k] == r[k] for p, r in zip(doc["pairs"][:2], rows[:2], strict=True) for k in EGO_FIELDS)
+
+
+def test_version_2_carries_the_modes_and_reads_version_1():
+    from cpt_predictor.formats.prediction_document import VERSION
+    from cpt_predictor.online.modes import Mode
+
+    rows = prediction_rows(KEYS[:1], _prediction([0.8]))
+    rows[0]["modes"] = [Mode("pass", 0.8, 0.1, (1.0, 2.0), (10.0, 11.0), (5.0, 5.5), (0.0, 0.1)),
+                        Mode("yield", 0.2, 0.1, (0.5, 0.8), (9.5, 9.8), (5.0, 5.1), (0.0, 0.0))]
+    doc = parse_predictions_document(predictions_document(1.2, rows))
+    assert doc["version"] == VERSION == 2
+    assert doc["pairs"][0]["modes"][1] == {"decision": "yield", "probability": 0.2, "dt": 0.1, "x": [9.5, 9.8],
+                                           "y": [5.0, 5.1], "s": [0.5, 0.8]}
+    old = json.loads(predictions_document(1.2, prediction_rows(KEYS[:1], _prediction([0.8]))))
+    old["version"] = 1
+    assert parse_predictions_document(json.dumps(old))["pairs"][0]["p_pass"] == 0.8
+    bad = json.loads(predictions_document(1.2, rows))
+    bad["pairs"][0]["modes"][0]["x"] = [1.0]
+    with pytest.raises(PredictionDocumentError, match="one value per step"):
+        parse_predictions_document(json.dumps(bad))

@@ -156,7 +156,7 @@ def test_predictions_document_round_trip():
     text = predictions_document(1.2, [_pair(), _pair(target_id=4, ttc_target=float("inf"), decision="yield")])
     assert "\n" not in text
     doc = parse_predictions_document(text)
-    assert doc["schema"] == "cpt_predictor/predictions" and doc["version"] == 1 and doc["frame_id"] == "map"
+    assert doc["schema"] == "cpt_predictor/predictions" and doc["version"] == 2 and doc["frame_id"] == "map"
     assert doc["stamp"] == 1.2 and len(doc["pairs"]) == 2
     assert doc["pairs"][0] == _pair()
     assert doc["pairs"][1]["ttc_target"] is None  # non-finite -> null
@@ -169,7 +169,7 @@ def test_predictions_document_round_trip():
         ("{nope", "not JSON"),
         ("[1, 2]", "JSON object"),
         ('{"schema": "other", "version": 1}', "schema"),
-        (json.dumps({"schema": "cpt_predictor/predictions", "version": 2}), "version"),
+        (json.dumps({"schema": "cpt_predictor/predictions", "version": 3}), "version"),
         (json.dumps({"schema": "cpt_predictor/predictions", "version": 1, "stamp": "x"}), "stamp"),
         (json.dumps({"schema": "cpt_predictor/predictions", "version": 1, "stamp": 1, "frame_id": "map",
                      "pairs": {}}), "pairs must be a list"),

@@ -3,7 +3,7 @@
 Transport: ``std_msgs/msg/String`` on the node's ``~/predictions`` (``/cpt_predictor/predictions``),
 reliable QoS.  The ``data`` field holds one JSON object (UTF-8, no NaN/Infinity literals)::
 
-    {"schema": "cpt_predictor/predictions", "version": 1,
+    {"schema": "cpt_predictor/predictions", "version": 2,
      "stamp": 12.3,            # float seconds of the cycle (ROS time; = timestamp_ms / 1000)
      "frame_id": "map",
      "pairs": [{"zone_id": ..., "target_id": 12, "interacting_id": 7, "timestamp_ms": 12300,
@@ -23,9 +23,17 @@ and ``decision`` (``"pass"`` or ``"yield"``; ``"none"`` for a pair whose target 
 when the node does not predict the ego's own decision: then its probabilities and values are
 ``null``). Pairs whose interacting vehicle is the ego also carry ``p_pass_if_ego_yields`` and
 ``p_pass_if_ego_continues`` (P(pass) with the belief p_Iy fixed to 1 and 0); without an ego no
-document has them or ``"none"``, so a version-1 reader of before sees exactly what it knew.
+document has them or ``"none"``.
 Real-valued fields are numbers, or ``null`` where a value is not finite. Readers ignore keys they do
-not know (later versions may add some); a different ``version`` means an incompatible change.
+not know (later versions may add some).
+
+Version 2 (this writer) adds to version 1: ``modes`` per pair, the target's two predicted
+trajectories (``decision``, ``probability``, ``dt`` and per step k = 1..N at t + k dt the map
+``x``, ``y`` and the path's ``s``; :mod:`cpt_predictor.online.modes`), the ego fields and
+``"none"`` above, and string ids.  This reader reads both versions.  A version-1 reader (one that
+checks ``version == 1``, as this module did) refuses a version-2 document with "unsupported version
+2"; one that does not check the version sees every version-1 key with its old meaning and ignores
+the new ones.
 
 No ROS import: the node builds its rows with :func:`prediction_rows` and the document with
 :func:`predictions_document`; ``cpt-predictor echo`` and tests read them with
@@ -45,7 +53,9 @@ if TYPE_CHECKING:
     from cpt_predictor.pair.pair_model import PairPrediction
 
 SCHEMA = "cpt_predictor/predictions"
-VERSION = 1
+VERSION = 2
+#: Versions this reader reads: 1 (no modes, no ego fields, integer ids) is a subset of 2.
+READABLE_VERSIONS = (1, 2)
 INT_FIELDS = ("target_id", "interacting_id", "timestamp_ms")
 #: Object ids: integers when they are decimal digits, else strings.
 ID_FIELDS = ("target_id", "interacting_id")
@@ -139,9 +149,34 @@ def predictions_document(stamp: float, pairs: Sequence[Mapping[str, Any]], frame
         item["decision"] = str(pair["decision"])
         if all(k in pair for k in EGO_FIELDS):
             item.update({k: _number_or_null(pair[k]) for k in EGO_FIELDS})
+        if pair.get("modes"):
+            item["modes"] = [_mode_item(m) for m in pair["modes"]]
         out.append(item)
     doc = {"schema": SCHEMA, "version": VERSION, "stamp": float(stamp), "frame_id": str(frame_id), "pairs": out}
     return json.dumps(doc, separators=(",", ":"), allow_nan=False)
+
+
+def _mode_item(mode: Any) -> dict[str, Any]:
+    """A mode (:class:`~cpt_predictor.online.modes.Mode` or its dict) as the document writes it."""
+    m = mode.document() if hasattr(mode, "document") else dict(mode)
+    return {"decision": str(m["decision"]), "probability": _number_or_null(m["probability"]),
+            "dt": float(m["dt"]), **{k: [float(v) for v in m[k]] for k in ("x", "y", "s")}}
+
+
+def _mode_problem(mode: Any) -> str | None:
+    """What is wrong with a document's mode, or None."""
+    if not isinstance(mode, dict):
+        return f"must be an object, got {type(mode).__name__}"
+    if mode.get("decision") not in ("pass", "yield"):
+        return f"decision must be 'pass' or 'yield', got {mode.get('decision')!r}"
+    if not (mode.get("probability") is None or _is_number(mode.get("probability"))) or not _is_number(mode.get("dt")):
+        return "probability and dt must be numbers"
+    arrays = [mode.get(k) for k in ("x", "y", "s")]
+    if not all(isinstance(a, list) and all(_is_number(v) for v in a) for a in arrays):
+        return "x, y and s must be lists of numbers"
+    if len({len(a) for a in arrays}) != 1:
+        return "x, y and s must have one value per step"
+    return None
 
 
 def _id_value(oid: Any) -> int | str:
@@ -173,8 +208,9 @@ def parse_predictions_document(text: str | bytes) -> dict[str, Any]:
         raise PredictionDocumentError(f"expected a JSON object, got {type(doc).__name__}")
     if doc.get("schema") != SCHEMA:
         raise PredictionDocumentError(f"schema must be {SCHEMA!r}, got {doc.get('schema')!r}")
-    if doc.get("version") != VERSION:
-        raise PredictionDocumentError(f"unsupported version {doc.get('version')!r} (this reader knows {VERSION})")
+    if doc.get("version") not in READABLE_VERSIONS:
+        raise PredictionDocumentError(f"unsupported version {doc.get('version')!r} (this reader knows "
+                                      f"{', '.join(map(str, READABLE_VERSIONS))})")
     if not _is_number(doc.get("stamp")):
         raise PredictionDocumentError(f"stamp must be a finite number, got {doc.get('stamp')!r}")
     if not isinstance(doc.get("frame_id"), str):
@@ -204,6 +240,13 @@ def parse_predictions_document(text: str | bytes) -> dict[str, Any]:
         for k in EGO_FIELDS:
             if k in pair and pair[k] is not None and not _is_number(pair[k]):
                 raise PredictionDocumentError(f"pairs[{i}].{k} must be a number or null, got {pair[k]!r}")
+        modes = pair.get("modes", [])
+        if not isinstance(modes, list):
+            raise PredictionDocumentError(f"pairs[{i}].modes must be a list, got {type(modes).__name__}")
+        for j, mode in enumerate(modes):
+            problem = _mode_problem(mode)
+            if problem:
+                raise PredictionDocumentError(f"pairs[{i}].modes[{j}]: {problem}")
     return doc
 
 

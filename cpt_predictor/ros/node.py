@@ -67,10 +67,12 @@ from cpt_predictor.formats.track_messages import (
 )
 from cpt_predictor.model.model_file import ModelFile, ModelFileError, default_model_path, load_model
 from cpt_predictor.online.frame_assembler import AssembledFrame, AssemblerConfig, FrameAssembler
+from cpt_predictor.online.modes import pair_modes
 from cpt_predictor.online.predictor import PredictorConfig
 from cpt_predictor.online.scene_predictor import predictor_for_zones
 from cpt_predictor.pair.pair_model import predict_windows
 from cpt_predictor.ros import custom_types
+from cpt_predictor.ros.autoware_output import AutowarePredictedObjects
 from cpt_predictor.ros.cdr_fast import odometry_fields, pose_stamped_fields
 from cpt_predictor.ros.parameters import PARAMETERS, ParameterSpec, choice_problem
 from cpt_predictor.ros.typed_predictions import TypedPredictions
@@ -153,6 +155,9 @@ class CptPredictorNode(Node):
         self.ego_id = prm["ego_id"] if prm["ego_odometry_topic"] else ""
         self.predict_ego_decision = bool(prm["predict_ego_decision"])
         self.marker_lifetime = float(prm["marker_lifetime_s"])
+        self.publish_modes = bool(prm["publish_modes"])
+        #: Per zone: the merging path, on which a target's modes lie.
+        self._merging_paths = {z.id: z.path("merging") for z in self.scene.zones}
         self.publish_markers = bool(prm["publish_markers"])
         #: Models loaded by the on-set callback, taken by the post-set callback.
         self._checked_models: dict[str, ModelFile] = {}
@@ -169,6 +174,8 @@ class CptPredictorNode(Node):
         self.pub_predictions = self.create_publisher(String, "~/predictions", 100)
         self.pub_markers = self.create_publisher(MarkerArray, "~/markers", 10)
         self.typed = TypedPredictions.create(self) if prm["publish_typed"] else None
+        self.predicted_objects = (AutowarePredictedObjects.create(self, prm["predicted_objects_topic"])
+                                  if prm["predicted_objects_topic"] else None)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_service(Trigger, "~/reload_model", self._on_reload)
         self.add_on_set_parameters_callback(self._check_parameters)
@@ -425,13 +432,22 @@ class CptPredictorNode(Node):
         res = frame.result
         if res is None or res.windows is None:
             return []
-        rows = prediction_rows(res.keys, predict_windows(res.windows, self.model), self.ego_id)
+        pred = predict_windows(res.windows, self.model)
+        rows = prediction_rows(res.keys, pred, self.ego_id)
+        s_pass, s_yield = getattr(pred, "s_pass", None), getattr(pred, "s_yield", None)
+        if self.publish_modes and s_pass is not None and s_yield is not None:
+            dt = float(self.model.utility.dt)
+            for i, row in enumerate(rows):
+                path = self._merging_paths.get(row["zone_id"])
+                if path is not None:
+                    row["modes"] = pair_modes(path, s_pass[i], s_yield[i], row["p_pass"], dt)
         return [self._ego_view(row) for row in rows] if self.ego_id else rows
 
     def _ego_view(self, row: dict[str, Any]) -> dict[str, Any]:
         """The ego as the target: its own decision only with ``predict_ego_decision`` (p_Iy and TTCs stay)."""
         if row["target_id"] == self.ego_id and not self.predict_ego_decision:
             row.update(p_pass=math.nan, p_yield=math.nan, v_pass=math.nan, v_yield=math.nan, decision=NO_DECISION)
+            row.pop("modes", None)
         return row
 
     def _publish(self, stamp: int, pairs: list[dict[str, Any]], states: dict[str, ObjectState]) -> None:
@@ -439,6 +455,8 @@ class CptPredictorNode(Node):
         self.pub_predictions.publish(String(data=text))
         if self.typed is not None:
             self.typed.publish(stamp, pairs, self.frame_id)
+        if self.predicted_objects is not None:
+            self.predicted_objects.publish(stamp, pairs, states, self.frame_id)
         self.predictions_published += 1
         self.pairs_last = len(pairs)
         if self.publish_markers and self.pub_markers.get_subscription_count() > 0:
@@ -473,6 +491,16 @@ class CptPredictorNode(Node):
             m.color = ColorRGBA(r=1.0 - pp, g=pp, b=0.0, a=1.0)  # green: pass, red: yield
             m.text = f"{p['target_id']} vs {p['interacting_id']}: P(pass)={pp:.2f}"
             arr.markers.append(m)
+            for j, mode in enumerate(p.get("modes", [])):
+                line = Marker(ns="modes", id=2 * i + j, type=Marker.LINE_STRIP, action=Marker.ADD, lifetime=lifetime)
+                line.header = m.header
+                line.pose.orientation.w = 1.0
+                line.scale.x = 0.3
+                green = mode.decision == "pass"  # green: the passing trajectory, red: the yielding one
+                line.color = ColorRGBA(r=0.0 if green else 1.0, g=1.0 if green else 0.0, b=0.0,
+                                       a=float(max(0.1, mode.probability)))
+                line.points = [Point(x=x, y=y, z=0.5) for x, y in zip(mode.x, mode.y, strict=True)]
+                arr.markers.append(line)
         return arr
 
     def _publish_diagnostics(self) -> None:

@@ -57,6 +57,10 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   choices=("best_effort", "reliable")),
     ParameterSpec("predict_ego_decision", False, "predict the ego's own decision when it is the target (default: "
                   "no; the pair still reports p_Iy and the TTCs)"),
+    ParameterSpec("publish_modes", True, "publish each pair's two predicted trajectories (modes) in the document, "
+                  "the typed message, PredictedObjects and the markers"),
+    ParameterSpec("predicted_objects_topic", "~/predicted_objects", "autoware_perception_msgs/PredictedObjects "
+                  "output (one object per predicted target, its two modes as paths; empty: off)"),
     ParameterSpec("publish_typed", True, "also publish cpt_predictor_msgs/PairPredictionArray on ~/pair_predictions "
                   "(needs the interface package; without it the node warns once and publishes JSON only)"),
     ParameterSpec("pose_topic_regex", DEFAULT_POSE_REGEX,

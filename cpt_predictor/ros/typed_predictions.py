@@ -1,7 +1,8 @@
 """The typed output: ``cpt_predictor_msgs/msg/PairPredictionArray`` on ``~/pair_predictions``.
 
 Every field of a pair of the JSON document (ids as strings), the two conditional probabilities
-(NaN unless the interacting vehicle is the ego) and, later, the predicted modes.  The message
+(NaN unless the interacting vehicle is the ego) and the predicted modes
+(:mod:`cpt_predictor.online.modes`).  The message
 classes come from the interface package the bootstrap builds (``msgs/cpt_predictor_msgs``); a node
 whose environment lacks it warns once and publishes the JSON document only.
 """
@@ -20,21 +21,22 @@ _FLOATS = ("p_pass", "p_yield", "v_pass", "v_yield", "p_interacting_yields", "tt
 class TypedPredictions:
     """A publisher of PairPredictionArray, or a no-op when the interface package is missing."""
 
-    def __init__(self, publisher: Any, array_cls: Any, pair_cls: Any) -> None:
+    def __init__(self, publisher: Any, array_cls: Any, pair_cls: Any, mode_cls: Any = None) -> None:
         """Use :meth:`create`."""
-        self.publisher, self._array, self._pair = publisher, array_cls, pair_cls
+        self.publisher, self._array, self._pair, self._mode = publisher, array_cls, pair_cls, mode_cls
 
     @classmethod
     def create(cls, node: Any) -> TypedPredictions:
         """The typed output of ``node`` (a warning and a no-op publisher without cpt_predictor_msgs)."""
         try:
-            from cpt_predictor_msgs.msg import PairPrediction, PairPredictionArray
+            from cpt_predictor_msgs.msg import PairPrediction, PairPredictionArray, PredictedMode
         except ImportError as exc:
             node.get_logger().warning(
                 f"cpt_predictor_msgs is not importable ({exc}): publishing the JSON document only; build the "
                 "interface packages (scripts/bootstrap.sh) and source scripts/ros_env.sh for the typed output")
             return cls(None, None, None)
-        return cls(node.create_publisher(PairPredictionArray, TOPIC, 100), PairPredictionArray, PairPrediction)
+        return cls(node.create_publisher(PairPredictionArray, TOPIC, 100), PairPredictionArray, PairPrediction,
+                   PredictedMode)
 
     def message(self, stamp_ms: int, rows: list[dict[str, Any]], frame_id: str) -> Any:
         """The PairPredictionArray of one frame's prediction rows."""
@@ -48,6 +50,8 @@ class TypedPredictions:
                            decision=str(row["decision"]))
             for name in _FLOATS:
                 setattr(p, name, float(row.get(name, math.nan)))
+            p.modes = [self._mode(decision=m.decision, probability=m.probability, dt=m.dt, x=list(m.x), y=list(m.y),
+                                  s=list(m.s)) for m in row.get("modes", [])]
             arr.pairs.append(p)
         return arr
 
