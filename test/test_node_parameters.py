@@ -45,3 +45,11 @@ def test_every_default_is_in_its_own_range_and_choices(spec):
 
 def test_a_string_outside_its_choices_is_named():
     assert "input_style must be one of odometry, pose" in choice_problem("input_style", "lidar")
+
+
+def test_the_readme_table_is_the_declaration_table():
+    from cpt_predictor.ros.parameters import markdown_table
+
+    text = (ROOT / "README.md").read_text()
+    table = text.split("<!-- parameters:begin -->\n", 1)[1].split("<!-- parameters:end -->", 1)[0]
+    assert table == markdown_table(), "regenerate the README's parameter table (see the Parameters section)"

@@ -110,3 +110,22 @@ def choice_problem(name: str, value: object) -> str | None:
         if unknown:
             return f"autoware_classes: unknown classes {unknown} (known: {', '.join(sorted(known))})"
     return None
+
+
+def markdown_table() -> str:
+    """The README's parameter table, from :data:`PARAMETERS` (``test/test_node_parameters.py`` keeps them equal)."""
+    lines = ["| parameter | default | range / choices | run time | meaning |", "| --- | --- | --- | --- | --- |"]
+    for p in PARAMETERS:
+        if isinstance(p.default, tuple):
+            default = ", ".join(p.default)
+        elif isinstance(p.default, bool):
+            default = str(p.default).lower()
+        elif p.default == "":
+            default = '""'
+        else:
+            default = str(p.default)
+        limits = (", ".join(p.choices) if p.choices else
+                  f"{p.range[0]:g} .. {p.range[1]:g}" if p.range is not None else "")
+        lines.append(f"| `{p.name}` | `{default}` | {limits} | {'settable' if p.dynamic else 'read-only'} | "
+                     f"{p.description.replace('|', '/')} |")
+    return "\n".join(lines) + "\n"
