@@ -36,6 +36,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scheduler", help="Dask distributed scheduler address, e.g. tcp://HOST:8786, instead of "
                         "local processes (optional extra 'distributed'; the workers must read the map and the "
                         "track paths)")
+    parser.add_argument("--ego-id", default="", metavar="TRACK_ID",
+                        help="treat this track as the AV: two more columns, p_pass_if_ego_yields and "
+                        "p_pass_if_ego_continues, on its pairs as the interacting vehicle (nan elsewhere); the "
+                        "contract's columns are unchanged")
     parser.add_argument("--force", action="store_true", help="several files: overwrite outputs that exist with "
                         "other contents (default: leave them and count that file as failed)")
     parser.add_argument("--no-progress", action="store_true", help="several files: no progress bar")
@@ -91,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
         tables.append(table)
     if executor is not None:
         executor.shutdown()
-    n = write_predictions_csv(tables, args.out)
+    n = write_predictions_csv(tables, args.out, args.ego_id)
     total = time.perf_counter() - t0
     print(f"wrote {n} rows to {args.out}; {recorded_s:.0f} s of traffic in {total:.2f} s "
           f"({recorded_s / total if total > 0 else float('inf'):.0f}x real time, reading included)")
@@ -109,7 +113,7 @@ def run_many(args: argparse.Namespace) -> int:
     output_paths(args.out, args.tracks)  # two inputs of the same name: refused before any work
     model = load_model(args.model or default_model_path())
     config = PredictorConfig(max_target_dist_m=args.max_target_dist, max_interacting_dist_m=args.max_interacting_dist)
-    job = FleetJob(map_path=str(args.map), model=model, config=config, paths=args.paths)
+    job = FleetJob(map_path=str(args.map), model=model, config=config, paths=args.paths, ego_id=args.ego_id)
     executor = None  # --workers 1: every file in this process, in order
     if args.workers != 1 or args.scheduler:
         from cpt_predictor.training import make_executor

@@ -36,6 +36,8 @@ class FleetJob:
     model: ModelFile
     config: PredictorConfig
     paths: str | None = None
+    #: ``predict --ego-id``: that track is the AV (two more columns).
+    ego_id: str = ""
 
 
 @dataclass
@@ -110,7 +112,7 @@ def predict_file(job: FleetJob, track_path: str) -> FileResult:
         scene = _scene(job.map_path, job.paths)
         tracks = read_tracks(track_path)
         table = predict_tracks(scene.zones, job.model, tracks, track_file_name(track_path), job.config, None)
-        data, rows = predictions_csv_bytes([table])
+        data, rows = predictions_csv_bytes([table], job.ego_id)
         span = (tracks.timestamp_ms.max() - tracks.timestamp_ms.min()) / 1000.0 if len(tracks) else 0.0
     except Exception as exc:  # noqa: BLE001 - reported with the file's name, the other files go on
         return FileResult(str(track_path), seconds=time.perf_counter() - t0, error=_describe(exc))

@@ -26,7 +26,7 @@ from typing import TextIO
 import numpy as np
 
 from cpt_predictor.data.tracks import TrackTable
-from cpt_predictor.formats.prediction_document import FLOAT_FIELDS, prediction_rows
+from cpt_predictor.formats.prediction_document import EGO_FIELDS, FLOAT_FIELDS, prediction_rows
 from cpt_predictor.model.model_file import ModelFile
 from cpt_predictor.online.predictor import FrameResult, ObjectState, PairKey, Predictor, PredictorConfig
 from cpt_predictor.online.scene_predictor import predictor_for_zones, track_assignments
@@ -36,6 +36,8 @@ from cpt_predictor.scene.conflicts import ConflictZone
 #: The columns of ``cpt-predictor predict`` (the evaluation issue's CSV contract): the keys, then the
 #: prediction's values (:data:`~cpt_predictor.formats.prediction_document.FLOAT_FIELDS`, as in the node's document).
 CSV_COLUMNS = ("file", "timestamp_ms", "target_id", "interacting_id", *FLOAT_FIELDS)
+#: The columns ``predict --ego-id`` adds (after the contract's).
+EGO_COLUMNS = EGO_FIELDS
 #: Pair-frames per utility task (whole frames).  Small enough that the workers start while the replay
 #: goes on and share the load evenly, large enough that per-call overhead does not matter: on
 #: DR_USA_Roundabout_FT 000 with 2 workers, 64: 3.1 s, 128: 2.4 s, 256: 2.6 s, 512: 3.1 s (noisy).
@@ -238,27 +240,30 @@ def _format_cell(value: object) -> str:
     return str(value) if isinstance(value, int) else format_float(value)  # type: ignore[arg-type]
 
 
-def write_predictions_csv(tables: Sequence[PredictionTable], path: str | os.PathLike[str]) -> int:
+def write_predictions_csv(tables: Sequence[PredictionTable], path: str | os.PathLike[str], ego_id: str = "") -> int:
     """Write the rows of ``tables`` (floats at full precision, :func:`format_float`); returns rows.
 
     The same text as writing :meth:`PredictionTable.rows` cell by cell, formatted a column at a time.
+    ``ego_id``: that track is the AV (``predict --ego-id``): two more columns, :data:`EGO_COLUMNS`,
+    P(pass) if the ego yields / continues, on its pairs as the interacting vehicle (``nan`` on the
+    others); the contract's columns are unchanged.
     """
     with open(path, "w", newline="", encoding="utf-8") as f:
-        return write_predictions(tables, f)
+        return write_predictions(tables, f, ego_id)
 
 
-def predictions_csv_bytes(tables: Sequence[PredictionTable]) -> tuple[bytes, int]:
+def predictions_csv_bytes(tables: Sequence[PredictionTable], ego_id: str = "") -> tuple[bytes, int]:
     """The bytes :func:`write_predictions_csv` writes (UTF-8, csv line ends) and the number of rows."""
     buf = io.StringIO(newline="")
-    n = write_predictions(tables, buf)
+    n = write_predictions(tables, buf, ego_id)
     return buf.getvalue().encode("utf-8"), n
 
 
-def write_predictions(tables: Sequence[PredictionTable], f: TextIO) -> int:
+def write_predictions(tables: Sequence[PredictionTable], f: TextIO, ego_id: str = "") -> int:
     """The CSV of :func:`write_predictions_csv` into an open text file (opened with ``newline=""``)."""
     n = 0
     w = csv.writer(f)
-    w.writerow(CSV_COLUMNS)
+    w.writerow((*CSV_COLUMNS, *EGO_COLUMNS) if ego_id else CSV_COLUMNS)
     for table in tables:
         if table.prediction is None or not table.keys:
             continue
@@ -270,6 +275,10 @@ def write_predictions(tables: Sequence[PredictionTable], f: TextIO) -> int:
             [_format_cell(k.interacting_id) for k in keys],
         ]
         cols += [format_floats(np.asarray(getattr(table.prediction, c))[: len(keys)]) for c in FLOAT_FIELDS]
+        if ego_id:
+            is_ego = np.array([str(k.interacting_id) == str(ego_id) for k in keys], dtype=bool)
+            cols += [format_floats(np.where(is_ego, np.asarray(getattr(table.prediction, c))[: len(keys)], np.nan))
+                     for c in EGO_COLUMNS]
         w.writerows(zip(*cols, strict=True))
         n += len(keys)
     return n
