@@ -123,6 +123,8 @@ def test_autoware_tracked_objects_in_give_the_predictions_of_predict_and_the_typ
         tmp_path, scenario):
     from autoware_perception_msgs.msg import ObjectClassification, TrackedObject, TrackedObjects
 
+    from cpt_predictor.ros.messages import tracked_objects_messages
+
     run = Run(tmp_path, scenario, input_style="autoware")
     try:
         pub = run.probe.node.create_publisher(TrackedObjects, "/perception/object_recognition/tracking/objects",
@@ -130,24 +132,10 @@ def test_autoware_tracked_objects_in_give_the_predictions_of_predict_and_the_typ
         run.wait_up([pub])
         tr = scenario["tracks"]
         frames = _frames(tr)
-        for t, idx in frames:
-            msg = TrackedObjects()
-            msg.header.frame_id = "map"
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t, 1000)
-            msg.header.stamp.nanosec *= 1_000_000
-            for i in idx.tolist():
-                o = TrackedObject()
-                o.object_id.uuid = list(int(tr.track_id[i]).to_bytes(16, "big"))
-                o.classification = [ObjectClassification(label=ObjectClassification.CAR, probability=1.0)]
-                k = o.kinematics
-                psi = float(tr.psi_rad[i])
-                k.pose_with_covariance.pose.position.x = float(tr.x[i])
-                k.pose_with_covariance.pose.position.y = float(tr.y[i])
-                k.pose_with_covariance.pose.orientation.z = math.sin(psi / 2)
-                k.pose_with_covariance.pose.orientation.w = math.cos(psi / 2)
-                k.twist_with_covariance.twist.linear.x = math.hypot(float(tr.vx[i]), float(tr.vy[i]))
-                k.orientation_availability = k.AVAILABLE
-                msg.objects.append(o)
+        order = np.concatenate([idx for _, idx in frames])
+        messages = tracked_objects_messages(tr.track_id[order], tr.timestamp_ms[order].astype(np.int64) * 1_000_000,
+                                            tr.x[order], tr.y[order], tr.psi_rad[order], tr.vx[order], tr.vy[order])
+        for (_, idx), (_, msg) in zip(frames, messages, strict=True):
             walker = TrackedObject()  # a pedestrian on the map: skipped, never an object
             walker.object_id.uuid = list(range(16))
             walker.classification = [ObjectClassification(label=ObjectClassification.PEDESTRIAN, probability=0.9)]

@@ -115,3 +115,34 @@ def test_bag_of_a_full_recording_is_fast(tmp_path):
     # ~2 s on an idle core; the bound leaves room for a loaded machine and still catches a per-message
     # slow path (minutes)
     assert elapsed < 30.0, f"30k rows took {elapsed:.1f} s"
+
+
+@pytest.mark.timeout(60)
+def test_bag_in_the_autoware_style_holds_one_tracked_objects_per_stamp(tmp_path):
+    """``bag --style autoware``: TrackedObjects per stamp, read back by the node's decoder to the track rows."""
+    pytest.importorskip("autoware_perception_msgs.msg", reason="the interface packages are not sourced")
+    from cpt_predictor.formats.autoware import TRACKED_OBJECTS_TOPIC, tracked_object_states
+    from cpt_predictor.ros.custom_types import typestore
+
+    csv = tmp_path / "vehicle_tracks_000.csv"
+    write_tracks(small_table(), csv)
+    table = read_tracks(csv)
+    bag = tmp_path / "bag"
+    r = run_cli("bag", "--tracks", str(csv), "--out", str(bag), "--style", "autoware")
+    assert r.returncode == 0, r.stderr
+    stamps = sorted(set(table.timestamp_ms.tolist()))
+    assert f"{len(stamps)} messages" in r.stdout
+    ts = typestore()
+    got = []
+    with Reader(bag) as reader:
+        for conn, t_ns, data in reader.messages():
+            assert conn.topic == TRACKED_OBJECTS_TOPIC
+            res = tracked_object_states(ts.deserialize_cdr(data, conn.msgtype))
+            assert not res.errors and not res.skipped
+            got += [(int(s.object_id, 16), s.t_ms, s.x, s.y, s.heading) for s in res.states]
+            assert all(s.t_ms * 1_000_000 == t_ns for s in res.states)
+    got.sort()
+    assert [g[:2] for g in got] == sorted(zip(table.track_id.tolist(), table.timestamp_ms.tolist(), strict=True))
+    want = sorted(zip(table.track_id.tolist(), table.timestamp_ms.tolist(), table.x.tolist(), table.y.tolist(),
+                      table.psi_rad.tolist(), strict=True))
+    assert np.allclose(np.array(got, dtype=float), np.array(want, dtype=float), rtol=0, atol=1e-9)

@@ -2,7 +2,8 @@
 
 Styles and conventions: :mod:`cpt_predictor.formats.track_messages` (``odometry``: one
 ``/tracked_objects/odometry`` topic of ``nav_msgs/Odometry``; ``pose``: one
-``/tracked_objects/track_<id>/pose`` topic of ``geometry_msgs/PoseStamped`` per track).
+``/tracked_objects/track_<id>/pose`` topic of ``geometry_msgs/PoseStamped`` per track;
+``autoware``: ``autoware_perception_msgs/TrackedObjects`` per stamp).
 """
 
 from __future__ import annotations
@@ -16,7 +17,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, metavar="BAG_DIR", help="new rosbag2 directory (must not exist)")
     parser.add_argument("--storage", choices=("sqlite3", "mcap"), default="sqlite3", help="storage (default sqlite3)")
     parser.add_argument(
-        "--style", choices=("odometry", "pose"), default="odometry", help="input style of the node (default odometry)"
+        "--style", choices=("odometry", "pose", "autoware"), default="odometry",
+        help="input style of the node (default odometry; autoware: one TrackedObjects per stamp, needs the "
+        "interface packages: source scripts/ros_env.sh)"
     )
 
 

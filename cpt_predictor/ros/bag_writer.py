@@ -22,11 +22,14 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from rosbags.rosbag2 import StoragePlugin, Writer
 
 from cpt_predictor.data.tracks import TrackTable
+from cpt_predictor.formats.autoware import TRACKED_OBJECTS_TOPIC, TRACKED_OBJECTS_TYPE
 from cpt_predictor.formats.track_messages import ODOMETRY_TOPIC, ODOMETRY_TYPE, POSE_TYPE, STYLES, pose_topic, stamp_ns
 from cpt_predictor.ros.custom_types import typestore as bag_typestore
-from cpt_predictor.ros.messages import odometry_messages, pose_messages
+from cpt_predictor.ros.messages import odometry_messages, pose_messages, tracked_objects_messages
 
 STORAGES = {"sqlite3": StoragePlugin.SQLITE3, "mcap": StoragePlugin.MCAP}
+#: The styles a bag can be written in: the node's three input styles.
+BAG_STYLES = (*STYLES, "autoware")
 
 
 def offered_qos(depth: int) -> Qos:
@@ -62,12 +65,14 @@ def write_track_bag(
 ) -> BagSummary:
     """Write every row of ``table`` as one message to a new rosbag2 directory ``out``.
 
-    ``style`` is ``odometry`` (one ``nav_msgs/Odometry`` topic) or ``pose`` (one
-    ``geometry_msgs/PoseStamped`` topic per track).  FileExistsError if ``out`` exists (bags are
-    never overwritten); ValueError for an unknown style/storage or an empty table.
+    ``style`` is ``odometry`` (one ``nav_msgs/Odometry`` topic), ``pose`` (one
+    ``geometry_msgs/PoseStamped`` topic per track) or ``autoware`` (one
+    ``autoware_perception_msgs/TrackedObjects`` per stamp on Autoware's tracking topic).
+    FileExistsError if ``out`` exists (bags are never overwritten); ValueError for an unknown
+    style/storage or an empty table.
     """
-    if style not in STYLES:
-        raise ValueError(f"unknown style {style!r}; expected one of {sorted(STYLES)}")
+    if style not in BAG_STYLES:
+        raise ValueError(f"unknown style {style!r}; expected one of {sorted(BAG_STYLES)}")
     if storage not in STORAGES:
         raise ValueError(f"unknown storage {storage!r}; expected one of {sorted(STORAGES)}")
     out = Path(out)
@@ -92,6 +97,14 @@ def write_track_bag(
             for t, msg in zip(t_ns.tolist(), msgs, strict=True):
                 writer.write(conn, t, serialize_message(msg))
             topics = 1
+        elif style == "autoware":
+            conn = writer.add_connection(TRACKED_OBJECTS_TOPIC, TRACKED_OBJECTS_TYPE, typestore=typestore,
+                                         offered_qos_profiles=[offered_qos(100)])
+            written = 0
+            for t, msg in tracked_objects_messages(tid, t_ns, x, y, psi, table.vx[order], table.vy[order]):
+                writer.write(conn, t, serialize_message(msg))
+                written += 1
+            topics = 1
         else:
             conns = {}
             qos = [offered_qos(10)]
@@ -108,5 +121,6 @@ def write_track_bag(
         raise
     writer.close()
     return BagSummary(
-        out, storage, style, len(order), topics, int(t_ns[0]), int(t_ns[-1]), time.perf_counter() - started
+        out, storage, style, written if style == "autoware" else len(order), topics, int(t_ns[0]), int(t_ns[-1]),
+        time.perf_counter() - started
     )
