@@ -14,9 +14,9 @@ from cpt_predictor.formats.prediction_document import (
     predictions_document,
 )
 from cpt_predictor.online.predictor import PairKey
-from cpt_predictor.pair.pair_model import PairPrediction
+from cpt_predictor.pair.pair_model import MODE_FIELDS, PairPrediction
 
-NAMES = [f.name for f in fields(PairPrediction)]
+NAMES = [f.name for f in fields(PairPrediction) if f.name not in MODE_FIELDS]  # the modes are not row values
 
 
 def _prediction(p_pass):

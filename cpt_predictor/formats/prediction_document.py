@@ -34,7 +34,6 @@ No ROS import: the node builds its rows with :func:`prediction_rows` and the doc
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -85,8 +84,9 @@ def decision_label(decision: str) -> str:
 
 def prediction_rows(keys: Sequence[PairKey], prediction: PairPrediction | None,
                     ego_id: str = "") -> list[dict[str, Any]]:
-    """One row (dict) per pair of a batch: every :class:`~cpt_predictor.pair.pair_model.PairPrediction` field,
-    then ``zone_id``, ``target_id``, ``interacting_id``, ``timestamp_ms`` of its key and the ``decision``.
+    """One row (dict) per pair of a batch: every :class:`~cpt_predictor.pair.pair_model.PairPrediction` value
+    field (not the modes ``s_pass`` / ``s_yield``), then ``zone_id``, ``target_id``, ``interacting_id``,
+    ``timestamp_ms`` of its key and the ``decision``.
 
     Values are plain Python numbers (``float`` fields, ``int`` stamp), ids as the keys hold them;
     a row has every :data:`PAIR_FIELDS` key, so a cycle's rows are what :func:`predictions_document`
@@ -96,7 +96,9 @@ def prediction_rows(keys: Sequence[PairKey], prediction: PairPrediction | None,
     """
     if prediction is None or not keys:
         return []
-    names = [f.name for f in dataclasses.fields(prediction)]
+    from cpt_predictor.pair.pair_model import value_fields  # the modes (2-D) are not row values
+
+    names = value_fields(prediction)
     columns = [getattr(prediction, name).tolist() for name in names]  # converted once per column
     rows = []
     for key, values in zip(keys, zip(*columns, strict=True), strict=True):

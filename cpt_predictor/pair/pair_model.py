@@ -127,13 +127,20 @@ class PairInputs(PairBatch):
     t_interacting_out: FloatArray | None = None
     lookahead_s: FloatArray | None = None
     bound_s: FloatArray | None = None
+    #: (B, N) T's trajectories of the two decisions (:data:`MODE_FIELDS`, see :class:`PairPrediction`);
+    #: (B, 0) where not computed
+    s_pass: FloatArray | None = None
+    s_yield: FloatArray | None = None
 
     def __post_init__(self) -> None:
-        """Optional fields left out are NaN columns of the batch's length."""
+        """Optional fields left out are NaN columns of the batch's length (modes: no steps)."""
         n = np.shape(self.u_yield)[0]
         for name in _OPTIONAL_INPUTS:
             if getattr(self, name) is None:
                 object.__setattr__(self, name, np.full(n, np.nan))
+        for name in MODE_FIELDS:
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.empty((n, 0)))
 
     def zone_times(self) -> ZoneTimes:
         """When T and I enter and leave the conflict zone (the interactive model's inputs)."""
@@ -156,6 +163,9 @@ class PairInputs(PairBatch):
 #: The fields of :class:`PairInputs` only the interactive model needs.
 _ZONE_TIMES = ("t_target_in", "t_target_out", "t_brake_in", "t_brake_out", "t_interacting_in", "t_interacting_out")
 _OPTIONAL_INPUTS = ("v_target", "v_interacting", "t_target", "t_interacting", *_ZONE_TIMES, "lookahead_s", "bound_s")
+#: The two modes of a pair (:class:`PairPrediction`): T's arc length along its path on the decision's
+#: trajectory, (B, N) per batch.  Not values of a row: no ``row()``, no CSV column, no document field.
+MODE_FIELDS = ("s_pass", "s_yield")
 
 
 @dataclass(frozen=True)
@@ -168,6 +178,23 @@ class PairPrediction(PairBatch):
     predictions an interaction-aware planner queries when I is the ego vehicle (docs/model.md,
     "Conditional predictions for the ego vehicle").  Not in the CSV of ``predict`` nor (yet) in the JSON
     document, whose columns are :data:`~cpt_predictor.formats.prediction_document.FLOAT_FIELDS`.
+
+    The pair's two modes, ``s_pass`` and ``s_yield`` (:data:`MODE_FIELDS`), float arrays of shape (P, N):
+    T's arc length s (m, the frame of ``s_target``: relative to the conflict point, negative before it)
+    at steps k = 1..N after the prediction time, every :func:`mode_dt` seconds (the utility's dt; N its
+    horizon).  They are the trajectories that define the model's pass and yield outcomes, kept from the
+    solve (not recomputed):
+
+    * ``paper`` model: ``s_pass`` is xi*_T,p, the free-driving passing optimum of u(xi_I,y, xi*_T,p)
+      (``u_pass_yield``); ``s_yield`` is xi*_T,y, the optimum held behind T's bound over the whole
+      horizon (``u_yield``; :mod:`cpt_predictor.utility.trajectories`).  The commit-then-brake trajectory
+      of ``u_pass_noyield`` is the pass action's failure outcome, not a mode.
+    * ``interactive`` model: ``s_pass`` is the same free-driving optimum (the "pass" outcome);
+      ``s_yield`` is the let-I-go-first optimum, behind the bound until I has cleared the zone and free
+      afterwards (:mod:`cpt_predictor.utility.outcomes`).
+
+    Their probabilities are ``p_pass`` and ``p_yield``.  Not in :meth:`row` (one row of plain floats),
+    the CSV of ``predict`` or the document rows; (P, 0) when built without them.
     """
 
     p_pass: FloatArray
@@ -184,14 +211,40 @@ class PairPrediction(PairBatch):
     u_yield: FloatArray
     p_pass_if_ego_yields: FloatArray
     p_pass_if_ego_continues: FloatArray
+    s_pass: FloatArray | None = None
+    s_yield: FloatArray | None = None
+
+    def __post_init__(self) -> None:
+        """Modes left out have no steps: shape (P, 0)."""
+        n = len(self)
+        for name in MODE_FIELDS:
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.empty((n, 0)))
 
     def __len__(self) -> int:
         """Number of pairs."""
         return int(np.shape(self.p_pass)[0])
 
     def row(self, i: int) -> dict[str, float]:
-        """Pair ``i`` as a dict of plain floats."""
-        return {f.name: float(getattr(self, f.name)[i]) for f in fields(self)}
+        """Pair ``i`` as a dict of plain floats (every field but the modes)."""
+        return {f.name: float(getattr(self, f.name)[i]) for f in fields(self) if f.name not in MODE_FIELDS}
+
+
+def value_fields(prediction: PairPrediction) -> list[str]:
+    """The per-pair value fields of a prediction, in order: every field but the modes (:data:`MODE_FIELDS`)."""
+    return [f.name for f in fields(prediction) if f.name not in MODE_FIELDS]
+
+
+def mode_dt(model: ModelFile | UtilityModel) -> float:
+    """The step (s) of the modes ``s_pass`` / ``s_yield``: the utility's dt (step k is at k * dt after now)."""
+    utility = model.utility if isinstance(model, ModelFile) else model
+    return float(utility.dt)
+
+
+def mode_times(model: ModelFile | UtilityModel) -> np.ndarray:
+    """(N,) the times (s after the prediction) of the modes' steps k = 1..N."""
+    utility = model.utility if isinstance(model, ModelFile) else model
+    return np.arange(1, int(utility.horizon) + 1) * float(utility.dt)
 
 
 def positions_from_speed(s: np.ndarray, v: np.ndarray, dt: float) -> np.ndarray:
@@ -230,6 +283,7 @@ def pair_inputs(windows: PairWindows, utility: UtilityModel) -> PairInputs:
         # One bad pair must not cost the others: solve pair by pair, NaN where a pair fails
         # (callers drop non-finite rows and count them).
         cols = {k: np.full(len(windows), np.nan) for k in names}
+        cols.update({k: np.full((len(windows), int(utility.horizon)), np.nan) for k in MODE_FIELDS})
         for i in range(len(windows)):
             try:
                 one = solve(s_hist[i:i + 1], s_I_now[i:i + 1], v_I_now[i:i + 1], windows.stop_line_s[i:i + 1], utility)
@@ -237,6 +291,8 @@ def pair_inputs(windows: PairWindows, utility: UtilityModel) -> PairInputs:
                 continue
             for k in names:
                 cols[k][i] = float(one[k][0])
+            for k in MODE_FIELDS:
+                cols[k][i] = one[k][0]
     return PairInputs(
         ttc_target=ttc_T,
         ttc_interacting=ttc_I,
@@ -258,8 +314,17 @@ def _paper_columns(s_hist: FloatArray, s_I: FloatArray, v_I: FloatArray, stop_li
     """The paper's three Assumption-2 utilities (:func:`cpt_predictor.utility.pair_utilities`)."""
     from cpt_predictor.utility import pair_utilities
 
-    u = pair_utilities(s_hist, s_I, v_I, stop_line_s, utility)
-    return {k: np.asarray(getattr(u, k), dtype=float) for k in _PAPER_COLUMNS}
+    u = pair_utilities(s_hist, s_I, v_I, stop_line_s, utility, return_trajectories=True)
+    return {**{k: np.asarray(getattr(u, k), dtype=float) for k in _PAPER_COLUMNS},
+            **_modes(u.pass_trajectory, u.yield_trajectory, len(u.u_yield), utility)}
+
+
+def _modes(x_pass: FloatArray | None, x_yield: FloatArray | None, n: int, utility: UtilityModel
+           ) -> dict[str, FloatArray]:
+    """The two modes' columns (B, N) from the solver's trajectories (none computed for an empty batch)."""
+    empty = np.empty((n, int(utility.horizon)))
+    return {"s_pass": empty if x_pass is None else np.asarray(x_pass, dtype=float),
+            "s_yield": empty if x_yield is None else np.asarray(x_yield, dtype=float)}
 
 
 def _outcome_columns(s_hist: FloatArray, s_I: FloatArray, v_I: FloatArray, stop_line_s: FloatArray,
@@ -273,6 +338,7 @@ def _outcome_columns(s_hist: FloatArray, s_I: FloatArray, v_I: FloatArray, stop_
         **{k: getattr(o, k) for k in ("t_target", "t_interacting", *_ZONE_TIMES)},
         "lookahead_s": np.full(len(o.u_pass), o.lookahead_s),
         "bound_s": o.bound_s,
+        **_modes(o.pass_trajectory, o.yield_trajectory, len(o.u_pass), utility),
     }
 
 
@@ -315,6 +381,8 @@ def predict_from_inputs(
         u_yield=np.asarray(u_y, dtype=float),
         p_pass_if_ego_yields=np.asarray(if_yields, dtype=float),
         p_pass_if_ego_continues=np.asarray(if_continues, dtype=float),
+        s_pass=inputs.s_pass,
+        s_yield=inputs.s_yield,
     )
 
 

@@ -67,6 +67,10 @@ class PairOutcomes:
     converged: NDArray[np.bool_]
     lookahead_s: float  # the cap of every time above (s): the model's lookahead rounded to its dt
     bound_s: FloatArray  # T's bound: its stop line, or the conflict point minus the margin without one
+    #: (B, N) T's positions s_1..s_N (the model's horizon and dt) of the two decisions' trajectories: the
+    #: free-driving optimum (pass) and the let-I-go-first optimum (yield); computed anyway, kept here
+    pass_trajectory: FloatArray | None = None
+    yield_trajectory: FloatArray | None = None
 
     def zone_times(self) -> ZoneTimes:
         """The zone entry and exit times, as the interactive decision takes them."""
@@ -182,4 +186,6 @@ def pair_outcomes(
         converged=u.converged,
         lookahead_s=look,
         bound_s=np.asarray(bound, dtype=float),
+        pass_trajectory=u.pass_trajectory,
+        yield_trajectory=u.yield_trajectory,
     )
