@@ -5,6 +5,12 @@ interaction cases per file, 1 s windows) or from a frames file saved earlier (``
 ``--save-frames``).  The optional cross-scenario test trains on the main set and tests on
 ``--cross-map`` / ``--cross-tracks`` (or ``--cross-frames``).  Writes ``report.md``,
 ``results.csv`` and PNG plots into ``--out``.
+
+``--trajectories`` also evaluates the model's predicted trajectories (the pair's two modes of
+``--model``) against what each target really did (:mod:`cpt_predictor.evaluation.trajectories`):
+``trajectories.md`` / ``trajectories.csv`` in ``--out``, the table appended to the report.  It needs
+the recordings (``--map`` / ``--tracks``: the targets' futures come from their tracks);
+``--only-trajectories`` skips the protocols.
 """
 
 from __future__ import annotations
@@ -53,6 +59,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     ev.add_argument("--cpt-vs-eut", type=int, default=0, metavar="N",
                     help="also compare the interactive CPT with its EUT special case on the main set: likelihood-"
                     "ratio test and N bootstrap-by-target replicates of gamma and delta (0 = skip, the default)")
+    tr = parser.add_argument_group("predicted trajectories")
+    tr.add_argument("--trajectories", action="store_true",
+                    help="also evaluate the model's two modes (pass / yield trajectories) against the targets' "
+                    "observed futures: ADE / FDE at 1, 2, 3 s and the horizon, against constant velocity and "
+                    "acceleration (needs --map/--tracks)")
+    tr.add_argument("--only-trajectories", action="store_true",
+                    help="only the trajectory evaluation (implies --trajectories; no protocols, no fits)")
+    tr.add_argument("--model", help="parameter file of the trajectory evaluation (default: the shipped "
+                    "config/cpt_params.yaml)")
+    tr.add_argument("--workers", type=int, default=None,
+                    help="local processes for the trajectory evaluation's utilities (default: all cores)")
     parser.add_argument("--out", required=True, help="output directory of the report")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -152,6 +169,16 @@ def run(args: argparse.Namespace) -> int:
     from cpt_predictor.evaluation.report import write_report
 
     progress = not args.no_progress
+    if args.only_trajectories or args.trajectories:
+        if args.frames:
+            raise EvaluateError("--trajectories needs the recordings (--map/--tracks), not a frames file: "
+                                "the targets' futures come from their tracks")
+        if not args.map or not args.tracks:
+            raise EvaluateError("--trajectories needs --map and --tracks")
+    if args.only_trajectories:
+        _, lines = run_trajectories(args, progress)
+        print("\n".join(lines))
+        return 0
     names = _names(args.models)
     if names is None:
         names = []
@@ -177,7 +204,14 @@ def run(args: argparse.Namespace) -> int:
     has_cross = bool(args.cross_map or args.cross_tracks or args.cross_frames)
 
     t0 = time.perf_counter()
-    frames = _load(args.map, args.tracks, args.frames, "main", progress)
+    traj_frames = None
+    if args.trajectories:
+        from cpt_predictor.evaluation.trajectories import frames_and_futures
+
+        traj_frames = frames_and_futures(args.map, args.tracks, progress)
+        frames = traj_frames[0]  # the same cases and frames as frames_from_recordings
+    else:
+        frames = _load(args.map, args.tracks, args.frames, "main", progress)
     if args.save_frames:
         save_frames(frames, args.save_frames)
     cross = None
@@ -226,8 +260,43 @@ def run(args: argparse.Namespace) -> int:
         with open(report, "a", encoding="utf-8") as f:
             f.write("\n" + "\n".join(lines) + "\n")
         print("\n".join(lines))
+    if traj_frames is not None:
+        _, lines = run_trajectories(args, progress, traj_frames)
+        with open(report, "a", encoding="utf-8") as f:
+            f.write("\n" + "\n".join(lines) + "\n")
+        print("\n".join(lines))
     print(f"wrote {report} ({total} fits in {t_eval:.1f} s)")
     from cpt_predictor.evaluation.report import table1_lines
 
     print("\n".join(table1_lines(results)))
     return 0
+
+
+def run_trajectories(args: argparse.Namespace, progress: bool, frames_tracks: Any = None) -> tuple[Any, list[str]]:
+    """The trajectory evaluation of ``--model`` on the main recordings: writes trajectories.md / .csv.
+
+    Returns the evaluation and the report section's lines (with the command and the time).
+    """
+    from cpt_predictor.evaluation.trajectories import evaluate_model_trajectories, frames_and_futures
+    from cpt_predictor.model.model_file import default_model_path, load_model
+
+    model_path = args.model or default_model_path()
+    model = load_model(model_path)
+    t0 = time.perf_counter()
+    frames, tracks = frames_tracks if frames_tracks is not None else frames_and_futures(args.map, args.tracks, progress)
+    t1 = time.perf_counter()
+    executor = None
+    if args.workers != 1:
+        from cpt_predictor.training import make_executor
+
+        executor = make_executor(args.workers)
+    try:
+        ev = evaluate_model_trajectories(frames, tracks, model, executor)
+    finally:
+        if executor is not None:
+            executor.shutdown()
+    t2 = time.perf_counter()
+    ev.notes = [f"Model {model_path}; data {_data_name(args.map, None)}: {_describe(frames, 'pair')}.",
+                f"Command: `{_command_line()}` (frames {t1 - t0:.0f} s, modes and errors {t2 - t1:.0f} s)."]
+    ev.write(args.out)
+    return ev, ev.lines()
