@@ -39,6 +39,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--force", action="store_true", help="several files: overwrite outputs that exist with "
                         "other contents (default: leave them and count that file as failed)")
     parser.add_argument("--no-progress", action="store_true", help="several files: no progress bar")
+    parser.add_argument("--trajectories", metavar="FILE",
+                        help="one track file: also write each pair-frame's two modes (T's passing and yielding "
+                        "trajectories, s along its path every model dt) to this CSV: file, timestamp_ms, target_id, "
+                        "interacting_id, decision, probability, k, t_s, s (the --out CSV is unchanged)")
     from cpt_predictor.online.predictor import PredictorConfig
 
     defaults = PredictorConfig()
@@ -61,6 +65,8 @@ def _directory_mode(args: argparse.Namespace) -> bool:
 def run(args: argparse.Namespace) -> int:
     """Load map, model and tracks, predict, write the CSV, print the rate."""
     if _directory_mode(args):
+        if args.trajectories:
+            raise ValueError("--trajectories takes one --tracks file (and --out a CSV file)")
         return run_many(args)
     from cpt_predictor.data.tracks import read_tracks
     from cpt_predictor.model.model_file import default_model_path, load_model
@@ -92,6 +98,12 @@ def run(args: argparse.Namespace) -> int:
     if executor is not None:
         executor.shutdown()
     n = write_predictions_csv(tables, args.out)
+    if args.trajectories:
+        from cpt_predictor.online.offline import write_trajectories_csv
+        from cpt_predictor.pair.pair_model import mode_dt
+
+        m = write_trajectories_csv(tables, args.trajectories, mode_dt(model))
+        print(f"wrote {m} trajectory rows (two modes per pair-frame) to {args.trajectories}", file=sys.stderr)
     total = time.perf_counter() - t0
     print(f"wrote {n} rows to {args.out}; {recorded_s:.0f} s of traffic in {total:.2f} s "
           f"({recorded_s / total if total > 0 else float('inf'):.0f}x real time, reading included)")

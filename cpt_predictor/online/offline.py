@@ -40,6 +40,11 @@ CSV_COLUMNS = ("file", "timestamp_ms", "target_id", "interacting_id", *FLOAT_FIE
 #: goes on and share the load evenly, large enough that per-call overhead does not matter: on
 #: DR_USA_Roundabout_FT 000 with 2 workers, 64: 3.1 s, 128: 2.4 s, 256: 2.6 s, 512: 3.1 s (noisy).
 BATCH = 256
+#: The columns of ``predict --trajectories``: per pair-frame, its two modes (``decision`` ``pass`` then
+#: ``yield``, with the model's probability of that decision), one row per step k = 1..N at ``t_s`` = k dt
+#: after ``timestamp_ms``; ``s`` is T's arc length along its path (m, relative to the conflict point).
+TRAJECTORY_COLUMNS = ("file", "timestamp_ms", "target_id", "interacting_id", "decision", "probability", "k", "t_s",
+                      "s")
 
 
 @dataclass
@@ -273,3 +278,36 @@ def write_predictions(tables: Sequence[PredictionTable], f: TextIO) -> int:
         w.writerows(zip(*cols, strict=True))
         n += len(keys)
     return n
+
+
+def write_trajectories_csv(tables: Sequence[PredictionTable], path: str | os.PathLike[str], dt: float) -> int:
+    """Write the modes of ``tables`` (:data:`TRAJECTORY_COLUMNS`; ``dt``: the model's mode step,
+    :func:`~cpt_predictor.pair.pair_model.mode_dt`); returns the rows.
+
+    The pair-frames are those of the predictions CSV, in its order; per pair-frame the pass mode's N
+    rows, then the yield mode's.  Floats as in the predictions CSV (:func:`format_float`).
+    """
+    n_rows = 0
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(TRAJECTORY_COLUMNS)
+        for table in tables:
+            pred = table.prediction
+            if pred is None or not table.keys:
+                continue
+            P, n = len(table.keys), int(np.shape(pred.s_pass)[1])
+            if n == 0:
+                continue
+            ks = [str(k) for k in range(1, n + 1)]
+            ts = format_floats(np.arange(1, n + 1) * float(dt))
+            probs = {"pass": format_floats(pred.p_pass[:P]), "yield": format_floats(pred.p_yield[:P])}
+            modes = {"pass": np.asarray(pred.s_pass)[:P], "yield": np.asarray(pred.s_yield)[:P]}
+            s_text = {d: format_floats(m) for d, m in modes.items()}  # row-major: pair i, step k at i * n + k
+            for i, key in enumerate(table.keys):
+                head = [table.file, _format_cell(key.t_ms), _format_cell(key.target_id),
+                        _format_cell(key.interacting_id)]
+                for d in ("pass", "yield"):
+                    p, s = probs[d][i], s_text[d]
+                    w.writerows([*head, d, p, ks[k], ts[k], s[i * n + k]] for k in range(n))
+            n_rows += 2 * n * P
+    return n_rows
