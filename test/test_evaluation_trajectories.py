@@ -113,3 +113,17 @@ def test_end_to_end_on_a_simulated_roundabout(tmp_path):
     assert r["frames"] > 0 and 0.0 <= r["ade_m"] <= rows[("all", 1.0, "most likely mode")]["ade_m"] + 1e-12
     md, tidy = ev.write(tmp_path / "out")
     assert "best of two modes" in md.read_text() and tidy.read_text().startswith("split,t_s,predictor")
+
+
+def test_evaluate_command_writes_the_trajectory_table(tmp_path, capsys):
+    from cpt_predictor.cli import main
+
+    sim = tmp_path / "sim"
+    assert main(["simulate", "--out", str(sim), "--seed", "3", "--duration", "60"]) == 0
+    out = tmp_path / "out"
+    assert main(["evaluate", "--map", str(sim / "map.osm"), "--tracks", str(sim / "vehicle_tracks_000.csv"),
+                 "--only-trajectories", "--workers", "1", "--out", str(out), "--no-progress"]) == 0
+    text = (out / "trajectories.md").read_text()
+    assert "| all (frames" in text and "constant acceleration" in text and not (out / "report.md").exists()
+    assert main(["evaluate", "--frames", str(tmp_path / "f.npz"), "--trajectories", "--out", str(out)]) == 1
+    assert "needs the recordings" in capsys.readouterr().err

@@ -296,7 +296,11 @@ def run_trajectories(args: argparse.Namespace, progress: bool, frames_tracks: An
         if executor is not None:
             executor.shutdown()
     t2 = time.perf_counter()
+    command = _command_line()
+    if len(args.tracks) > 3:  # the shell's expansion of a file range, written back as a range
+        first, last = Path(args.tracks[0]), Path(args.tracks[-1])
+        command = command.replace(shlex.join(args.tracks), f"{first.parent}/{{{first.name} .. {last.name}}}")
     ev.notes = [f"Model {model_path}; data {_data_name(args.map, None)}: {_describe(frames, 'pair')}.",
-                f"Command: `{_command_line()}` (frames {t1 - t0:.0f} s, modes and errors {t2 - t1:.0f} s)."]
+                f"Command: `{command}` (frames {t1 - t0:.0f} s, modes and errors {t2 - t1:.0f} s)."]
     ev.write(args.out)
     return ev, ev.lines()
