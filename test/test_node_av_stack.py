@@ -82,6 +82,14 @@ class Run:
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.probe.node.create_subscription(PairPredictionArray, "/cpt_predictor/pair_predictions",
                                             self.typed.append, qos)
+        from autoware_perception_msgs.msg import PredictedObjects
+        from visualization_msgs.msg import MarkerArray
+
+        self.objects: list = []
+        self.markers: list = []
+        self.probe.node.create_subscription(PredictedObjects, "/cpt_predictor/predicted_objects",
+                                            self.objects.append, qos)
+        self.probe.node.create_subscription(MarkerArray, "/cpt_predictor/markers", self.markers.append, qos)
         self.qos = qos
 
     def wait_up(self, pubs) -> None:
@@ -164,6 +172,33 @@ def test_autoware_tracked_objects_in_give_the_predictions_of_predict_and_the_typ
             v = getattr(m, f)
             assert (p[f] is None and not math.isfinite(v)) or v == pytest.approx(p[f], abs=1e-12)
         assert math.isnan(m.p_pass_if_ego_yields) and math.isnan(m.p_pass_if_ego_continues)  # no ego here
+    # the two modes: in the document, the typed message, PredictedObjects and the markers
+    with_pairs = [d for d in run.probe.docs if d["pairs"]]
+    for d in with_pairs:
+        for p in d["pairs"]:
+            modes = {m["decision"]: m for m in p["modes"]}
+            assert set(modes) == {"pass", "yield"}, p
+            assert modes["pass"]["probability"] == pytest.approx(p["p_pass"], abs=1e-12)
+            assert modes["yield"]["probability"] == pytest.approx(p["p_yield"], abs=1e-12)
+            assert all(len(m["x"]) == len(m["y"]) == len(m["s"]) == 30 and m["dt"] == pytest.approx(0.1)
+                       for m in modes.values())
+            assert all(b >= a - 1e-2 for m in modes.values() for a, b in zip(m["s"], m["s"][1:], strict=False))
+            # (forwards: the optimum never reverses by more than a centimetre)
+            tm = typed[(p["timestamp_ms"], str(p["target_id"]), str(p["interacting_id"]))]
+            assert [(m.decision, len(m.x)) for m in tm.modes] == [("pass", 30), ("yield", 30)]
+            np.testing.assert_allclose(tm.modes[0].x, modes["pass"]["x"], atol=1e-9)
+    by_stamp = {m.header.stamp.sec * 1000 + m.header.stamp.nanosec // 10**6: m for m in run.objects}
+    for d in with_pairs:
+        t = round(d["stamp"] * 1000)
+        targets = {str(p["target_id"]) for p in d["pairs"]}
+        objs = by_stamp[t].objects
+        assert len(objs) == len(targets)
+        for o in objs:
+            assert len(o.kinematics.predicted_paths) == 2
+            assert sum(pp.confidence for pp in o.kinematics.predicted_paths) == pytest.approx(1.0, abs=1e-6)
+            assert all(len(pp.path) == 30 for pp in o.kinematics.predicted_paths)
+    strips = [m for arr in run.markers for m in arr.markers if m.ns == "modes"]
+    assert strips and all(m.type == m.LINE_STRIP and len(m.points) == 30 for m in strips)
     assert int(diag["skipped.not_a_vehicle"]) == len(frames)
     assert diag["typed_output"] == "on" and not [k for k in diag if k.startswith("rejected.")], diag
 
