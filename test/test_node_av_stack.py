@@ -203,16 +203,12 @@ def test_autoware_tracked_objects_in_give_the_predictions_of_predict_and_the_typ
     assert diag["typed_output"] == "on" and not [k for k in diag if k.startswith("rejected.")], diag
 
 
-def test_the_ego_on_its_own_topic_pairs_like_a_track_carries_the_conditionals_and_bad_ego_input_is_counted(
-        tmp_path, scenario):
+def _ego_run(tmp_path, scenario, ego_track: str, bad_ego: bool):
+    """The scenario with ``ego_track`` as the AV on its own odometry topic; (pairs, typed pairs, diagnostics)."""
     from nav_msgs.msg import Odometry
 
     from cpt_predictor.ros.messages import odometry_messages
 
-    offline = scenario["offline"]
-    targets = {k[1] for k in offline}
-    # the AV: the busiest interacting vehicle that is never a target (else see predict_ego_decision)
-    ego_track = next(i for i, _ in Counter(k[2] for k in offline).most_common() if i not in targets)
     run = Run(tmp_path, scenario, input_style="odometry", ego_odometry_topic=EGO_TOPIC, ego_id="ego")
     try:
         pub = run.probe.node.create_publisher(Odometry, ODOMETRY_TOPIC, run.qos)
@@ -227,7 +223,7 @@ def test_the_ego_on_its_own_topic_pairs_like_a_track_carries_the_conditionals_an
                 if m.child_frame_id == ego_track:
                     m.child_frame_id = "base_link"  # Autoware's kinematic_state: the body frame, not an id
                     ego_pub.publish(m)
-                    if n == len(frames) // 2:  # a malformed and a stale ego message mid-stream
+                    if bad_ego and n == len(frames) // 2:  # a malformed and a stale ego message mid-stream
                         bad = Odometry()
                         bad.header = m.header
                         bad.pose.pose.position.x = math.nan
@@ -244,12 +240,20 @@ def test_the_ego_on_its_own_topic_pairs_like_a_track_carries_the_conditionals_an
         diag = run.probe.fresh_diagnostics(15)
     finally:
         run.close()
-    online = run.pairs()
+    return run.pairs(), run.typed_pairs(), diag
+
+
+def test_the_ego_on_the_ring_pairs_like_a_track_carries_the_conditionals_and_bad_ego_input_is_counted(
+        tmp_path, scenario):
+    offline = scenario["offline"]
+    targets = {k[1] for k in offline}
+    # the AV: the busiest interacting vehicle that is never a target
+    ego_track = next(i for i, _ in Counter(k[2] for k in offline).most_common() if i not in targets)
+    online, typed, diag = _ego_run(tmp_path, scenario, ego_track, bad_ego=True)
     want = {(t, a, "ego" if b == ego_track else b): v for (t, a, b), v in offline.items()}
     assert set(online) == set(want)
     for key, w in want.items():
         _assert_close(online[key], w, key)
-    typed = run.typed_pairs()
     ego_pairs = [k for k in online if k[2] == "ego"]
     assert len(ego_pairs) >= 5
     for k in online:
@@ -261,3 +265,23 @@ def test_the_ego_on_its_own_topic_pairs_like_a_track_carries_the_conditionals_an
             assert "p_pass_if_ego_yields" not in p and math.isnan(m.p_pass_if_ego_yields)
     assert int(diag["rejected.ego_non_finite_pose"]) == 1 and int(diag["rejected.ego_stale"]) == 1, diag
     assert not [k for k in diag if k.startswith("rejected.") and not k.startswith("rejected.ego_")], diag
+
+
+def test_the_ego_on_an_entry_reports_p_iy_and_the_ttcs_not_its_own_decision(tmp_path, scenario):
+    """``predict_ego_decision`` false (default): the AV's own pass/yield is the planner's business."""
+    offline = scenario["offline"]
+    interacting = {k[2] for k in offline}
+    ego_track = next(i for i, _ in Counter(k[1] for k in offline).most_common() if i not in interacting)
+    online, typed, _ = _ego_run(tmp_path, scenario, ego_track, bad_ego=False)
+    want = {(t, "ego" if a == ego_track else a, b): v for (t, a, b), v in offline.items()}
+    assert set(online) == set(want)
+    mine = [k for k in online if k[1] == "ego"]
+    assert len(mine) >= 5
+    for k in mine:
+        p, w = online[k], want[k]
+        assert p["decision"] == "none" and p["p_pass"] is None and p["v_yield"] is None and "modes" not in p
+        for f in ("p_interacting_yields", "ttc_target", "ttc_interacting", "s_target", "s_interacting"):
+            assert p[f] is None if not np.isfinite(w[f]) else abs(p[f] - w[f]) <= TOL * max(1.0, abs(w[f]))
+        assert typed[k].decision == "none" and math.isnan(typed[k].p_pass) and not typed[k].modes
+    for k in set(online) - set(mine):
+        _assert_close(online[k], want[k], k)

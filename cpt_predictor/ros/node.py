@@ -488,8 +488,12 @@ class CptPredictorNode(Node):
             m.pose.orientation.w = 1.0
             m.scale.z = 1.5
             pp = float(p["p_pass"])
-            m.color = ColorRGBA(r=1.0 - pp, g=pp, b=0.0, a=1.0)  # green: pass, red: yield
+            m.color = ColorRGBA(r=1.0 - pp, g=pp, b=0.0, a=1.0) if math.isfinite(pp) else ColorRGBA(
+                r=0.5, g=0.5, b=0.5, a=1.0)  # green: pass, red: yield, grey: the ego's own (not predicted)
             m.text = f"{p['target_id']} vs {p['interacting_id']}: P(pass)={pp:.2f}"
+            if "p_pass_if_ego_yields" in p:  # what the planner asks: P(pass) if the ego yields / continues
+                m.text += (f" (ego yields: {p['p_pass_if_ego_yields']:.2f}, continues: "
+                           f"{p['p_pass_if_ego_continues']:.2f})")
             arr.markers.append(m)
             for j, mode in enumerate(p.get("modes", [])):
                 line = Marker(ns="modes", id=2 * i + j, type=Marker.LINE_STRIP, action=Marker.ADD, lifetime=lifetime)
