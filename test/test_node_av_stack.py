@@ -240,7 +240,8 @@ def _ego_run(tmp_path, scenario, ego_track: str, bad_ego: bool):
         diag = run.probe.fresh_diagnostics(15)
     finally:
         run.close()
-    return run.pairs(), run.typed_pairs(), diag
+    texts = [m.text for arr in run.markers for m in arr.markers if m.ns == "p_pass"]
+    return run.pairs(), run.typed_pairs(), {**diag, "marker_texts": texts}
 
 
 def test_the_ego_on_the_ring_pairs_like_a_track_carries_the_conditionals_and_bad_ego_input_is_counted(
@@ -263,6 +264,7 @@ def test_the_ego_on_the_ring_pairs_like_a_track_carries_the_conditionals_and_bad
                 assert 0.0 <= p[f] <= 1.0 and getattr(m, f) == pytest.approx(p[f], abs=1e-12)
         else:
             assert "p_pass_if_ego_yields" not in p and math.isnan(m.p_pass_if_ego_yields)
+    assert any(" vs ego: " in t and "ego yields:" in t for t in diag.pop("marker_texts"))  # the markers too
     assert int(diag["rejected.ego_non_finite_pose"]) == 1 and int(diag["rejected.ego_stale"]) == 1, diag
     assert not [k for k in diag if k.startswith("rejected.") and not k.startswith("rejected.ego_")], diag
 
@@ -272,7 +274,7 @@ def test_the_ego_on_an_entry_reports_p_iy_and_the_ttcs_not_its_own_decision(tmp_
     offline = scenario["offline"]
     interacting = {k[2] for k in offline}
     ego_track = next(i for i, _ in Counter(k[1] for k in offline).most_common() if i not in interacting)
-    online, typed, _ = _ego_run(tmp_path, scenario, ego_track, bad_ego=False)
+    online, typed, _diag = _ego_run(tmp_path, scenario, ego_track, bad_ego=False)
     want = {(t, "ego" if a == ego_track else a, b): v for (t, a, b), v in offline.items()}
     assert set(online) == set(want)
     mine = [k for k in online if k[1] == "ego"]
