@@ -30,6 +30,7 @@ import re
 import sys
 import time
 from collections import Counter, deque
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -240,20 +241,45 @@ class CptPredictorNode(Node):
 
     # -- input ------------------------------------------------------------------------------
 
-    def _subscribe(self, cls: type, topic: str, object_id: str | None, qos: Any = None, ego: bool = False) -> Any:
-        """A raw subscription whose callback decodes every queued message and hands the states on.
+    def _draining_subscription(self, cls: type, topic: str, qos: Any,
+                               on_raw: Callable[[bytes, int | None], list[AssembledFrame]]) -> Any:
+        """A raw subscription whose one callback takes every message already queued, in order.
 
         Per message, rclpy's executor costs a wait-set rebuild and its deserializer ~70 us; a burst
-        of N objects per frame then costs N of each.  Here one callback takes every message already
-        queued on the subscription (in order); :mod:`cpt_predictor.ros.cdr_fast` reads the fields of
-        a usual message in ~1.5 us, anything else goes through rosbags' deserializer (~13 us).
-        ``object_id`` None: the id is the odometry's ``child_frame_id`` (one topic for all objects).
-        ``ego``: the ego vehicle's odometry (its ``child_frame_id`` is its body frame, not an id).
+        of N objects per frame then costs N of each.  Here one callback drains the queue through
+        ``on_raw(bytes, clock_ms) -> completed frames``, then publishes the frames.
+        """
+        sub = self.create_subscription(cls, topic, lambda raw: None, qos, raw=True)
+
+        def callback(raw: bytes) -> None:
+            clock_ms = self._clock_ms()
+            frames: list[AssembledFrame] = []
+            try:
+                frames += on_raw(raw, clock_ms)
+                with sub.handle:
+                    for _ in range(DRAIN_MAX):
+                        taken = sub.handle.take_message(sub.msg_type, True)
+                        if taken is None:
+                            break
+                        frames += on_raw(taken[0], clock_ms)
+            except Exception as exc:  # noqa: BLE001 - e.g. the subscription was destroyed meanwhile
+                self._reject("internal_error", f"{topic}: {type(exc).__name__}: {exc}")
+            self._publish_frames(frames)
+
+        sub.callback = callback
+        return sub
+
+    def _subscribe(self, cls: type, topic: str, object_id: str | None, qos: Any = None, ego: bool = False) -> Any:
+        """An Odometry or PoseStamped input: each message one observation.
+
+        :mod:`cpt_predictor.ros.cdr_fast` reads the fields of a usual message in ~1.5 us, anything
+        else goes through rosbags' deserializer (~13 us).  ``object_id`` None: the id is the
+        odometry's ``child_frame_id`` (one topic for all objects).  ``ego``: the ego vehicle's
+        odometry (its ``child_frame_id`` is its body frame, not an id).
         """
         odometry = cls is Odometry
         typename = "nav_msgs/msg/Odometry" if odometry else "geometry_msgs/msg/PoseStamped"
         fast, of_msg = (odometry_fields, odometry_fields_of) if odometry else (pose_stamped_fields, pose_fields_of)
-        sub = self.create_subscription(cls, topic, lambda raw: None, qos or self.qos, raw=True)
         prefix = "ego_" if ego else ""
 
         def on_raw(raw: bytes, clock_ms: int | None) -> list[AssembledFrame]:
@@ -276,23 +302,7 @@ class CptPredictorNode(Node):
                 return self.assembler.add_ego(state, clock_ms=clock_ms)
             return self.assembler.add(state, clock_ms=clock_ms)
 
-        def callback(raw: bytes) -> None:
-            clock_ms = self._clock_ms()
-            frames: list[AssembledFrame] = []
-            try:
-                frames += on_raw(raw, clock_ms)
-                with sub.handle:
-                    for _ in range(DRAIN_MAX):
-                        taken = sub.handle.take_message(sub.msg_type, True)
-                        if taken is None:
-                            break
-                        frames += on_raw(taken[0], clock_ms)
-            except Exception as exc:  # noqa: BLE001 - e.g. the subscription was destroyed meanwhile
-                self._reject("internal_error", f"{topic}: {type(exc).__name__}: {exc}")
-            self._publish_frames(frames)
-
-        sub.callback = callback
-        return sub
+        return self._draining_subscription(cls, topic, qos or self.qos, on_raw)
 
     def _subscribe_tracked_objects(self, topic: str, class_names: list[str]) -> Any:
         """Style ``autoware``: one ``TrackedObjects`` message is a whole frame (decoded by :mod:`~.autoware`)."""
@@ -300,7 +310,6 @@ class CptPredictorNode(Node):
 
         classes = {label for label, name in LABEL_NAMES.items() if name in class_names}
         deserialize = custom_types.typestore().deserialize_cdr
-        sub = self.create_subscription(TrackedObjects, topic, lambda raw: None, self.qos, raw=True)
 
         def on_raw(raw: bytes, clock_ms: int | None) -> list[AssembledFrame]:
             try:
@@ -318,23 +327,7 @@ class CptPredictorNode(Node):
                 frames += self.assembler.complete_through(max(st.t_ms for st in res.states))
             return frames
 
-        def callback(raw: bytes) -> None:
-            clock_ms = self._clock_ms()
-            try:
-                frames = on_raw(raw, clock_ms)
-                with sub.handle:
-                    for _ in range(DRAIN_MAX):
-                        taken = sub.handle.take_message(sub.msg_type, True)
-                        if taken is None:
-                            break
-                        frames += on_raw(taken[0], clock_ms)
-            except Exception as exc:  # noqa: BLE001 - e.g. the subscription was destroyed meanwhile
-                self._reject("internal_error", f"{topic}: {type(exc).__name__}: {exc}")
-                frames = []
-            self._publish_frames(frames)
-
-        sub.callback = callback
-        return sub
+        return self._draining_subscription(TrackedObjects, topic, self.qos, on_raw)
 
     def _clock_ms(self) -> int | None:
         """The node's clock (sim time once /clock came, else wall) on the stamps' time base; None if unset."""
