@@ -1,8 +1,9 @@
-"""Benchmark: latency of cpt_predictor_node from pose in to prediction out, for 10, 50 and 200 objects at 10 Hz.
+"""Benchmark: latency of cpt_predictor_node from input in to prediction out, per input style, next to a trivial relay.
 
-    .venv/bin/python bench/bench_node_latency.py [--objects 10 50 200] [--seconds 30] [--per-path 2] [--profile]
+    .venv/bin/python bench/bench_node_latency.py [--objects 10 50 200] [--seconds 30] [--style odometry autoware]
+                                                 [--ego] [--per-path 2] [--profile]
 
-Set-up per object count (a fresh node each time, on a ROS domain of its own, localhost only):
+Set-up per run (a fresh node each time, on a ROS domain of its own, localhost only):
 
 * the map: the synthetic roundabout of ``cpt-predictor simulate`` (4 conflict zones);
 * the objects: up to ``--per-path`` (default :data:`PER_PATH`) per reference path (8 paths: each
@@ -11,25 +12,43 @@ Set-up per object count (a fresh node each time, on a ROS domain of its own, loc
   an object that reaches the end of its path vanishes and a new one (new id) starts at the path's
   beginning.  Objects beyond what the paths hold are background traffic (slow circles in the map's
   corners, on no path): tracked but in no pair, as most objects of a busy scene;
-* this process publishes every object's ``nav_msgs/Odometry`` on ``/tracked_objects/odometry`` at
-  10 Hz wall time (reliable; stamps = the frame's time), one burst per frame;
+* the input, at 10 Hz wall time (reliable; stamps = the frame's time), per ``--style``:
+  ``odometry``: every object's ``nav_msgs/Odometry`` on ``/tracked_objects/odometry``, one burst per
+  frame; ``autoware``: one ``autoware_perception_msgs/TrackedObjects`` per frame on
+  ``/perception/object_recognition/tracking/objects`` (16-byte UUIDs, CAR with probability 1, the
+  node's ``input_style:=autoware``);
+* ``--ego``: each style also runs with the ego vehicle on (``ego_odometry_topic:=/ego/odometry``):
+  the first moving object is the ego, published as ``nav_msgs/Odometry`` (``child_frame_id``
+  ``base_link``) on ``/ego/odometry`` just before the frame's tracker input, and left out of the
+  tracker's stream;
+* a relay process (this script with ``--relay STYLE``): a trivial rclpy node on the same input
+  topics with the node's QoS, which publishes one ``std_msgs/String`` (the stamp) per frame as soon
+  as the frame is complete by the same simple rule (odometry: a later stamp, or every object of the
+  previous frame present, or ``frame_quiet_ms`` without a message; autoware: each message is a
+  frame; with the ego: and the ego's sample at or after the stamp is in);
 * a subscriber process (this script with ``--subscriber``) records the arrival time (monotonic
-  clock) of every input message and of every predictions document.
+  clock) of every input message, of every predictions document and relay message, and the
+  serialized size of each output (the JSON document, ``cpt_predictor_msgs/PairPredictionArray``,
+  ``autoware_perception_msgs/PredictedObjects``) per stamp.
 
-Latency of a frame = arrival of its predictions document - arrival of the frame's last input
-message, both at the subscriber, which receives the input exactly as the node does: the node's
-processing (assembly, predictor, utilities, JSON, markers) plus the output's transport.  Also shown:
-the same from the publisher's send time of the frame's last message (adds the input transport),
-and the node's own numbers from ``/diagnostics`` (cycle time = processing of a frame).
+Latency of a frame = arrival of its predictions document (or relay message) - arrival of the
+frame's last input message, both at the subscriber, which receives the input exactly as the node
+and the relay do.  The relay's latency is what rclpy, the middleware and this machine cost any node
+on this stream (a wake-up, a callback, one publication); the node's p99 minus the relay's p99 is the
+node's own share (assembly, predictor, utilities, the three outputs).  Also shown: the node's
+latency from the publisher's send time of the frame's last message (adds the input transport), the
+node's own cycle time from ``/diagnostics``, and its CPU share.
 
 ``--profile`` runs the node under cProfile and prints its top functions by cumulative time.
-Not part of the test suite (takes about 2 minutes).
+Not part of the test suite (takes about 1 minute per style, ego setting and object count at 30 s).
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import json
+import math
 import os
 import re
 import signal
@@ -53,9 +72,71 @@ SPEED = 8.0
 #: Objects per reference path (default): 2 on each of the 8 paths is busy traffic (pairs per frame like
 #: the busiest frames of DR_USA_Roundabout_FT: mean 6, p99 24, at most 16 vehicles); 6 fills the paths.
 PER_PATH = 2
+STYLES = ("odometry", "autoware")
 ODOMETRY_TOPIC = "/tracked_objects/odometry"
+TRACKED_OBJECTS_TOPIC = "/perception/object_recognition/tracking/objects"
+EGO_TOPIC = "/ego/odometry"
 PREDICTIONS_TOPIC = "/cpt_predictor/predictions"
+TYPED_TOPIC = "/cpt_predictor/pair_predictions"
+PREDICTED_OBJECTS_TOPIC = "/cpt_predictor/predicted_objects"
+RELAY_TOPIC = "/latency_relay/frames"
+#: The node's ``frame_quiet_ms`` default; the relay closes a frame after as long without a message.
+QUIET_MS = 10.0
+#: The node's input QoS: sensor data, this depth (``input_depth``), reliable (``input_reliability``).
+INPUT_DEPTH = 1000
+#: The outputs whose serialized sizes are reported: key, topic, label.
+OUTPUTS = (("json", PREDICTIONS_TOPIC, "JSON document"), ("typed", TYPED_TOPIC, "PairPredictionArray"),
+           ("objects", PREDICTED_OBJECTS_TOPIC, "PredictedObjects"))
+#: Serialized size (bytes) of a PredictedObjects without objects (encapsulation, header with frame "map", 0).
+EMPTY_PREDICTED_OBJECTS = 24
 _STAMP = re.compile(rb'"stamp":([0-9.eE+-]+)')
+
+
+def _stamp_ms(raw: bytes) -> int:
+    """The header stamp (ms) of a CDR message that starts with a std_msgs/Header."""
+    sec, nsec = struct.unpack_from("<iI", raw, 4)  # CDR: 4-byte encapsulation, then header.stamp
+    return sec * 1000 + (nsec + 500_000) // 1_000_000
+
+
+def _cdr_string(raw: bytes, pos: int) -> tuple[str, int]:
+    """The CDR string at ``pos`` (aligned to 4 from the data start), the position after it."""
+    pos = 4 + ((pos - 4 + 3) & ~3)
+    n = struct.unpack_from("<I", raw, pos)[0]
+    return raw[pos + 4:pos + 3 + n].decode(), pos + 4 + n
+
+
+def _input_qos():
+    """The node's input QoS (sensor data, depth ``input_depth``, ``input_reliability:=reliable``)."""
+    from rclpy.qos import ReliabilityPolicy, qos_profile_sensor_data
+
+    qos = copy.copy(qos_profile_sensor_data)
+    qos.depth = INPUT_DEPTH
+    qos.reliability = ReliabilityPolicy.RELIABLE
+    return qos
+
+
+def _input_type(style: str) -> tuple[type, str]:
+    if style == "autoware":
+        from autoware_perception_msgs.msg import TrackedObjects
+
+        return TrackedObjects, TRACKED_OBJECTS_TOPIC
+    from nav_msgs.msg import Odometry
+
+    return Odometry, ODOMETRY_TOPIC
+
+
+def _raw_subscription(node, cls: type, topic: str, qos, on_raw):
+    """A raw subscription whose callback takes every queued message at once (as the node's)."""
+    sub = node.create_subscription(cls, topic, lambda raw: None, qos, raw=True)
+
+    def drain(raw: bytes) -> None:
+        on_raw(raw)
+        with sub.handle:
+            while (taken := sub.handle.take_message(sub.msg_type, True)) is not None:
+                on_raw(taken[0])
+
+    sub.callback = drain
+    return sub
 
 
 # -- the object streams ---------------------------------------------------------------------------
@@ -103,11 +184,88 @@ def object_frames(scene, n_objects: int, frames: int, per_path: int = PER_PATH, 
     return out
 
 
+# -- the relay process ------------------------------------------------------------------------------
+
+def relay_main(style: str, ego: bool) -> int:
+    """Publish one String (the stamp in ms) per input frame once it is complete; until SIGINT."""
+    import rclpy
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+    from std_msgs.msg import String
+
+    stop = []
+    signal.signal(signal.SIGINT, lambda *a: stop.append(1))
+    signal.signal(signal.SIGTERM, lambda *a: stop.append(1))
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    # the frame being assembled: stamp, ids seen, ids of the previous frame, published, last arrival
+    st = {"cur": None, "ids": set(), "prev": set(), "done": True, "last": 0.0, "ego": -math.inf}
+    try:
+        node = rclpy.create_node("latency_relay")
+        pub = node.create_publisher(String, RELAY_TOPIC, 100)
+
+        def emit() -> None:
+            if not st["done"]:
+                st["done"] = True
+                pub.publish(String(data=str(st["cur"])))
+
+        def check() -> None:
+            if st["done"] or (ego and st["ego"] < st["cur"]):
+                return
+            if style == "autoware" or (st["prev"] and st["prev"] <= st["ids"]):
+                emit()
+
+        def on_odometry(raw: bytes) -> None:
+            st["last"] = time.monotonic()
+            t = _stamp_ms(raw)
+            _, pos = _cdr_string(raw, 12)  # header.frame_id, then child_frame_id
+            child, _ = _cdr_string(raw, pos)
+            if st["cur"] is None or t > st["cur"]:
+                emit()  # a later stamp completes the frame
+                st.update(cur=t, prev=st["ids"], ids=set(), done=False)
+            elif t < st["cur"]:
+                return
+            st["ids"].add(child)
+            check()
+
+        def on_tracked_objects(raw: bytes) -> None:
+            st["last"] = time.monotonic()
+            emit()
+            st.update(cur=_stamp_ms(raw), done=False)
+            check()
+
+        def on_ego(raw: bytes) -> None:
+            st["last"] = time.monotonic()
+            st["ego"] = max(st["ego"], _stamp_ms(raw))
+            if st["cur"] is not None:
+                check()
+
+        cls, topic = _input_type(style)
+        _raw_subscription(node, cls, topic, _input_qos(), on_odometry if style == "odometry" else on_tracked_objects)
+        if ego:
+            _raw_subscription(node, Odometry, EGO_TOPIC, _input_qos(), on_ego)
+        ex = SingleThreadedExecutor()
+        ex.add_node(node)
+        while pub.get_subscription_count() < 1 and not stop:
+            ex.spin_once(timeout_sec=0.05)
+        print("ready", flush=True)
+        while not stop:
+            ex.spin_once(timeout_sec=0.002)
+            if not st["done"] and time.monotonic() - st["last"] > QUIET_MS / 1000:
+                emit()  # frame_quiet_ms without a message
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+    return 0
+
+
 # -- the subscriber process -----------------------------------------------------------------------
 
-def subscriber_main(out: str, markers: bool = False) -> int:
-    """Record arrival times of input messages (per stamp: the last) and predictions documents; until SIGINT."""
+def subscriber_main(out: str, style: str, ego: bool, markers: bool = False) -> int:
+    """Record arrival times of input (per stamp: the last), documents, relay messages; output sizes; until SIGINT."""
     import rclpy
+    from autoware_perception_msgs.msg import PredictedObjects
+    from cpt_predictor_msgs.msg import PairPredictionArray
     from nav_msgs.msg import Odometry
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -120,6 +278,8 @@ def subscriber_main(out: str, markers: bool = False) -> int:
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     last_input: dict[int, float] = {}
     docs: dict[int, float] = {}
+    relay: dict[int, float] = {}
+    sizes: dict[str, dict[int, int]] = {key: {} for key, _, _ in OUTPUTS}
     pairs: dict[int, int] = {}
     texts: list[tuple[int, bytes]] = []
     try:
@@ -127,9 +287,7 @@ def subscriber_main(out: str, markers: bool = False) -> int:
         qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 
         def on_input(raw: bytes) -> None:
-            now = time.monotonic()
-            sec, nsec = struct.unpack_from("<iI", raw, 4)  # CDR: 4-byte encapsulation, then header.stamp
-            last_input[sec * 1000 + (nsec + 500_000) // 1_000_000] = now
+            last_input[_stamp_ms(raw)] = time.monotonic()
 
         def on_doc(raw: bytes) -> None:
             now = time.monotonic()
@@ -137,18 +295,25 @@ def subscriber_main(out: str, markers: bool = False) -> int:
             if m:
                 t = round(float(m.group(1)) * 1000)
                 docs[t] = now
+                sizes["json"][t] = len(raw)
                 texts.append((t, raw))
 
-        sub = node.create_subscription(Odometry, ODOMETRY_TOPIC, on_input, qos, raw=True)
+        def on_relay(raw: bytes) -> None:
+            now = time.monotonic()
+            n = struct.unpack_from("<I", raw, 4)[0]
+            relay[int(raw[8:8 + n - 1])] = now
 
-        def drain(raw: bytes) -> None:  # take every queued message at once: arrival times stay prompt
-            on_input(raw)
-            with sub.handle:
-                while (taken := sub.handle.take_message(sub.msg_type, True)) is not None:
-                    on_input(taken[0])
+        def sizer(key: str):
+            return lambda raw: sizes[key].__setitem__(_stamp_ms(raw), len(raw))
 
-        sub.callback = drain
+        cls, topic = _input_type(style)
+        _raw_subscription(node, cls, topic, qos, on_input)
+        if ego:
+            _raw_subscription(node, Odometry, EGO_TOPIC, qos, on_input)
         node.create_subscription(String, PREDICTIONS_TOPIC, on_doc, qos, raw=True)
+        node.create_subscription(String, RELAY_TOPIC, on_relay, qos, raw=True)
+        node.create_subscription(PairPredictionArray, TYPED_TOPIC, sizer("typed"), qos, raw=True)
+        node.create_subscription(PredictedObjects, PREDICTED_OBJECTS_TOPIC, sizer("objects"), qos, raw=True)
         if markers:  # like RViz: the node builds markers only while someone listens
             from visualization_msgs.msg import MarkerArray
 
@@ -164,65 +329,125 @@ def subscriber_main(out: str, markers: bool = False) -> int:
         node.destroy_node()
     finally:
         rclpy.try_shutdown()
-    Path(out).write_text(json.dumps({"input": last_input, "docs": docs, "pairs": pairs}))
+    Path(out).write_text(json.dumps({"input": last_input, "docs": docs, "relay": relay, "pairs": pairs,
+                                     "sizes": sizes}))
     return 0
 
 
 # -- one run ----------------------------------------------------------------------------------------
 
+def input_messages(style: str, frames: list[list[tuple]], t0_ms: int, ego: bool) -> tuple[list, list]:
+    """Per frame: the tracker's messages (odometry: one per object; autoware: one TrackedObjects) and the
+    ego's Odometry (None without ``ego``: the first moving object is the ego, out of the tracker's stream)."""
+    from cpt_predictor.ros.messages import odometry_message
+
+    tracker, egos = [], []
+    for f, rows in enumerate(frames):
+        t_ns = (t0_ms + 100 * f) * 1_000_000
+        if ego and rows:
+            oid, x, y, psi, vx, vy = rows[0]
+            m = odometry_message(oid, t_ns, x, y, psi, vx, vy)
+            m.child_frame_id = "base_link"
+            egos.append(m)
+            rows = rows[1:]
+        else:
+            egos.append(None)
+        if style == "odometry":
+            tracker.append([odometry_message(*row[:1], t_ns, *row[1:]) for row in rows])
+        else:
+            tracker.append([tracked_objects_message(rows, t_ns)])
+    return tracker, egos
+
+
+def tracked_objects_message(rows: list[tuple], t_ns: int):
+    """One frame as ``autoware_perception_msgs/TrackedObjects`` (as test_node_av_stack builds it)."""
+    from autoware_perception_msgs.msg import ObjectClassification, TrackedObject, TrackedObjects
+
+    msg = TrackedObjects()
+    msg.header.frame_id = "map"
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+    car = [ObjectClassification(label=ObjectClassification.CAR, probability=1.0)]
+    for oid, x, y, psi, vx, vy in rows:
+        o = TrackedObject()
+        o.object_id.uuid = list(int(oid).to_bytes(16, "big"))
+        o.classification = car
+        k = o.kinematics
+        k.pose_with_covariance.pose.position.x = x
+        k.pose_with_covariance.pose.position.y = y
+        k.pose_with_covariance.pose.orientation.z = math.sin(psi / 2)
+        k.pose_with_covariance.pose.orientation.w = math.cos(psi / 2)
+        k.twist_with_covariance.twist.linear.x = math.hypot(vx, vy)
+        k.orientation_availability = k.AVAILABLE
+        msg.objects.append(o)
+    return msg
+
+
 def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Path, profile: bool,
-             node_params: list[str], markers: bool, per_path: int) -> dict:
-    """One node, one subscriber, ``seconds`` of ``n_objects`` at 10 Hz; the measured numbers."""
+             node_params: list[str], markers: bool, per_path: int, style: str = "odometry",
+             ego: bool = False) -> dict:
+    """One node, one relay, one subscriber, ``seconds`` of ``n_objects`` at 10 Hz; the measured numbers."""
     import rclpy
     from nav_msgs.msg import Odometry
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
 
     from cpt_predictor.ros.demo_session import follow_diagnostics, free_domain, stop_processes
-    from cpt_predictor.ros.messages import odometry_message
 
     domain = free_domain()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
     os.environ.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     n_frames = int(seconds * HZ)
-    frames = object_frames(scene, n_objects, n_frames, per_path)
     t0_ms = 10_000
-    messages = [[odometry_message(oid, (t0_ms + 100 * f) * 1_000_000, x, y, psi, vx, vy)
-                 for oid, x, y, psi, vx, vy in rows] for f, rows in enumerate(frames)]
-    prof = workdir / f"node_{n_objects}.prof"
+    tracker, egos = input_messages(style, object_frames(scene, n_objects, n_frames, per_path), t0_ms, ego)
+    tag = f"{style}{'_ego' if ego else ''}_{n_objects}"
+    prof = workdir / f"node_{tag}.prof"
     node_cmd = [sys.executable, *(["-m", "cProfile", "-o", str(prof)] if profile else []), "-m",
                 "cpt_predictor.ros.node", "--ros-args", "-p", f"map_file:={map_file}",
-                "-p", "input_reliability:=reliable", "-p", "diagnostics_period_s:=0.5"]
+                "-p", "input_reliability:=reliable", "-p", "diagnostics_period_s:=0.5",
+                "-p", f"input_style:={style}", "-p", f"input_depth:={INPUT_DEPTH}",
+                "-p", f"frame_quiet_ms:={QUIET_MS:g}"]
+    if ego:
+        node_cmd += ["-p", f"ego_odometry_topic:={EGO_TOPIC}", "-p", "ego_reliability:=reliable"]
     for prm in node_params:
         node_cmd += ["-p", prm]
-    sub_out = workdir / f"sub_{n_objects}.json"
-    logs = {name: open(workdir / f"{name}_{n_objects}.log", "w") for name in ("node", "sub")}
+    sub_out = workdir / f"sub_{tag}.json"
+    logs = {name: open(workdir / f"{name}_{tag}.log", "w") for name in ("node", "sub", "relay")}
+    role = ["--role-style", style, *(["--role-ego"] if ego else [])]
     node = subprocess.Popen(node_cmd, stdout=logs["node"], stderr=subprocess.STDOUT, env=env)
-    sub_cmd = [sys.executable, __file__, "--subscriber", str(sub_out), *(["--markers"] if markers else [])]
+    sub_cmd = [sys.executable, __file__, "--subscriber", str(sub_out), *role, *(["--markers"] if markers else [])]
     sub = subprocess.Popen(sub_cmd, stdout=subprocess.PIPE, stderr=logs["sub"], env=env, text=True)
+    relay = subprocess.Popen([sys.executable, __file__, "--relay", *role], stdout=subprocess.PIPE,
+                             stderr=logs["relay"], env=env, text=True)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
     sent: dict[int, float] = {}
     try:
         assert sub.stdout.readline().strip() == "ready"
+        assert relay.stdout.readline().strip() == "ready"
         me = rclpy.create_node("latency_publisher", context=ctx)
-        reliable = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
-        pub = me.create_publisher(Odometry, ODOMETRY_TOPIC, reliable)
+        cls, topic = _input_type(style)
+        pub = me.create_publisher(cls, topic, _input_qos())
+        pubs = [pub]
+        if ego:
+            ego_pub = me.create_publisher(Odometry, EGO_TOPIC, _input_qos())
+            pubs.append(ego_pub)
 
         diag = follow_diagnostics(me)
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(me)
         deadline = time.monotonic() + 60
-        while not (pub.get_subscription_count() >= 2 and int(diag.get("predictions_subscribers", 0)) >= 1):
+        while not (all(p.get_subscription_count() >= 3 for p in pubs)
+                   and int(diag.get("predictions_subscribers", 0)) >= 1):
             if time.monotonic() > deadline or node.poll() is not None:
-                raise RuntimeError(f"node not ready; see {workdir}/node_{n_objects}.log")
+                raise RuntimeError(f"node not ready; see {workdir}/node_{tag}.log")
             ex.spin_once(timeout_sec=0.05)
         time.sleep(0.5)
         cpu0, wall0 = _cpu_seconds(node.pid), time.monotonic()
         start = time.monotonic() + 0.1
-        for f, msgs in enumerate(messages):
+        for f, (msgs, ego_msg) in enumerate(zip(tracker, egos, strict=True)):
             while (left := start + f / HZ - time.monotonic()) > 0:
                 ex.spin_once(timeout_sec=min(left, 0.01))
+            if ego_msg is not None:
+                ego_pub.publish(ego_msg)
             for m in msgs:
                 pub.publish(m)
             sent[t0_ms + 100 * f] = time.monotonic()
@@ -234,31 +459,47 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
         me.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
-        stop_processes([sub, node], grace_s=30.0)
+        stop_processes([sub, relay, node], grace_s=30.0)
         for f in logs.values():
             f.close()
     rec = json.loads(sub_out.read_text())
-    inputs = {int(k): v for k, v in rec["input"].items()}
-    docs = {int(k): v for k, v in rec["docs"].items()}
-    pairs = {int(k): v for k, v in rec["pairs"].items()}
-    stamps = sorted(set(docs) & set(inputs))[10:]  # skip the first second (windows filling)
+    inputs, docs, relayed, pairs = ({int(k): v for k, v in rec[key].items()}
+                                    for key in ("input", "docs", "relay", "pairs"))
+    stamps = sorted(set(docs) & set(inputs) & set(relayed))[10:]  # skip the first second (windows filling)
     lat = np.array([docs[t] - inputs[t] for t in stamps]) * 1000
+    relay_lat = np.array([relayed[t] - inputs[t] for t in stamps]) * 1000
     e2e = np.array([docs[t] - sent[t] for t in stamps if t in sent]) * 1000
+    n_pairs = np.array([pairs.get(t, 0) for t in stamps], float)
+    sizes = {}
+    for key, _, _ in OUTPUTS:
+        got = {int(k): v for k, v in rec["sizes"][key].items()}
+        b = np.array([got[t] for t in stamps if t in got], float)
+        p = np.array([pairs.get(t, 0) for t in stamps if t in got], float)
+        sizes[key] = {"frames": int(b.size), "per_frame": float(b.mean()) if b.size else math.nan,
+                      "max": float(b.max()) if b.size else math.nan,
+                      "per_pair": float(b.sum() / p.sum()) if p.sum() else math.nan,
+                      # bytes = fixed + marginal * pairs, least squares: what one more pair costs
+                      "marginal": float(np.polyfit(p, b, 1)[0]) if b.size > 2 and np.ptp(p) > 0 else math.nan}
     result = {
+        "style": style,
+        "ego": ego,
         "objects": n_objects,
         "frames": len(stamps),
         "missing_docs": len(set(sent) - set(docs)),
-        "pairs_mean": float(np.mean([pairs.get(t, 0) for t in stamps])) if stamps else 0.0,
-        "pairs_max": max((pairs.get(t, 0) for t in stamps), default=0),
+        "missing_relay": len(set(sent) - set(relayed)),
+        "pairs_mean": float(n_pairs.mean()) if stamps else 0.0,
+        "pairs_max": int(n_pairs.max()) if stamps else 0,
         "lat": lat,
+        "relay": relay_lat,
         "e2e": e2e,
+        "sizes": sizes,
         "diag": final_diag,
         "cpu_share": cpu_share,
     }
     if profile and prof.exists():
         import pstats
 
-        print(f"\n--- node profile, {n_objects} objects (cumulative time) ---")
+        print(f"\n--- node profile, {tag} (cumulative time) ---")
         pstats.Stats(str(prof)).sort_stats("cumulative").print_stats(25)
     return result
 
@@ -275,10 +516,17 @@ def _pct(a: np.ndarray) -> str:
     return f"{np.percentile(a, 50):8.1f} {np.percentile(a, 99):8.1f} {a.max():8.1f}"
 
 
+def _p(a: np.ndarray, q: float) -> float:
+    return float(np.percentile(a, q)) if a.size else math.nan
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--objects", type=int, nargs="+", default=[10, 50, 200])
-    ap.add_argument("--seconds", type=float, default=30.0, help="seconds of 10 Hz input per object count")
+    ap.add_argument("--seconds", type=float, default=30.0, help="seconds of 10 Hz input per run")
+    ap.add_argument("--style", nargs="+", choices=STYLES, default=list(STYLES),
+                    help="input styles, one run each (default: both, one after the other)")
+    ap.add_argument("--ego", action="store_true", help=f"also run each style with the ego vehicle on {EGO_TOPIC}")
     ap.add_argument("--profile", action="store_true", help="run the node under cProfile, print its top functions")
     ap.add_argument("--out", help="keep logs and profiles here (default: a temporary directory)")
     ap.add_argument("--node-param", action="append", default=[], metavar="NAME:=VALUE",
@@ -286,9 +534,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--per-path", type=int, default=PER_PATH, help=f"objects per reference path (default {PER_PATH})")
     ap.add_argument("--markers", action="store_true", help="also subscribe to ~/markers (as RViz would)")
     ap.add_argument("--subscriber", metavar="OUT.json", help=argparse.SUPPRESS)
+    ap.add_argument("--relay", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--role-style", choices=STYLES, default="odometry", help=argparse.SUPPRESS)
+    ap.add_argument("--role-ego", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.subscriber:
-        return subscriber_main(args.subscriber, args.markers)
+        return subscriber_main(args.subscriber, args.role_style, args.role_ego, args.markers)
+    if args.relay:
+        return relay_main(args.role_style, args.role_ego)
 
     from cpt_predictor.scene.scene import Scene
     from cpt_predictor.simulate.map_builder import write_map
@@ -305,19 +558,46 @@ def main(argv: list[str] | None = None) -> int:
     print(f"node parameters: {' '.join(args.node_param) or 'defaults'}; markers "
           f"{'subscribed (built and sent)' if args.markers else 'not subscribed (not built)'}")
     print(f"objects: up to {args.per_path} per reference path ({args.per_path * 2 * len(scene.zones)} in all), "
-          f"the rest background traffic on no path")
+          f"the rest background traffic on no path; with the ego, the first of them is the ego")
     results = [run_once(map_file, scene, n, args.seconds, workdir, args.profile, args.node_param, args.markers,
-                        args.per_path) for n in args.objects]
-    print("\nlatency (ms): predictions document arrival - arrival of the frame's last input message (subscriber)")
-    print("objects  frames  pairs/frame (mean, max)   p50      p99      max  | from publish: p50 p99 max"
-          " | node cycle p50 p99 | tracked | node CPU")
+                        args.per_path, style, ego)
+               for style in args.style for ego in ((False, True) if args.ego else (False,)) for n in args.objects]
+    print("\nlatency (ms): arrival of the predictions document (node) or of the relay's message - arrival of the "
+          "frame's last input message (subscriber); node share = node p99 - relay p99")
+    print("style    ego objects frames pairs/frame |     node p50   p99   max |    relay p50   p99   max | node share "
+          "| node from publish p99 | node cycle p50 p99 | tracked | node CPU")
     for r in results:
-        d = r["diag"]
-        print(f"{r['objects']:7d} {r['frames']:7d}   {r['pairs_mean']:8.1f} {r['pairs_max']:5d}        {_pct(r['lat'])}"
-              f"  | {_pct(r['e2e'])} | {float(d.get('cycle_time_p50_ms', 'nan')):6.1f} "
-              f"{float(d.get('cycle_time_p99_ms', 'nan')):6.1f} | {d.get('tracked_objects', '?'):>7} | "
-              f"{100 * r['cpu_share']:4.0f} % of a core"
-              + (f"  ({r['missing_docs']} frames without a document)" if r["missing_docs"] else ""))
+        d, a, b = r["diag"], r["lat"], r["relay"]
+        missing = [f"{r[k]} frames without {what}" for k, what in (("missing_docs", "a document"),
+                                                                    ("missing_relay", "a relay message")) if r[k]]
+        print(f"{r['style']:8s} {'on ' if r['ego'] else 'off'} {r['objects']:7d} {r['frames']:6d} "
+              f"{r['pairs_mean']:6.1f} ({r['pairs_max']:3d}) | {_p(a, 50):12.1f} {_p(a, 99):5.1f} "
+              f"{(a.max() if a.size else math.nan):5.1f} | {_p(b, 50):12.1f} {_p(b, 99):5.1f} "
+              f"{(b.max() if b.size else math.nan):5.1f} | {_p(a, 99) - _p(b, 99):10.1f} | {_p(r['e2e'], 99):21.1f} | "
+              f"{float(d.get('cycle_time_p50_ms', 'nan')):10.1f} {float(d.get('cycle_time_p99_ms', 'nan')):5.1f} | "
+              f"{d.get('tracked_objects', '?'):>7} | {100 * r['cpu_share']:4.0f} % of a core"
+              + (f"  ({'; '.join(missing)})" if missing else ""))
+    print("\noutput size (bytes, serialized CDR, per frame mean / per pair = total / total pairs / per extra pair = "
+          "least-squares slope over the frames)")
+    print("style    ego objects | " + " | ".join(f"{label:>26s}" for _, _, label in OUTPUTS))
+    for r in results:
+        cells = [f"{s['per_frame']:8.0f} {s['per_pair']:8.0f} {s['marginal']:8.0f}"
+                 for s in (r["sizes"][key] for key, _, _ in OUTPUTS)]
+        print(f"{r['style']:8s} {'on ' if r['ego'] else 'off'} {r['objects']:7d} | "
+              + " | ".join(f"{c:>26s}" for c in cells))
+    empty = [f"{r['style']}{' +ego' if r['ego'] else ''} {r['objects']}" for r in results
+             if r["sizes"]["objects"]["max"] <= EMPTY_PREDICTED_OBJECTS]
+    if empty:
+        print(f"PredictedObjects carried no objects ({', '.join(empty)}): the node sends a target only with its "
+              "two modes (publish_modes, the model's s_pass/s_yield)")
+    notes = []
+    for r in results:
+        counts = [f"{k} {v}" for k, v in sorted(r["diag"].items())
+                  if k.startswith(("rejected.", "skipped.")) and str(v) not in ("0", "")]
+        if counts:
+            notes.append(f"{r['style']}{' +ego' if r['ego'] else ''} {r['objects']}: {', '.join(counts)}")
+    if notes:
+        print("\nrejected / skipped input (node diagnostics): " + "; ".join(notes))
     print(f"\nmachine at the end: {machine_line()}")
     return 0
 
