@@ -520,6 +520,10 @@ def _p(a: np.ndarray, q: float) -> float:
     return float(np.percentile(a, q)) if a.size else math.nan
 
 
+def _bytes(x: float) -> str:
+    return f"{round(x):8d}" if math.isfinite(x) else "       -"  # an int: no "-0"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--objects", type=int, nargs="+", default=[10, 50, 200])
@@ -581,7 +585,7 @@ def main(argv: list[str] | None = None) -> int:
           "least-squares slope over the frames)")
     print("style    ego objects | " + " | ".join(f"{label:>26s}" for _, _, label in OUTPUTS))
     for r in results:
-        cells = [f"{s['per_frame']:8.0f} {s['per_pair']:8.0f} {s['marginal']:8.0f}"
+        cells = [f"{_bytes(s['per_frame'])} {_bytes(s['per_pair'])} {_bytes(s['marginal'])}"
                  for s in (r["sizes"][key] for key, _, _ in OUTPUTS)]
         print(f"{r['style']:8s} {'on ' if r['ego'] else 'off'} {r['objects']:7d} | "
               + " | ".join(f"{c:>26s}" for c in cells))

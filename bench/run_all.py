@@ -1,6 +1,6 @@
 """Run every benchmark and write ``bench/results.md`` (summarised in docs/performance.md).
 
-    .venv/bin/python bench/run_all.py                 # all, full length (about 30 minutes on 2 cores)
+    .venv/bin/python bench/run_all.py                 # all, full length (about 35 minutes on 2 cores)
     .venv/bin/python bench/run_all.py --quick         # short versions (a few minutes), results to /tmp
     .venv/bin/python bench/run_all.py --only predict training
     .venv/bin/python bench/run_all.py --report-only   # rewrite results.md from the stored figures
@@ -8,8 +8,9 @@
 Benchmarks (each a script of its own in ``bench/``, run as a subprocess; its output is shown and
 its figures stored as ``<results>/<name>.json``, or ``.txt`` for those that print a table):
 ``predict`` (offline rate), ``training`` (FT 000-029 and the 1 -> 2 worker speed-up),
-``node_memory`` (RSS over a 10-minute replay with 100 objects), ``node_latency`` (pose in ->
-prediction out through ROS, and the node's CPU share), ``frame_compute`` (the node's computation
+``node_memory`` (RSS over a 10-minute replay with 100 objects), ``node_latency`` (input in ->
+prediction out through ROS per input style, with and without the ego, next to a trivial relay; the
+node's CPU share; bytes per pair of each output), ``frame_compute`` (the node's computation
 per frame without ROS, and the machine's wake-up jitter).  Not part of the test suite.  The machine is shared
 with other work: every report carries its load average.
 """
@@ -32,8 +33,9 @@ BENCHMARKS: dict[str, tuple[str, list[str], list[str]]] = {
     "predict": ("bench_predict.py", [], ["--synthetic-seconds", "120"]),
     "training": ("bench_training.py", [], ["--skip-full", "--speedup-files", "5"]),
     "node_memory": ("bench_node_memory.py", ["--minutes", "10"], ["--minutes", "1"]),
-    "node_latency": ("bench_node_latency.py", ["--objects", "10", "50", "200", "500"],
-                     ["--seconds", "10", "--objects", "10", "50"]),
+    "node_latency": ("bench_node_latency.py", ["--objects", "10", "50", "200", "--style", "odometry", "autoware",
+                                               "--ego"],
+                     ["--seconds", "10", "--objects", "50", "--style", "odometry", "autoware", "--ego"]),
     "frame_compute": ("bench_frame_compute.py", ["--objects", "10", "50", "200", "500"],
                       ["--frames", "100", "--objects", "50"]),
 }
