@@ -43,9 +43,14 @@ else
   }
   pip_install -r "$root/requirements.txt"
   pip_install --no-deps -e "$root"
-  # compile the utility solver's kernel once (numba caches it under cpt_predictor/utility/__pycache__)
-  "$venv/bin/python" -c "from cpt_predictor.utility.solver import warm_up; warm_up()" >>"$log" 2>&1 \
-    || fail "compiling the solver kernel"
+  # compile the utility solver's kernels once (numba caches them under cpt_predictor/utility/__pycache__):
+  # both specialisations, the paper model's and the interactive model's (per-step bounds)
+  "$venv/bin/python" -c "from cpt_predictor.utility.solver import warm_up; warm_up()
+from cpt_predictor.model.model_file import default_model_path, load_model, paper_model_path
+from cpt_predictor.pair.pair_model import warm_up_prediction
+for path in (default_model_path(), paper_model_path()):
+    warm_up_prediction(load_model(path))" >>"$log" 2>&1 \
+    || fail "compiling the solver kernels"
   echo "$want" > "$stamp"
   did=1
 fi

@@ -122,3 +122,13 @@ def test_csv_floats_are_exact_with_six_decimals(x):
     s = format_float(x)
     assert float(s) == x
     assert len(s.split(".")[-1]) >= 6
+
+
+@pytest.mark.parametrize("kind", ["interactive", "paper"])
+def test_the_warm_up_predicts_one_pair_with_its_modes(kind):
+    from cpt_predictor.model.model_file import default_model_path, load_model, paper_model_path
+    from cpt_predictor.pair.pair_model import warm_up_prediction
+
+    model = load_model(default_model_path() if kind == "interactive" else paper_model_path())
+    pred = warm_up_prediction(model)
+    assert 0.0 <= float(pred.p_pass[0]) <= 1.0 and pred.s_pass.shape == (1, model.utility.horizon)

@@ -406,3 +406,18 @@ def explain(row: dict[str, float], target_id: object = "target", interacting_id:
         f"probability weighting the prospect values are V(pass) = {row['v_pass']:.2f} and "
         f"V(yield) = {row['v_yield']:.2f}."
     )
+
+
+def warm_up_prediction(model: ModelFile, window: int = 10) -> PairPrediction:
+    """Predict one synthetic pair with ``model``: every compiled kernel of its kind is loaded now.
+
+    The node calls it at start and for every model file it takes at run time, so that no frame pays
+    for a kernel's first use (seconds uncached; the interactive model's per-step bounds are a second
+    specialisation of the solver that :func:`~cpt_predictor.utility.solver.warm_up` does not load).
+    """
+    dt = float(model.utility.dt)
+    k = np.arange(window, dtype=float)
+    windows = PairWindows(s_T=(-30.0 + 5.0 * dt * k)[None, :], v_T=np.full((1, window), 5.0),
+                          s_I=(-40.0 + 8.0 * dt * k)[None, :], v_I=np.full((1, window), 8.0),
+                          stop_line_s=np.array([-3.0]))
+    return predict_windows(windows, model)

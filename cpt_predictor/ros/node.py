@@ -25,6 +25,7 @@ post-set callback applies, so a request that fails changes nothing.
 from __future__ import annotations
 
 import copy
+import gc
 import math
 import re
 import sys
@@ -71,14 +72,13 @@ from cpt_predictor.online.frame_assembler import AssembledFrame, AssemblerConfig
 from cpt_predictor.online.modes import pair_modes
 from cpt_predictor.online.predictor import PredictorConfig
 from cpt_predictor.online.scene_predictor import predictor_for_zones
-from cpt_predictor.pair.pair_model import predict_windows
+from cpt_predictor.pair.pair_model import predict_windows, warm_up_prediction
 from cpt_predictor.ros import custom_types
 from cpt_predictor.ros.autoware_output import AutowarePredictedObjects
 from cpt_predictor.ros.cdr_fast import odometry_fields, pose_stamped_fields
 from cpt_predictor.ros.parameters import PARAMETERS, ParameterSpec, choice_problem
 from cpt_predictor.ros.typed_predictions import TypedPredictions
 from cpt_predictor.scene.scene import Scene
-from cpt_predictor.utility.solver import warm_up
 
 NODE_NAME = "cpt_predictor"
 #: Seconds between two warnings of the same kind.
@@ -136,7 +136,7 @@ class CptPredictorNode(Node):
                       else Scene.from_map(map_file))
         self.model_path = prm["model_file"] or str(default_model_path())
         self.model: ModelFile = load_model(resolve_existing(self.model_path))
-        warm_up(self.model.utility)  # load the compiled solver now, not at the first pair (~0.3 s; 8 s uncached)
+        warm_up_prediction(self.model)  # every compiled kernel now, not at the first pair (~0.3 s; s uncached)
         self.config = PredictorConfig(
             window=int(round(prm["history_s"] / prm["dt_s"])),
             dt_ms=int(round(prm["dt_s"] * 1000)),
@@ -216,6 +216,9 @@ class CptPredictorNode(Node):
         self._flush_timer.cancel()
         self._flush_armed = False
         self.create_timer(float(prm["diagnostics_period_s"]), self._publish_diagnostics, clock=self._steady)
+        # Everything built so far (map, scene, model, compiled kernels) lives as long as the node: out of
+        # the collector's sight, a full collection no longer walks it (60-90 ms pauses at 200 objects).
+        gc.freeze()
         self.get_logger().info(
             f"{len(self.scene.zones)} conflict zones from {self.scene.source}; model {self.model_path} "
             f"({self.model.kind}, alpha={self.model.cpt.alpha:.4g}, gamma={self.model.cpt.gamma:.4g}); "
@@ -566,6 +569,7 @@ class CptPredictorNode(Node):
                 model, why = self._load_checked(prm.value)
                 if model is None:
                     return SetParametersResult(successful=False, reason=why)
+                warm_up_prediction(model)  # its kernels before it serves a frame
                 self._checked_models[prm.value] = model
         return SetParametersResult(successful=True)
 
