@@ -100,5 +100,5 @@ class AutowarePredictedObjects:
     def publish(self, stamp_ms: int, rows: list[dict[str, Any]], states: Mapping[str, ObjectState],
                 frame_id: str) -> None:
         """Publish one frame's PredictedObjects (nothing without the package)."""
-        if self.publisher is not None:
+        if self.publisher is not None and self.publisher.get_subscription_count() > 0:  # built for a listener only
             self.publisher.publish(self.message(stamp_ms, rows, states, frame_id))

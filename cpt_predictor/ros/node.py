@@ -69,7 +69,7 @@ from cpt_predictor.formats.track_messages import (
 )
 from cpt_predictor.model.model_file import ModelFile, ModelFileError, default_model_path, load_model
 from cpt_predictor.online.frame_assembler import AssembledFrame, AssemblerConfig, FrameAssembler
-from cpt_predictor.online.modes import pair_modes
+from cpt_predictor.online.modes import frame_modes
 from cpt_predictor.online.predictor import PredictorConfig
 from cpt_predictor.online.scene_predictor import predictor_for_zones
 from cpt_predictor.pair.pair_model import predict_windows, warm_up_prediction
@@ -431,12 +431,12 @@ class CptPredictorNode(Node):
         pred = predict_windows(res.windows, self.model)
         rows = prediction_rows(res.keys, pred, self.ego_id)
         s_pass, s_yield = getattr(pred, "s_pass", None), getattr(pred, "s_yield", None)
-        if self.publish_modes and s_pass is not None and s_yield is not None:
-            dt = float(self.model.utility.dt)
-            for i, row in enumerate(rows):
-                path = self._merging_paths.get(row["zone_id"])
-                if path is not None:
-                    row["modes"] = pair_modes(path, s_pass[i], s_yield[i], row["p_pass"], dt)
+        if self.publish_modes and s_pass is not None and s_yield is not None and rows:
+            modes = frame_modes(self._merging_paths, [r["zone_id"] for r in rows], s_pass, s_yield,
+                                pred.p_pass, pred.p_yield, float(self.model.utility.dt))
+            for row, m in zip(rows, modes, strict=True):
+                if m:
+                    row["modes"] = m
         return [self._ego_view(row) for row in rows] if self.ego_id else rows
 
     def _ego_view(self, row: dict[str, Any]) -> dict[str, Any]:

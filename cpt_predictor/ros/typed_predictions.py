@@ -57,5 +57,5 @@ class TypedPredictions:
 
     def publish(self, stamp_ms: int, rows: list[dict[str, Any]], frame_id: str) -> None:
         """Publish a frame's rows (nothing without the interface package)."""
-        if self.publisher is not None:
+        if self.publisher is not None and self.publisher.get_subscription_count() > 0:  # built for a listener only
             self.publisher.publish(self.message(stamp_ms, rows, frame_id))
