@@ -352,7 +352,9 @@ class FrameAssembler:
 
     def _on_line(self, obj: _Object, state: ObjectState, now_ns: int, out: list[AssembledFrame]) -> None:
         """Place an observation on the time line: into its pending frame, or late into its history."""
-        if obj.runs:
+        if obj.runs and obj.last_ms and abs(state.t_ms - obj.last_ms) <= self.config.time_jump_ms:
+            # it continues its own track on the line: its runs off the line were noise.  (An object
+            # never on the line keeps them: one stray stamp on a ghost's line must not undo a real run.)
             self._drop_runs(obj)
         obj.on_line_ns = now_ns
         t, oid = state.t_ms, state.object_id
@@ -393,7 +395,8 @@ class FrameAssembler:
         elif len(run.states) >= cfg.max_held:
             run.states.popleft()
             run.order.popleft()
-            self.rejected[run.reason] += 1
+            self._reject(run.reason, f"object {obj.object_id}: more than {cfg.max_held} observations off the "
+                         "time line; the oldest dropped")
         obj.held_high_ms = max(obj.held_high_ms, state.t_ms)
         self._arrivals += 1
         run.states.append(state)

@@ -30,17 +30,18 @@ def object_uuid(object_id: str) -> bytes:
 
 
 def _first_arrival(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
-    """Per target id: its row whose interacting vehicle arrives first (and has modes)."""
+    """Per target id: its row (with modes) whose interacting vehicle arrives first (smallest finite TTC)."""
+
+    def ttc(row: dict[str, Any]) -> float:
+        t = row.get("ttc_interacting")
+        return t if isinstance(t, float) and math.isfinite(t) else math.inf
+
     best: dict[str, dict[str, Any]] = {}
     for row in rows:
-        if not row.get("modes"):
-            continue
-        ttc = row.get("ttc_interacting")
-        ttc = ttc if isinstance(ttc, float) and math.isfinite(ttc) else math.inf
         tid = str(row["target_id"])
-        if tid not in best or ttc < best[tid][0]:
-            best[tid] = (ttc, row)  # type: ignore[assignment]
-    return {tid: row for tid, (_, row) in best.items()}  # type: ignore[misc]
+        if row.get("modes") and (tid not in best or ttc(row) < ttc(best[tid])):
+            best[tid] = row
+    return best
 
 
 class AutowarePredictedObjects:

@@ -430,9 +430,8 @@ class CptPredictorNode(Node):
             return []
         pred = predict_windows(res.windows, self.model)
         rows = prediction_rows(res.keys, pred, self.ego_id)
-        s_pass, s_yield = getattr(pred, "s_pass", None), getattr(pred, "s_yield", None)
-        if self.publish_modes and s_pass is not None and s_yield is not None and rows:
-            modes = frame_modes(self._merging_paths, [r["zone_id"] for r in rows], s_pass, s_yield,
+        if self.publish_modes and rows:  # frame_modes gives none for modes of no steps (shape (P, 0))
+            modes = frame_modes(self._merging_paths, [r["zone_id"] for r in rows], pred.s_pass, pred.s_yield,
                                 pred.p_pass, pred.p_yield, float(self.model.utility.dt))
             for row, m in zip(rows, modes, strict=True):
                 if m:
