@@ -32,6 +32,7 @@ from cpt_predictor.data.cases import (
     PathTrack,
     extract_cases,
     zone_path_tracks,
+    zones_path_tracks,
 )
 from cpt_predictor.data.frames import WINDOW, FrameSet, frames_from_cases
 from cpt_predictor.data.segments import HORIZON, Segment, decision_free_segments, stack_segments
@@ -76,7 +77,7 @@ def extract_file(
     t0 = time.perf_counter()
     tracks = read_tracks(track_path)
     t1 = time.perf_counter()
-    by_zone = {str(z.id): zone_path_tracks(z, tracks, params) for z in scene.zones}
+    by_zone = zones_path_tracks(scene.zones, tracks, params)
     t2 = time.perf_counter()
     counts: Counter = Counter()
     cases = extract_cases(scene, tracks, name, params, counts=counts, path_tracks_by_zone=by_zone)
@@ -150,4 +151,5 @@ __all__ = [
     "stack_segments",
     "write_tracks",
     "zone_path_tracks",
+    "zones_path_tracks",
 ]

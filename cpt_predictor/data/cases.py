@@ -55,7 +55,7 @@ from __future__ import annotations
 import math
 from collections import Counter
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -446,6 +446,33 @@ def zone_path_tracks(
         path_tracks(zone.merging, tracks, params.assignment("merging")),
         path_tracks(zone.circulating, tracks, params.assignment("circulating")),
     )
+
+
+def zones_path_tracks(
+    zones: Sequence[Any], tracks: TrackTable, params: CaseParams | None = None
+) -> dict[str, tuple[list[PathTrack], list[PathTrack]]]:
+    """:func:`zone_path_tracks` of every zone, by zone id.
+
+    Paths with the same polyline, lane width and tolerances (a junction's zones share their routes'
+    polylines, :mod:`cpt_predictor.scene.junction_zones`) are assigned once; the others get the
+    same tracks with s shifted to their own conflict point.
+    """
+    params = params or CaseParams()
+    done: dict[tuple, tuple[float, list[PathTrack]]] = {}
+    out: dict[str, tuple[list[PathTrack], list[PathTrack]]] = {}
+    for zone in zones:
+        pair = []
+        for role in ("merging", "circulating"):
+            path = zone.merging if role == "merging" else zone.circulating
+            assignment = params.assignment(role)
+            key = (path.xy.shape, path.xy.tobytes(), path.half_width, assignment)
+            if key not in done:
+                done[key] = (path.s_origin, path_tracks(path, tracks, assignment))
+            origin, pts = done[key]
+            offset = path.s_origin - origin
+            pair.append(pts if offset == 0 else [replace(pt, s=pt.s - offset) for pt in pts])
+        out[str(zone.id)] = (pair[0], pair[1])
+    return out
 
 
 def extract_cases(

@@ -100,12 +100,19 @@ class PathTracker(Protocol):
 
 @dataclass(frozen=True)
 class ZonePaths:
-    """What the predictor needs of a conflict zone."""
+    """What the predictor needs of a conflict zone.
+
+    ``merging_key`` / ``circulating_key`` name the trackers of its two paths; zones whose paths share
+    a polyline share its tracker, and the zone's s is the tracker's s minus ``*_offset`` (the
+    difference of the two paths' conflict points along the polyline).
+    """
 
     zone_id: str
     merging_key: str
     circulating_key: str
     stop_line_s: float
+    merging_offset: float = 0.0
+    circulating_offset: float = 0.0
 
 
 @dataclass
@@ -368,46 +375,51 @@ class Predictor:
         return self.pairs_at(t_ms, counts)
 
     def pairs_at(self, t_ms: int, counts: Counter[str] | None = None) -> FrameResult:
-        """The active pairs and their windows at ``t_ms`` from the current histories."""
+        """The active pairs and their windows at ``t_ms`` from the current histories.
+
+        One pair per (target, interacting vehicle): where the two meet at several zones (the routes
+        of a junction, or zones sharing a merging path) the zone whose conflict point the target is
+        nearest to is kept (then the interacting vehicle's, then the zone order).
+        """
         cfg = self.config
-        keys: list[PairKey] = []
-        cols: dict[str, list[Sequence[float]]] = {"s_T": [], "v_T": [], "s_I": [], "v_I": []}
-        stops: list[float] = []
         cache: dict[tuple[str, str], tuple[Sequence[float], Sequence[float]] | None] = {}
 
-        def candidates(key: str, max_dist: float) -> list[tuple[str, tuple[Sequence[float], Sequence[float]]]]:
+        def candidates(key: str, offset: float, max_dist: float
+                       ) -> list[tuple[str, tuple[Sequence[float], Sequence[float]]]]:
             found = []
             members = self._on_path.get(key)
             if not members:
                 return found
             for oid in sorted(members):
                 tr = members[oid]
-                if not (-max_dist <= tr.s[key][-1] < 0.0):
+                if not (-max_dist <= tr.s[key][-1] - offset < 0.0):
                     continue  # cheap test on the latest sample first
                 if (oid, key) not in cache:
                     cache[(oid, key)] = self._window(tr, key, t_ms)
                 w = cache[(oid, key)]
-                if w is not None and -max_dist <= w[0][-1] < 0.0:
-                    found.append((oid, w))
+                if w is not None and -max_dist <= w[0][-1] - offset < 0.0:
+                    found.append((oid, w if offset == 0.0 else ([v - offset for v in w[0]], w[1])))
             return found
 
+        best: dict[tuple[str, str], tuple[tuple[float, float], str, Sequence[float], Sequence[float],
+                                          Sequence[float], Sequence[float], float]] = {}
         for zone in self.zones:
-            targets = candidates(zone.merging_key, cfg.max_target_dist_m)
+            targets = candidates(zone.merging_key, zone.merging_offset, cfg.max_target_dist_m)
             if not targets:
                 continue
-            others = candidates(zone.circulating_key, cfg.max_interacting_dist_m)
-            t_int = int(t_ms)
-            s_T, v_T, s_I, v_I = cols["s_T"], cols["v_T"], cols["s_I"], cols["v_I"]
+            others = candidates(zone.circulating_key, zone.circulating_offset, cfg.max_interacting_dist_m)
             for tid, (sT, vT) in targets:
                 for iid, (sI, vI) in others:
                     if iid == tid:
                         continue
-                    keys.append(PairKey(zone.zone_id, tid, iid, t_int))
-                    s_T.append(sT)
-                    v_T.append(vT)
-                    s_I.append(sI)
-                    v_I.append(vI)
-                    stops.append(zone.stop_line_s)
+                    rank = (-sT[-1], -sI[-1])
+                    held = best.get((tid, iid))
+                    if held is None or rank < held[0]:
+                        best[(tid, iid)] = (rank, zone.zone_id, sT, vT, sI, vI, zone.stop_line_s)
+        t_int = int(t_ms)
+        keys = [PairKey(v[1], tid, iid, t_int) for (tid, iid), v in best.items()]
+        cols = {name: [v[k] for v in best.values()] for k, name in enumerate(("s_T", "v_T", "s_I", "v_I"), start=2)}
+        stops = [v[6] for v in best.values()]
         windows = None
         if keys:
             windows = PairWindows(**{k: np.array(v, dtype=float) for k, v in cols.items()},

@@ -13,13 +13,14 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from cpt_predictor.data.cases import CaseParams
 from cpt_predictor.data.tracks import TrackTable
 from cpt_predictor.online.predictor import Predictor, PredictorConfig, ZonePaths
-from cpt_predictor.scene.assignment import AssignmentParams, assignment_conditions
+from cpt_predictor.scene.assignment import AssignmentParams, assignment_conditions, path_params
 from cpt_predictor.scene.conflicts import ROLES, ConflictZone, path_key
 from cpt_predictor.scene.reference_path import ReferencePath, feet_on_adjacent_segments, wrap_angle
 
@@ -70,7 +71,7 @@ class PathGroup:
         for tr in self.trackers:
             tr.group = self
         paths = [tr.path for tr in self.trackers]
-        params = [tr.params for tr in self.trackers]
+        params = [path_params(tr.path, tr.params) for tr in self.trackers]
         nvert = np.array([len(p.xy) for p in paths], dtype=np.intp)
         self._vert_off = np.r_[0, np.cumsum(nvert)[:-1]].astype(np.intp)
         self._seg_off = self._vert_off - np.arange(len(paths), dtype=np.intp)  # n - 1 segments per path
@@ -153,17 +154,54 @@ class PathGroup:
         return s, d, self._seg_heading[gseg]
 
 
-def zone_paths(zones: Sequence[ConflictZone]) -> list[ZonePaths]:
-    """The predictor's view of each zone."""
-    return [
-        ZonePaths(
+@dataclass(frozen=True)
+class SharedPath:
+    """One tracker for every zone path with the same polyline and tolerances.
+
+    ``key`` is the path key of the first of them (``"<zone id>/<role>"``), ``path`` that path;
+    ``members`` maps every such path key to its offset: s on it = s on ``path`` - offset.
+    """
+
+    key: str
+    path: ReferencePath
+    params: AssignmentParams
+    members: dict[str, float]
+
+
+def shared_paths(zones: Sequence[ConflictZone], assignment: AssignmentParams | None = None) -> list[SharedPath]:
+    """The zones' paths grouped by polyline and tolerances, in zone order (a junction's zones share routes)."""
+    groups: dict[tuple, SharedPath] = {}
+    for z in zones:
+        for role in ROLES:
+            path = z.path(role)
+            params = assignment_for(role, assignment)
+            geo = (path.xy.shape, path.xy.tobytes(), path.half_width, params)
+            key = path_key(z.id, role)
+            group = groups.get(geo)
+            if group is None:
+                groups[geo] = SharedPath(key, path, params, {key: 0.0})
+            else:
+                group.members[key] = path.s_origin - group.path.s_origin
+    return list(groups.values())
+
+
+def zone_paths(zones: Sequence[ConflictZone], shared: Sequence[SharedPath] | None = None) -> list[ZonePaths]:
+    """The predictor's view of each zone (its trackers: ``shared``, default :func:`shared_paths` of the zones)."""
+    shared = shared_paths(zones) if shared is None else shared
+    tracker = {k: (g.key, off) for g in shared for k, off in g.members.items()}
+    out = []
+    for z in zones:
+        mk, mo = tracker[path_key(z.id, "merging")]
+        ck, co = tracker[path_key(z.id, "circulating")]
+        out.append(ZonePaths(
             zone_id=z.id,
-            merging_key=path_key(z.id, "merging"),
-            circulating_key=path_key(z.id, "circulating"),
+            merging_key=mk,
+            circulating_key=ck,
             stop_line_s=float("nan") if z.stop_line_s is None else float(z.stop_line_s),
-        )
-        for z in zones
-    ]
+            merging_offset=mo,
+            circulating_offset=co,
+        ))
+    return out
 
 
 def assignment_for(role: str, assignment: AssignmentParams | None = None) -> AssignmentParams:
@@ -181,22 +219,19 @@ def predictor_for_zones(
     config: PredictorConfig | None = None,
     assignment: AssignmentParams | None = None,
 ) -> Predictor:
-    """A predictor over the zones, with a batch tracker per path."""
+    """A predictor over the zones, with a batch tracker per distinct path (:func:`shared_paths`)."""
     if not zones:
         raise ValueError("the scene has no conflict zones: nothing to predict")
-    trackers = {
-        path_key(z.id, role): BatchPathTracker(z.path(role), assignment_for(role, assignment))
-        for z in zones
-        for role in ROLES
-    }
+    shared = shared_paths(zones, assignment)
+    trackers = {g.key: BatchPathTracker(g.path, g.params) for g in shared}
     PathGroup(trackers)
-    return Predictor(zone_paths(zones), trackers, config)
+    return Predictor(zone_paths(zones, shared), trackers, config)
 
 
 def track_assignments(
     zones: Sequence[ConflictZone], tracks: TrackTable, assignment: AssignmentParams | None = None
 ) -> list[dict[str, float]]:
-    """Per row of ``tracks``: {path key: s} of the paths the object is on at that sample.
+    """Per row of ``tracks``: {tracker key: s} of the paths the object is on at that sample.
 
     The same Schmitt trigger as :func:`~cpt_predictor.scene.assignment.assign_along_track` run
     on each track's samples in time order (so identical to feeding the rows frame by frame to
@@ -212,14 +247,12 @@ def track_assignments(
     psi = tracks.psi_rad[order]
     k = np.arange(n)
     seg_start = np.maximum.accumulate(np.where(np.r_[True, np.diff(tracks.track_id[order]) != 0], k, 0))
-    for z in zones:
-        for role in ROLES:
-            key = path_key(z.id, role)
-            enter, stay, s, _ = assignment_conditions(z.path(role), xy, psi, assignment_for(role, assignment))
-            stay = stay | enter
-            last_enter = np.maximum.accumulate(np.where(enter, k, -1))
-            last_drop = np.maximum.accumulate(np.where(~stay, k, -1))
-            on = (last_enter >= seg_start) & (last_enter > last_drop)
-            for row, s_row in zip(order[on].tolist(), s[on].tolist(), strict=True):
-                out[row][key] = s_row
+    for g in shared_paths(zones, assignment):
+        enter, stay, s, _ = assignment_conditions(g.path, xy, psi, g.params)
+        stay = stay | enter
+        last_enter = np.maximum.accumulate(np.where(enter, k, -1))
+        last_drop = np.maximum.accumulate(np.where(~stay, k, -1))
+        on = (last_enter >= seg_start) & (last_enter > last_drop)
+        for row, s_row in zip(order[on].tolist(), s[on].tolist(), strict=True):
+            out[row][g.key] = s_row
     return out

@@ -82,6 +82,22 @@ def _params(params: AssignmentParams | None, overrides: dict) -> AssignmentParam
     return params
 
 
+def path_params(path: ReferencePath, p: AssignmentParams) -> AssignmentParams:
+    """The tolerances ``p`` widened to the path's lane: a vehicle within ``path.half_width`` of it is on it.
+
+    Junction approaches widen where queues split (DR_USA_Intersection_GL's south approach is 8 m wide
+    at its stop line, left-turners wait 4 m off its centerline); paths without a known width (0) keep
+    ``p``.
+    """
+    hw = path.half_width
+    if hw <= p.lateral_tol:
+        return p
+    from dataclasses import replace
+
+    exit_tol = max(p.lateral_tol_exit, hw * HYSTERESIS_FACTOR)
+    return replace(p, lateral_tol=hw, lateral_tol_exit=exit_tol, search_radius=max(p.search_radius, exit_tol))
+
+
 def assignment_conditions(
     path: ReferencePath, xy: ArrayLike, heading: ArrayLike, p: AssignmentParams
 ) -> tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64]]:
@@ -93,7 +109,9 @@ def assignment_conditions(
     ``max_distance = p.search_radius`` (NaN farther away, and then off).  Stateless and vectorized
     over samples (``xy`` (..., 2), ``heading`` (...)); every assignment interface here, and the batch
     trackers of :mod:`cpt_predictor.online.scene_predictor`, apply their Schmitt trigger to these.
+    The tolerances are those of :func:`path_params` (``p`` widened to the path's lane).
     """
+    p = path_params(path, p)
     s, d, path_heading = path.project(xy, max_distance=p.search_radius)
     h = np.asarray(heading, dtype=float)
     dh = np.abs(wrap_angle(h - path_heading))

@@ -269,11 +269,20 @@ def zones_from_right_of_way(
     min_radius: float = 0.0,
 ) -> list[ConflictZone]:
     """Implementation of :func:`cpt_predictor.scene.conflicts.conflicts_from_map`."""
+    from cpt_predictor.scene.junction_zones import junction_rules, junction_zones
+
     topo = LaneletTopology(lanelet_map)
     rules = sorted((r for r in lanelet_map.regulatoryElementLayer if isinstance(r, lanelet2.core.RightOfWay)),
                    key=lambda r: r.id)
+    # rules away from a ring: every pair of routes through their lanelets (scene.junction_zones)
+    at_junction = junction_zones(topo, junction_rules(topo, rules), before_merging=before_merging,
+                                 before_circulating=before_circulating, after=after, search_ahead=search_ahead,
+                                 merge_tolerance=merge_tolerance, merge_length=merge_length, smoothing=smoothing)
     zones: list[ConflictZone] = []
     for rule in rules:
+        if rule.id in at_junction:
+            zones.extend(at_junction[rule.id])
+            continue
         yields = sorted(rule.yieldLanelets(), key=lambda ll: ll.id)
         rows = sorted(rule.rightOfWayLanelets(), key=lambda ll: ll.id)
         if not yields or not rows:

@@ -74,10 +74,13 @@ class ReferencePath:
             ``arclength - s_origin`` so that ``s == 0`` at the conflict point.
         name: a label (e.g. ``"rule_50001/merging"``).
         lanelet_ids: the Lanelet2 lanelets the path was built from, in driving order (may be empty).
+        half_width: half the width of the lane the path follows where it is widest (m; 0 if unknown): the
+            path assignment takes vehicles this far off the path as on it
+            (:func:`~cpt_predictor.scene.assignment.path_params`).
 
     """
 
-    __slots__ = ("xy", "arclength", "length", "s_origin", "name", "lanelet_ids", "_seg_vec", "_seg_len",
+    __slots__ = ("xy", "arclength", "length", "s_origin", "name", "lanelet_ids", "half_width", "_seg_vec", "_seg_len",
                  "_seg_dir", "_seg_heading", "_tree", "_xy_min", "_xy_max", "__weakref__")
 
     def __init__(
@@ -88,6 +91,7 @@ class ReferencePath:
         lanelet_ids: tuple[int, ...] = (),
         *,
         max_spacing: float = DEFAULT_MAX_SPACING,
+        half_width: float = 0.0,
     ) -> None:
         pts = np.asarray(xy, dtype=float)
         label = f"reference path {name!r}" if name else "reference path"
@@ -127,6 +131,9 @@ class ReferencePath:
         object.__setattr__(self, "s_origin", float(s_origin))
         object.__setattr__(self, "name", str(name))
         object.__setattr__(self, "lanelet_ids", tuple(int(i) for i in lanelet_ids))
+        if not (np.isfinite(half_width) and half_width >= 0):
+            raise ReferencePathError(f"{label}: half_width must be a finite number >= 0, got {half_width}")
+        object.__setattr__(self, "half_width", float(half_width))
         object.__setattr__(self, "_tree", None)
 
     def __setattr__(self, key: str, value: object) -> None:
@@ -140,7 +147,7 @@ class ReferencePath:
     def with_origin(self, s_origin: float, name: str | None = None) -> ReferencePath:
         """The same geometry with a different conflict-point arc length (and optionally name)."""
         return ReferencePath(self.xy, s_origin=s_origin, name=self.name if name is None else name,
-                             lanelet_ids=self.lanelet_ids, max_spacing=np.inf)
+                             lanelet_ids=self.lanelet_ids, max_spacing=np.inf, half_width=self.half_width)
 
     @property
     def s_start(self) -> float:
