@@ -154,3 +154,76 @@ def fan_map(path: Path) -> tuple[Path, dict[str, int], int]:
     rule = b.rule("m2", "y", stop_xy=[(-12.5, -11.0), (-7.5, -15.0)])
     b.write(path)
     return path, {k: v.id for k, v in b.lanelets.items()}, rule.id
+
+
+def junction_map(path: Path) -> tuple[Path, dict[str, int], int]:
+    """A four-way junction: a two-way main road along x, a side road from the south that stops and yields.
+
+    Lanes are W = 3.5 m wide, right-hand traffic, the junction box is |x|, |y| <= 7:
+
+    * eastbound y = -1.75: ``e_in`` [-80, -7], ``e_mid`` across, ``e_out`` [7, 80]; ``e_right`` turns right
+      into the south leg (arc about (-7, -7), radius 5.25) to ``s_out`` (x = -1.75, southbound, to y = -60);
+    * westbound y = +1.75: ``w_in`` [80, 7], ``w_mid`` across, ``w_out`` [-7, -80]; ``w_left`` turns left into
+      ``s_out`` (arc about (7, -7), radius 8.75);
+    * northbound x = +1.75: ``s_app`` [-60, -30], ``s_in`` [-30, -7] (the yield lanelet, 5.25 m wide at
+      y = -18.5: its left bound bulges out to x = -1.75 there), then ``s_straight`` to ``n_out`` (to y = 60),
+      ``s_left`` (arc about (-7, -7), radius 8.75) into ``w_out``, ``s_right`` (arc about (7, -7), radius
+      5.25) into ``e_out``.
+
+    The rule: ``s_in`` yields to ``w_in`` and ``e_in``, without a stop line of its own; a ``stop_line``
+    line string crosses ``s_in`` at y = -8 (it belongs to no rule).  Returns (file, {name: lanelet id},
+    rule id).
+    """
+    import lanelet2.core as lc
+
+    b = Builder()
+    east, west, north, south = 0.0, np.pi, np.pi / 2, -np.pi / 2
+
+    def arc(centre, radius, a0, a1, n=24):
+        a = np.linspace(a0, a1, n)[1:-1]
+        return [(centre[0] + radius * np.cos(t), centre[1] + radius * np.sin(t)) for t in a]
+
+    sec = {
+        "e0": b.section((-80, -1.75), east), "e1": b.section((-7, -1.75), east),
+        "e2": b.section((7, -1.75), east), "e3": b.section((80, -1.75), east),
+        "w0": b.section((80, 1.75), west), "w1": b.section((7, 1.75), west),
+        "w2": b.section((-7, 1.75), west), "w3": b.section((-80, 1.75), west),
+        "s0": b.section((1.75, -60), north), "s1": b.section((1.75, -30), north),
+        "s2": b.section((1.75, -7), north), "n1": b.section((1.75, 7), north), "n2": b.section((1.75, 60), north),
+        "o1": b.section((-1.75, -7), south), "o2": b.section((-1.75, -60), south),
+    }
+    b.lanelet("e_in", sec["e0"], sec["e1"])
+    b.lanelet("e_mid", sec["e1"], sec["e2"])
+    b.lanelet("e_out", sec["e2"], sec["e3"])
+    b.lanelet("w_in", sec["w0"], sec["w1"])
+    b.lanelet("w_mid", sec["w1"], sec["w2"])
+    b.lanelet("w_out", sec["w2"], sec["w3"])
+    b.lanelet("s_app", sec["s0"], sec["s1"])
+    b.lanelet("s_in", sec["s1"], sec["s2"], left_mid=[(0.0, -26.0), (-1.75, -23.0), (-1.75, -14.0), (0.0, -11.0)])
+    b.lanelet("s_straight", sec["s2"], sec["n1"])
+    b.lanelet("n_out", sec["n1"], sec["n2"])
+    b.lanelet("s_out", sec["o1"], sec["o2"])
+    b.lanelet("s_left", sec["s2"], sec["w2"], left_mid=arc((-7, -7), 7.0, 0, np.pi / 2),
+              right_mid=arc((-7, -7), 10.5, 0, np.pi / 2))
+    b.lanelet("s_right", sec["s2"], sec["e2"], left_mid=arc((7, -7), 7.0, np.pi, np.pi / 2),
+              right_mid=arc((7, -7), 3.5, np.pi, np.pi / 2))
+    b.lanelet("w_left", sec["w1"], sec["o1"], left_mid=arc((7, -7), 7.0, np.pi / 2, np.pi),
+              right_mid=arc((7, -7), 10.5, np.pi / 2, np.pi))
+    b.lanelet("e_right", sec["e1"], sec["o1"], left_mid=arc((-7, -7), 7.0, np.pi / 2, 0),
+              right_mid=arc((-7, -7), 3.5, np.pi / 2, 0))
+    re = lc.RightOfWay(next(b.ids) + 50000, lc.AttributeMap({"type": "regulatory_element", "subtype": "right_of_way"}),
+                       [b.lanelets["w_in"], b.lanelets["e_in"]], [b.lanelets["s_in"]])
+    for name in ("w_in", "e_in", "s_in"):
+        b.lanelets[name].addRegulatoryElement(re)
+    b.rules.append(re)
+    m = lc.LaneletMap()
+    for ll in b.lanelets.values():
+        m.add(ll)
+    m.add(lc.LineString3d(next(b.ids), [b.point((0.0, -8.0)), b.point((3.5, -8.0))],
+                          lc.AttributeMap({"type": "stop_line"})))
+    import lanelet2
+    from lanelet2.io import Origin
+    from lanelet2.projection import UtmProjector
+
+    lanelet2.io.write(str(path), m, UtmProjector(Origin(0.0, 0.0)))
+    return path, {k: v.id for k, v in b.lanelets.items()}, re.id

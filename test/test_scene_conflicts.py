@@ -193,11 +193,13 @@ def test_merge_map_zone(tmp_path):
     (z,) = scene.zones
     assert z.id == f"rule_{rule}" and z.rule_id == rule
     np.testing.assert_allclose(z.point, [0, 0], atol=1e-6)
+    # a merge away from a ring is a junction zone (scene.junction_zones): whole routes through the rule's
+    # lanelets, at least the coverage asked for around the conflict point
     cov = z.coverage()
-    assert cov["merging_before"] == pytest.approx(40.0) and cov["circulating_before"] == pytest.approx(60.0)
-    assert cov["merging_after"] == pytest.approx(20.0) and cov["circulating_after"] == pytest.approx(20.0)
-    assert set(z.merging.lanelet_ids) == {ids["r0"], ids["r1"], ids["o1"]}
-    assert set(z.circulating.lanelet_ids) == {ids["m0"], ids["m1"], ids["m2"], ids["o1"]}
+    assert cov["merging_before"] >= 40.0 and cov["circulating_before"] >= 60.0
+    assert cov["merging_after"] >= 20.0 and cov["circulating_after"] >= 20.0
+    assert z.merging.lanelet_ids == (ids["r0"], ids["r1"], ids["o1"], ids["o2"])
+    assert z.circulating.lanelet_ids == (ids["m0"], ids["m1"], ids["m2"], ids["o1"], ids["o2"])
     # straight main road: s is x, negative before the merge; the ramp arrives from the right (d < 0 side)
     s, d = z.circulating.frenet([[-35.0, 0.0], [10.0, 1.0]])
     np.testing.assert_allclose(s, [-35.0, 10.0], atol=1e-6)

@@ -76,7 +76,8 @@ def test_fan_out_branch_gets_its_own_zone(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         scene = Scene.from_map(f)
-    assert [z.id for z in scene.zones] == [f"rule_{rule}", f"rule_{rule}_{ids['y']}_{ids['m2']}_{ids['b']}"]
+    # away from a ring every route of the yield lanelet is paired with the main road's (scene.junction_zones)
+    assert [z.id for z in scene.zones] == [f"rule_{rule}_{ids['y']}_{ids['m2']}_{k}" for k in (0, 1)]
     main, extra = scene.zones
     np.testing.assert_allclose(main.point, [0.0, 0.0], atol=1e-6)
     np.testing.assert_allclose(extra.point, [15.0, 0.0], atol=1e-6)
