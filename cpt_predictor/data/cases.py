@@ -60,14 +60,15 @@ from typing import Any
 
 import numpy as np
 
-from cpt_predictor.data.frames import DT_MS, WINDOW
 from cpt_predictor.data.tracks import TrackTable
-from cpt_predictor.online.predictor import PredictorConfig
+from cpt_predictor.pair.window import DT_MS, WINDOW
+from cpt_predictor.scene.conflicts import DEFAULT_BEFORE_CIRCULATING, DEFAULT_BEFORE_MERGING
 
 #: T must be within this distance (m) before the CP while I approaches, and I within this one while T
-#: approaches: the online pair ranges (the paper gives no value; see PredictorConfig).
-MAX_TARGET_DIST_M = PredictorConfig.max_target_dist_m
-MAX_INTERACTING_DIST_M = PredictorConfig.max_interacting_dist_m
+#: approaches: the online pair ranges (the paper gives no value), the lengths the scene's reference paths
+#: cover before the conflict point (as :class:`~cpt_predictor.online.predictor.PredictorConfig`).
+MAX_TARGET_DIST_M = DEFAULT_BEFORE_MERGING
+MAX_INTERACTING_DIST_M = DEFAULT_BEFORE_CIRCULATING
 #: The two arrival times at the CP differ by at most this (s): above the 4-5 s critical gaps usually
 #: reported for roundabout entries, so that accepted and rejected gaps near the critical one are kept.
 MAX_ARRIVAL_GAP_S = 6.0

@@ -19,13 +19,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from cpt_predictor.pair.window import DT_MS, WINDOW
+
 if TYPE_CHECKING:
     from cpt_predictor.data.cases import InteractionCase
-
-#: Samples per frame: 1 s at 10 Hz.
-WINDOW = 10
-#: Sampling period of the INTERACTION data (ms).
-DT_MS = 100
 
 _WINDOWED = ("s_T", "v_T", "s_I", "v_I")
 

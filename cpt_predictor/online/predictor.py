@@ -36,6 +36,7 @@ import numpy as np
 
 from cpt_predictor.formats.track_messages import ObjectState
 from cpt_predictor.pair.pair_model import PairWindows
+from cpt_predictor.pair.window import DT_MS, WINDOW
 from cpt_predictor.scene.conflicts import DEFAULT_BEFORE_CIRCULATING, DEFAULT_BEFORE_MERGING
 
 __all__ = ["FrameResult", "ObjectState", "PairKey", "PathTracker", "Predictor", "PredictorConfig", "ZonePaths",
@@ -112,8 +113,8 @@ class ZonePaths:
 class PredictorConfig:
     """Tunable thresholds of the predictor (defaults cover the paper's case study)."""
 
-    window: int = 10
-    dt_ms: int = 100
+    window: int = WINDOW
+    dt_ms: int = DT_MS
     #: Pair ranges (m before the conflict point): the lengths the scene's reference paths cover before
     #: it (:data:`~cpt_predictor.scene.conflicts.DEFAULT_BEFORE_MERGING` / ``_CIRCULATING``).  The one
     #: source of these defaults: the node's parameters, ``predict`` and the training cases use them.

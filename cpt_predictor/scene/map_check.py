@@ -28,12 +28,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from cpt_predictor.pair.window import DT_MS
 from cpt_predictor.scene.conflicts import ROLES
 from cpt_predictor.scene.lanelet_paths import LaneletTopology, chain_xy
 
-#: Speed (m/s) and sample period (ms) of the synthetic vehicles.
+#: Speed (m/s) of the synthetic vehicles (sampled every :data:`~cpt_predictor.pair.window.DT_MS`).
 SYNTHETIC_SPEED = 8.0
-SYNTHETIC_DT_MS = 100
 #: Bounds of the route enumeration.
 MAX_ROUTE_LANELETS = 40
 MAX_ROUTES = 20000
@@ -110,7 +110,7 @@ def lanelet_routes(topo: LaneletTopology, max_lanelets: int = MAX_ROUTE_LANELETS
 
 
 def drive(xy: NDArray, speed: float = SYNTHETIC_SPEED,
-          dt_ms: int = SYNTHETIC_DT_MS) -> tuple[NDArray, NDArray, NDArray]:
+          dt_ms: int = DT_MS) -> tuple[NDArray, NDArray, NDArray]:
     """(t_ms, xy, heading) of a vehicle driving the polyline ``xy`` at constant ``speed``."""
     seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
     keep = np.concatenate([[True], seg > 1e-9])

@@ -8,7 +8,7 @@ Traffic
     (:mod:`~cpt_predictor.simulate.drivers`) at a desired speed drawn from
     N(speed_mean, speed_std) clipped to [speed_min, speed_max].
     Single lane everywhere, no overtaking.  Rows are written at 10 Hz: ``frame_id`` from 1,
-    ``timestamp_ms = 100 * frame_id``, ``agent_type`` car, x/y the vehicle centre on the
+    ``timestamp_ms = DT_MS * frame_id`` (100 ms), ``agent_type`` car, x/y the vehicle centre on the
     centerline, ``psi_rad`` the path heading, vx/vy the map-frame velocity.
 
 Pairs and decisions
@@ -60,6 +60,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cpt_predictor.pair.window import DT_MS
 from cpt_predictor.simulate.drivers import (
     DriverParams,
     PairWindow,
@@ -72,8 +73,8 @@ from cpt_predictor.simulate.drivers import (
 from cpt_predictor.simulate.map_builder import ConflictZoneSpec, SyntheticMap, routing_graph, write_map
 from cpt_predictor.simulate.route_path import RoutePath, route_paths
 
-#: Output sample period (s); the INTERACTION data are 10 Hz.
-DT = 0.1
+#: Output sample period (s): the INTERACTION recordings' (:data:`~cpt_predictor.pair.window.DT_MS`).
+DT = DT_MS / 1000.0
 #: Strongest braking any driver applies (m/s^2); decisions are only sampled where 3.5 suffices.
 MAX_DECEL = 8.0
 #: Cars look this far ahead for a leader (m).
@@ -404,7 +405,7 @@ def simulate_scenario(
                             interacting_id=cv.id,
                             zone_id=zone.regulatory_element_id,
                             frame_id=frame + 1,
-                            timestamp_ms=(frame + 1) * 100,
+                            timestamp_ms=(frame + 1) * DT_MS,
                             kind=kind,
                             decision=decision,
                             p_pass=p,
@@ -596,7 +597,7 @@ def _track_table(vehicles: Sequence[_Vehicle], table_cls: type) -> object:
     return table_cls(
         track_id=arr["track_id"].astype(np.int64),
         frame_id=frame_id,
-        timestamp_ms=frame_id * 100,
+        timestamp_ms=frame_id * DT_MS,
         agent_type=np.full(frame_id.size, "car"),
         x=arr["x"],
         y=arr["y"],
@@ -617,7 +618,7 @@ def _fill_arrivals(records: list[DecisionRecord], vehicles: Sequence[_Vehicle], 
             veh = by_id[vid]
             s = np.asarray(veh.pos_hist) - veh.roles[zi][1]
             hit = np.nonzero(s >= 0.0)[0]
-            setattr(r, attr, int((veh.first_frame + 1 + hit[0]) * 100) if hit.size else -1)
+            setattr(r, attr, int((veh.first_frame + 1 + hit[0]) * DT_MS) if hit.size else -1)
 
 
 DECISION_COLUMNS = tuple(f.name for f in fields(DecisionRecord))
