@@ -5,7 +5,7 @@
 
 Prints the zones, every route's approaches (T@zone(s): target on the zone's merging path from s;
 I@zone(s): interacting vehicle on its circulating path) and the problems found
-(:mod:`cpt_predictor.scene.map_check`).  With ``--tracks``: per zone the cases and frames the data
+(:mod:`cpt_predictor.data.map_check`).  With ``--tracks``: per zone the cases and frames the data
 module extracts, and per ring entry the vehicles entering there and how many of them are the target
 of a case.
 """
@@ -87,7 +87,7 @@ def main(argv=None) -> int:
     from cpt_predictor.data import extract_file, frames_from_cases, read_tracks
     from cpt_predictor.scene import Scene
     from cpt_predictor.scene.lanelet_paths import LaneletTopology
-    from cpt_predictor.scene.map_check import check_map, format_report
+    from cpt_predictor.data.map_check import check_map, format_report
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

@@ -1,4 +1,4 @@
-"""Conflict zones checked with synthetic vehicles along every lanelet route (cpt_predictor.scene.map_check).
+"""Conflict zones checked with synthetic vehicles along every lanelet route (cpt_predictor.data.map_check).
 
 Small synthetic maps for the fixes (a ring shorter than the circulating paths, a yield lanelet that fans
 out, a kinked stub at a map's edge), and every roundabout map of the INTERACTION data (skipped where
@@ -16,7 +16,7 @@ from scene_test_maps import fan_map, ring_map
 
 from cpt_predictor.scene import Scene
 from cpt_predictor.scene.lanelet_paths import LaneletTopology, self_overlap_cut
-from cpt_predictor.scene.map_check import check_map, drive, expected_routes, lanelet_routes, ring_entries, route_xy
+from cpt_predictor.data.map_check import check_map, drive, expected_routes, lanelet_routes, ring_entries, route_xy
 from cpt_predictor.scene.polylines import extended_straight, start_direction
 
 MAPS = Path(__file__).resolve().parents[2] / "shared" / "data" / "interaction" / "maps"

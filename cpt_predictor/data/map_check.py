@@ -28,7 +28,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from cpt_predictor.data.cases import MIN_APPROACH_M, CaseParams, PathTrack, approaches
 from cpt_predictor.pair.window import DT_MS
+from cpt_predictor.scene.assignment import assign_along_track
 from cpt_predictor.scene.conflicts import ROLES
 from cpt_predictor.scene.lanelet_paths import LaneletTopology, chain_xy
 
@@ -145,9 +147,6 @@ def route_xy(topo: LaneletTopology, route: tuple[int, ...], lead_in: float = 0.0
 
 def approaches_of(path, t: NDArray, xy: NDArray, heading: NDArray, role: str, params=None) -> list[float]:
     """Start s of each approach of one synthetic vehicle to ``path``'s conflict point (the data module's rules)."""
-    from cpt_predictor.data.cases import CaseParams, PathTrack, approaches
-    from cpt_predictor.scene.assignment import assign_along_track
-
     params = params or CaseParams()
     on, s, d = assign_along_track(path, xy, heading, params.assignment(role))
     if not on.any():
@@ -171,7 +170,6 @@ def check_map(lanelet_map, zones=None, source: str = "", params=None, lead_in: f
 
     ``params``: :class:`cpt_predictor.data.cases.CaseParams` (tolerances); ``lead_in``: see :func:`route_xy`.
     """
-    from cpt_predictor.data.cases import MIN_APPROACH_M
     from cpt_predictor.scene.conflicts import conflicts_from_map
 
     topo = LaneletTopology(lanelet_map)
