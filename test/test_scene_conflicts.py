@@ -9,7 +9,8 @@ import pytest
 from scene_test_maps import merge_map, ring_map
 
 from cpt_predictor.scene import ConflictError, Scene, SceneWarning, conflict_point, conflicts_from_yaml
-from cpt_predictor.scene.conflicts import ConflictZone, conflicts_from_map, zone_from_polylines
+from cpt_predictor.scene.conflicts import ConflictZone, zone_from_polylines
+from cpt_predictor.scene.map_zones import conflicts_from_map
 from cpt_predictor.scene.map_loading import load_lanelet_map
 from cpt_predictor.scene.reference_path import ReferencePath
 
@@ -248,7 +249,8 @@ def test_rule_whose_paths_never_meet_is_skipped_with_a_warning(tmp_path):
     # a map whose rule pairs the ramp with a lanelet far downstream that it never reaches backwards
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        from cpt_predictor.scene.lanelet_paths import LaneletTopology, _pair_zone
+        from cpt_predictor.scene.lanelet_paths import LaneletTopology
+        from cpt_predictor.scene.map_zones import _pair_zone
 
         topo = LaneletTopology(lanelet_map)
         ll = lanelet_map.laneletLayer

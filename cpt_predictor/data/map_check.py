@@ -33,6 +33,7 @@ from cpt_predictor.pair.window import DT_MS
 from cpt_predictor.scene.assignment import assign_along_track
 from cpt_predictor.scene.conflicts import ROLES
 from cpt_predictor.scene.lanelet_paths import LaneletTopology, chain_xy
+from cpt_predictor.scene.map_zones import conflicts_from_map
 
 #: Speed (m/s) of the synthetic vehicles (sampled every :data:`~cpt_predictor.pair.window.DT_MS`).
 SYNTHETIC_SPEED = 8.0
@@ -170,8 +171,6 @@ def check_map(lanelet_map, zones=None, source: str = "", params=None, lead_in: f
 
     ``params``: :class:`cpt_predictor.data.cases.CaseParams` (tolerances); ``lead_in``: see :func:`route_xy`.
     """
-    from cpt_predictor.scene.conflicts import conflicts_from_map
-
     topo = LaneletTopology(lanelet_map)
     if zones is None:
         zones = conflicts_from_map(lanelet_map)

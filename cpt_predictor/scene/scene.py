@@ -21,16 +21,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from cpt_predictor.scene.assignment import AssignmentParams, PathTracker, assign_along_track
-from cpt_predictor.scene.conflicts import (
-    ROLES,
-    ConflictError,
-    ConflictZone,
-    Role,
-    conflicts_from_map,
-    conflicts_from_yaml,
-    path_key,
-)
+from cpt_predictor.scene.conflicts import ROLES, ConflictError, ConflictZone, Role, path_key
+from cpt_predictor.scene.map_zones import conflicts_from_map
 from cpt_predictor.scene.reference_path import ReferencePath
+from cpt_predictor.scene.zone_file import conflicts_from_yaml
 
 
 @dataclass(frozen=True)
