@@ -29,7 +29,7 @@ not know (later versions may add some).
 
 Version 2 (this writer) adds to version 1: ``modes`` per pair, the target's two predicted
 trajectories (``decision``, ``probability``, ``dt`` and per step k = 1..N at t + k dt the map
-``x``, ``y`` and the path's ``s``; :mod:`cpt_predictor.online.modes`), the ego fields and
+``x``, ``y`` and the path's ``s``; :mod:`cpt_predictor.formats.modes`), the ego fields and
 ``"none"`` above, and string ids.  This reader reads both versions.  A version-1 reader (one that
 checks ``version == 1``, as this module did) refuses a version-2 document with "unsupported version
 2"; one that does not check the version sees every version-1 key with its old meaning and ignores
@@ -159,7 +159,7 @@ def predictions_document(stamp: float, pairs: Sequence[Mapping[str, Any]], frame
 
 
 def _mode_item(mode: Any) -> dict[str, Any]:
-    """A mode (:class:`~cpt_predictor.online.modes.Mode` or its dict) as the document writes it."""
+    """A mode (:class:`~cpt_predictor.formats.modes.Mode` or its dict) as the document writes it."""
     m = mode.document() if hasattr(mode, "document") else dict(mode)
     return {"decision": str(m["decision"]), "probability": _number_or_null(m["probability"]),
             "dt": float(m["dt"]), **{k: [float(v) for v in m[k]] for k in ("x", "y", "s")}}

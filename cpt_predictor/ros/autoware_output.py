@@ -1,6 +1,6 @@
 """Autoware's output: ``autoware_perception_msgs/msg/PredictedObjects``, one object per predicted target.
 
-Each target's two modes (:mod:`cpt_predictor.online.modes`) become its ``predicted_paths`` with the
+Each target's two modes (:mod:`cpt_predictor.formats.modes`) become its ``predicted_paths`` with the
 model's probabilities as ``confidence``.  A target in several pairs (several interacting vehicles)
 takes the modes of the pair whose interacting vehicle arrives first (smallest ``ttc_interacting``):
 the one its decision is about now.  The object id is the target's UUID when its id is one (32 hex

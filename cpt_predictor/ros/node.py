@@ -69,7 +69,7 @@ from cpt_predictor.formats.track_messages import (
 )
 from cpt_predictor.model.model_file import ModelFile, ModelFileError, default_model_path, load_model
 from cpt_predictor.online.frame_assembler import AssembledFrame, AssemblerConfig, FrameAssembler
-from cpt_predictor.online.modes import frame_modes
+from cpt_predictor.formats.modes import frame_modes
 from cpt_predictor.online.predictor import PredictorConfig
 from cpt_predictor.online.scene_predictor import predictor_for_zones
 from cpt_predictor.pair.pair_model import predict_windows, warm_up_prediction

@@ -2,7 +2,7 @@
 
 Every field of a pair of the JSON document (ids as strings), the two conditional probabilities
 (NaN unless the interacting vehicle is the ego) and the predicted modes
-(:mod:`cpt_predictor.online.modes`).  The message
+(:mod:`cpt_predictor.formats.modes`).  The message
 classes come from the interface package the bootstrap builds (``msgs/cpt_predictor_msgs``); a node
 whose environment lacks it warns once and publishes the JSON document only.
 """

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cpt_predictor.online.modes import frame_modes
+from cpt_predictor.formats.modes import frame_modes
 from cpt_predictor.scene.reference_path import ReferencePath
 
 
