@@ -25,12 +25,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from node_support import CLI_EXE, Processes, claim_domain, domain_env, node_argv, run_cli
+from offline_support import replay_tracks
 
 from cpt_predictor.data.tracks import read_tracks
 from cpt_predictor.formats.prediction_document import FLOAT_FIELDS, parse_predictions_document
 from cpt_predictor.formats.track_messages import ODOMETRY_TOPIC
 from cpt_predictor.model.model_file import default_model_path, load_model
-from cpt_predictor.online.offline import replay_tracks
 from cpt_predictor.pair.pair_model import predict_windows
 from cpt_predictor.scene.scene import Scene
 

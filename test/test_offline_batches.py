@@ -10,15 +10,9 @@ import pytest
 
 from cpt_predictor.data.tracks import read_tracks
 from cpt_predictor.model.model_file import default_model_path, load_model
-from cpt_predictor.online.offline import (
-    CSV_COLUMNS,
-    format_float,
-    predict_batches,
-    predict_tracks,
-    replay_tracks,
-    window_batches,
-    write_predictions_csv,
-)
+from offline_support import predict_batches, replay_tracks, window_batches
+
+from cpt_predictor.online.offline import CSV_COLUMNS, format_float, predict_tracks, write_predictions_csv
 from cpt_predictor.scene.scene import Scene
 from cpt_predictor.simulate import ScenarioConfig, simulate_scenario, write_scenario
 from cpt_predictor.training import make_executor

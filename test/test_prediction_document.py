@@ -13,10 +13,9 @@ from cpt_predictor.formats.prediction_document import (
     decision_label,
     decision_of,
     parse_predictions_document,
-    prediction_rows,
     predictions_document,
 )
-from cpt_predictor.online.predictor import PairKey
+from cpt_predictor.formats.prediction_rows import PairKey, RowOptions, prediction_rows
 from cpt_predictor.pair.pair_model import MODE_FIELDS, PairPrediction
 
 NAMES = [f.name for f in fields(PairPrediction) if f.name not in MODE_FIELDS]  # the modes are not row values
@@ -90,7 +89,7 @@ def test_ids_of_digits_are_integers_and_any_other_id_a_string():
 def test_the_conditional_probabilities_are_in_the_ego_rows_and_documents_only():
     from cpt_predictor.formats.prediction_document import EGO_FIELDS
 
-    rows = prediction_rows(KEYS, _prediction([0.8, 0.5, 0.2, 0.9]), ego_id="7")
+    rows = prediction_rows(KEYS, _prediction([0.8, 0.5, 0.2, 0.9]), RowOptions(ego_id="7"))
     assert [all(k in r for k in EGO_FIELDS) for r in rows] == [True, True, False, False]
     doc = parse_predictions_document(predictions_document(1.2, rows))
     assert [all(k in p for k in EGO_FIELDS) for p in doc["pairs"]] == [True, True, False, False]

@@ -19,12 +19,12 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from offline_support import replay_tracks
 
 from cpt_predictor import cli
 from cpt_predictor.data.tracks import read_tracks
 from cpt_predictor.model.decision import CptParameters
 from cpt_predictor.model.model_file import load_model, save_model
-from cpt_predictor.online.offline import replay_tracks
 from cpt_predictor.pair.cpt_fit import fit_cpt
 from cpt_predictor.pair.pair_model import pair_inputs, predict_from_inputs
 from cpt_predictor.scene.scene import Scene

@@ -35,8 +35,8 @@ checks ``version == 1``, as this module did) refuses a version-2 document with "
 2"; one that does not check the version sees every version-1 key with its old meaning and ignores
 the new ones.
 
-No ROS import: the node builds its rows with :func:`prediction_rows` and the document with
-:func:`predictions_document`; ``cpt-predictor echo`` and tests read them with
+No ROS import: the node builds its rows with :func:`~cpt_predictor.formats.prediction_rows.prediction_rows`
+and the document with :func:`predictions_document`; ``cpt-predictor echo`` and tests read them with
 :func:`parse_predictions_document`.
 """
 
@@ -45,11 +45,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, Any
-
-if TYPE_CHECKING:
-    from cpt_predictor.online.predictor import PairKey
-    from cpt_predictor.pair.pair_model import PairPrediction
+from typing import Any
 
 SCHEMA = "cpt_predictor/predictions"
 VERSION = 2
@@ -90,36 +86,6 @@ def decision_of(p_pass: float) -> str:
 def decision_label(decision: str) -> str:
     """A decision as tables show it: ``PASS`` in capitals (easy to spot), ``yield`` as is."""
     return decision.upper() if decision == "pass" else decision
-
-
-def prediction_rows(keys: Sequence[PairKey], prediction: PairPrediction | None,
-                    ego_id: str = "") -> list[dict[str, Any]]:
-    """One row (dict) per pair of a batch: every :class:`~cpt_predictor.pair.pair_model.PairPrediction` value
-    field (not the modes ``s_pass`` / ``s_yield``), then ``zone_id``, ``target_id``, ``interacting_id``,
-    ``timestamp_ms`` of its key and the ``decision``.
-
-    Values are plain Python numbers (``float`` fields, ``int`` stamp), ids as the keys hold them;
-    a row has every :data:`PAIR_FIELDS` key, so a cycle's rows are what :func:`predictions_document`
-    takes (which writes ids of decimal digits as integers).  ``keys[i]`` is the key of the prediction's pair ``i``.
-    The conditional probabilities (:data:`EGO_FIELDS`) stay only in the rows whose interacting vehicle
-    is ``ego_id`` (none without an ego): they are what the ego's planner asks, meaningless for others.
-    """
-    if prediction is None or not keys:
-        return []
-    from cpt_predictor.pair.pair_model import value_fields  # the modes (2-D) are not row values
-
-    names = value_fields(prediction)
-    columns = [getattr(prediction, name).tolist() for name in names]  # converted once per column
-    rows = []
-    for key, values in zip(keys, zip(*columns, strict=True), strict=True):
-        row = dict(zip(names, values, strict=True))
-        row.update(zone_id=key.zone_id, target_id=key.target_id, interacting_id=key.interacting_id,
-                   timestamp_ms=key.t_ms, decision=decision_of(row["p_pass"]))
-        if not ego_id or key.interacting_id != ego_id:
-            for k in EGO_FIELDS:
-                row.pop(k, None)
-        rows.append(row)
-    return rows
 
 
 class PredictionDocumentError(ValueError):

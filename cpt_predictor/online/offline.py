@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 import os
 from collections import Counter
 from collections.abc import Iterator, Sequence
@@ -26,9 +27,10 @@ from typing import TextIO
 import numpy as np
 
 from cpt_predictor.data.tracks import TrackTable
-from cpt_predictor.formats.prediction_document import EGO_FIELDS, FLOAT_FIELDS, prediction_rows
+from cpt_predictor.formats.prediction_document import EGO_FIELDS, FLOAT_FIELDS
+from cpt_predictor.formats.prediction_rows import PairKey, RowOptions, prediction_rows
 from cpt_predictor.model.model_file import ModelFile
-from cpt_predictor.online.predictor import FrameResult, ObjectState, PairKey, Predictor, PredictorConfig
+from cpt_predictor.online.predictor import FrameResult, ObjectState, Predictor, PredictorConfig
 from cpt_predictor.online.scene_predictor import predictor_for_zones, track_assignments
 from cpt_predictor.pair.pair_model import PairInputs, PairPrediction, PairWindows, pair_inputs, predict_from_inputs
 from cpt_predictor.scene.conflicts import ConflictZone
@@ -63,12 +65,14 @@ class PredictionTable:
         """Number of rows."""
         return len(self.keys)
 
-    def rows(self) -> list[dict[str, object]]:
-        """Per pair: ``file``, then the row the node publishes (:func:`.prediction_document.prediction_rows`).
+    def rows(self, options: RowOptions | None = None) -> list[dict[str, object]]:
+        """Per pair: ``file``, then the row the node publishes (:func:`~.prediction_rows.prediction_rows`).
 
-        Values are Python numbers; the CSV holds the :data:`CSV_COLUMNS` of each row.
+        Values are Python numbers; the CSV holds the :data:`CSV_COLUMNS` of each row (and, with an ego,
+        its :data:`EGO_COLUMNS`).  ``options``: the ego (``predict --ego-id``); no modes (the CSV of
+        ``--trajectories`` writes them at full precision, :func:`write_trajectories_csv`).
         """
-        return [{"file": self.file, **row} for row in prediction_rows(self.keys, self.prediction)]
+        return [{"file": self.file, **row} for row in prediction_rows(self.keys, self.prediction, options)]
 
 
 def track_file_name(path: str | os.PathLike[str]) -> str:
@@ -105,22 +109,6 @@ def replayed_frames(
         states = [ObjectState(ids[r], t_ms, xs[r], ys[r], psi[r], speed[r]) for r in rows_l]
         res: FrameResult = predictor.step(t_ms, states, [assign[r] for r in rows_l])
         yield t_ms, list(res.keys) if res.windows is not None else [], res.windows
-
-
-def replay_tracks(
-    zones: Sequence[ConflictZone], tracks: TrackTable, config: PredictorConfig | None = None
-) -> tuple[list[PairKey], PairWindows | None, int, Counter[str]]:
-    """All frames of :func:`replayed_frames` at once: (keys, windows, frames, rejected)."""
-    keys: list[PairKey] = []
-    parts: list[PairWindows] = []
-    n_frames = 0
-    predictor = predictor_for_zones(zones, config)
-    for _, frame_keys, windows in replayed_frames(predictor, zones, tracks):
-        n_frames += 1
-        if windows is not None:
-            keys.extend(frame_keys)
-            parts.append(windows)
-    return keys, (PairWindows.concat(parts) if parts else None), n_frames, predictor.rejected
 
 
 def predict_tracks(
@@ -185,28 +173,6 @@ def _frames_inputs(frames: list[PairWindows], utility: ModelFile | object) -> Pa
     return pair_inputs(PairWindows.concat(frames), utility)  # type: ignore[arg-type]
 
 
-def window_batches(windows: PairWindows, batch: int = BATCH) -> Iterator[PairWindows]:
-    """``windows`` in consecutive slices of at most ``batch`` pairs."""
-    if batch < 1:
-        raise ValueError(f"batch = {batch!r} must be >= 1")
-    n = len(windows)
-    for a in range(0, n, batch):
-        yield windows.subset(slice(a, min(n, a + batch)))
-
-
-def predict_batches(
-    windows: PairWindows, model: ModelFile, executor: Executor | None = None, batch: int = BATCH
-) -> PairPrediction:
-    """:func:`~cpt_predictor.pair.pair_model.predict_windows` of all pairs, the utilities in batches of ``batch``
-    (one task each on ``executor`` if given, e.g. :func:`cpt_predictor.training.make_executor`)."""
-    parts = list(window_batches(windows, batch))
-    if executor is None:
-        inputs = [pair_inputs(w, model.utility) for w in parts]
-    else:
-        inputs = [f.result() for f in [executor.submit(pair_inputs, w, model.utility) for w in parts]]
-    return predict_from_inputs(PairInputs.concat(inputs), model.cpt, model.interaction)
-
-
 def format_float(x: float) -> str:
     """A float at full precision with at least 6 decimals: ``repr`` (the shortest exact form), padded.
 
@@ -265,27 +231,25 @@ def predictions_csv_bytes(tables: Sequence[PredictionTable], ego_id: str = "") -
 
 
 def write_predictions(tables: Sequence[PredictionTable], f: TextIO, ego_id: str = "") -> int:
-    """The CSV of :func:`write_predictions_csv` into an open text file (opened with ``newline=""``)."""
+    """The CSV of :func:`write_predictions_csv` into an open text file (opened with ``newline=""``).
+
+    The cells are those of :meth:`PredictionTable.rows` (the node's rows), formatted a column at a time.
+    """
     n = 0
     w = csv.writer(f)
     w.writerow((*CSV_COLUMNS, *EGO_COLUMNS) if ego_id else CSV_COLUMNS)
+    options = RowOptions(ego_id=ego_id)
     for table in tables:
-        if table.prediction is None or not table.keys:
+        rows = table.rows(options)
+        if not rows:
             continue
-        keys = table.keys
-        cols = [
-            [table.file] * len(keys),
-            [_format_cell(k.t_ms) for k in keys],
-            [_format_cell(k.target_id) for k in keys],
-            [_format_cell(k.interacting_id) for k in keys],
-        ]
-        cols += [format_floats(np.asarray(getattr(table.prediction, c))[: len(keys)]) for c in FLOAT_FIELDS]
-        if ego_id:
-            is_ego = np.array([str(k.interacting_id) == str(ego_id) for k in keys], dtype=bool)
-            cols += [format_floats(np.where(is_ego, np.asarray(getattr(table.prediction, c))[: len(keys)], np.nan))
-                     for c in EGO_COLUMNS]
+        cols = [[row["file"] for row in rows]]
+        cols += [[_format_cell(row[c]) for row in rows] for c in ("timestamp_ms", "target_id", "interacting_id")]
+        cols += [format_floats([row[c] for row in rows]) for c in FLOAT_FIELDS]
+        if ego_id:  # nan where the interacting vehicle is not the ego (its rows have no conditional fields)
+            cols += [format_floats([row.get(c, math.nan) for row in rows]) for c in EGO_COLUMNS]
         w.writerows(zip(*cols, strict=True))
-        n += len(keys)
+        n += len(rows)
     return n
 
 

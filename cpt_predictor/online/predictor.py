@@ -34,6 +34,7 @@ from typing import Protocol
 
 import numpy as np
 
+from cpt_predictor.formats.prediction_rows import PairKey
 from cpt_predictor.formats.track_messages import ObjectState
 from cpt_predictor.pair.pair_model import PairWindows
 from cpt_predictor.pair.window import DT_MS, WINDOW
@@ -55,16 +56,6 @@ def value_problem(state: ObjectState) -> str | None:
     if not (isfinite(state.speed) or math.isnan(state.speed)):
         return "non_finite_speed"
     return None
-
-
-@dataclass(frozen=True)
-class PairKey:
-    """Which pair a prediction row is about."""
-
-    zone_id: str
-    target_id: str
-    interacting_id: str
-    t_ms: int
 
 
 @dataclass
