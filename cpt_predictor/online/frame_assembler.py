@@ -8,7 +8,8 @@ back each frame once it can get no more observations, in stamp order, already ru
 stamps and time; the node only decodes messages, calls it and publishes.
 
 Checks, in order (each rejection is counted by its reason in :attr:`FrameAssembler.rejected` and
-reported to the ``report`` callback, which the node throttles into warnings):
+reported to the ``report`` callback, which the node throttles into warnings; the moves of the time
+line below are events, counted apart in :attr:`FrameAssembler.events` and reported to ``report_event``):
 
 1. the object id: ``missing_object_id`` (empty), ``object_id_too_long``;
 2. the stamp: ``zero_stamp`` (unset, or before the epoch), ``stamp_ahead_of_clock`` (more than
@@ -17,6 +18,10 @@ reported to the ``report`` callback, which the node throttles into warnings):
    (:func:`~cpt_predictor.online.predictor.value_problem`), ``off_map`` (a finite position outside the
    map's box);
 4. the time line (below); then ``duplicate_stamp`` for a second observation of an object in a frame.
+
+Checks 1-3 look at the observation alone (:mod:`cpt_predictor.online.observation_checks`); the ego
+vehicle's samples are kept and joined to the frames by :mod:`cpt_predictor.online.ego_buffer`; the
+thresholds are :class:`~cpt_predictor.online.assembler_config.AssemblerConfig`.
 
 When is a frame complete?  On one topic (``single_stream``) as soon as a later stamp arrives; with
 per-object topics once every object of the previous frame has reported this stamp or a later one;
@@ -58,52 +63,24 @@ never blinds the stream, and a looped bag or a forward seek costs ``jump_confirm
 
 from __future__ import annotations
 
-import dataclasses
-import math
 import time
 from collections import Counter, deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from cpt_predictor.formats.track_messages import MAP_FRAME
-from cpt_predictor.online.predictor import FrameResult, ObjectState, Predictor, value_problem
+from cpt_predictor.formats.track_messages import ObjectState
+from cpt_predictor.online.assembler_config import AssemblerConfig
+from cpt_predictor.online.ego_buffer import EgoBuffer
+from cpt_predictor.online.observation_checks import observation_problem
+from cpt_predictor.online.predictor import FrameResult, Predictor
 
-#: Report callback: (reason, detail) of every rejection and time-line event.
+__all__ = ["AssembledFrame", "AssemblerConfig", "FrameAssembler", "Report"]
+
+#: Report callback: (reason, detail) of a rejection, or (name, detail) of a time-line event.
 Report = Callable[[str, str], None]
 #: Runs off the line kept per object: a real one survives a fuzzer's noise with the same id between
 #: two of its observations as long as fewer noise runs than this start meanwhile.
 _MAX_RUNS = 64
-
-
-@dataclass(frozen=True)
-class AssemblerConfig:
-    """The assembler's thresholds (the node's parameters of the same names)."""
-
-    #: The frame of every position; other frames are rejected.
-    frame_id: str = MAP_FRAME
-    #: (x0, y0, x1, y1): finite positions outside are rejected as off the map; None: no check.
-    map_box: tuple[float, float, float, float] | None = None
-    #: One in-order input stream (``odometry``): a later stamp completes the earlier frames.
-    single_stream: bool = True
-    #: A frame without an observation for this long (wall time) is complete.
-    frame_quiet_ms: int = 10
-    #: Stamps this far from the time line are off it (see the module's docstring).
-    time_jump_ms: int = 1000
-    #: Stamps this far ahead of the node's clock are rejected.
-    max_stamp_ahead_ms: int = 1000
-    #: Longer object ids are rejected (a tracker's ids are short; bounds the memory per object).
-    max_object_id_len: int = 256
-    #: An object's run off the line counts towards a jump once it has lasted this long (wall time) without
-    #: an observation on the line: a real jump outlasts it, a fuzzer's burst between two frames does not.
-    jump_confirm_ms: int = 300
-    #: Held observations kept per object (consecutive, in order).
-    max_held: int = 50
-    #: An object silent for this long (wall time) is forgotten by the assembler (not by the predictor).
-    forget_after_ms: int = 5000
-    #: The ego vehicle's id ("" without an ego): its observations come through :meth:`FrameAssembler.add_ego`.
-    ego_id: str = ""
-    #: The ego joins a frame if it has a sample this close to the frame's stamp (or two around it).
-    ego_sync_ms: int = 100
 
 
 @dataclass
@@ -159,12 +136,17 @@ class FrameAssembler:
     """Observations in, complete frames out (see the module's docstring for the rules)."""
 
     def __init__(self, predictor: Predictor, config: AssemblerConfig | None = None,
-                 report: Report | None = None) -> None:
-        """``report(reason, detail)`` hears every rejection and reset (the node logs them, throttled)."""
+                 report: Report | None = None, report_event: Report | None = None) -> None:
+        """``report(reason, detail)`` hears every rejection (the node logs them, throttled),
+        ``report_event(name, detail)`` every move of the time line (logged)."""
         self.predictor = predictor
         self.config = config or AssemblerConfig()
         self._report = report or (lambda reason, detail: None)
+        self._report_event = report_event or (lambda name, detail: None)
+        #: Rejected observations by reason.
         self.rejected: Counter[str] = Counter()
+        #: Moves of the time line: ``time_jumped_back`` (every history cleared), ``time_jumped_forward``.
+        self.events: Counter[str] = Counter()
         #: Observations added to a history after their frame was processed.
         self.late_added = 0
         #: Frames waiting for more observations: stamp -> {object id: state}.
@@ -172,7 +154,7 @@ class FrameAssembler:
         self._arrived: dict[int, int] = {}
         #: Per pending stamp: since when (ns) an observation could have come for it and none did.
         self._quiet_since: dict[int, int] = {}
-        self.last_flushed_ms: int | None = None
+        self.last_processed_ms: int | None = None
         #: Objects of the last processed frame: the next is complete when all have reported.
         self.expected: set[str] = set()
         self.objects: dict[str, _Object] = {}
@@ -181,23 +163,19 @@ class FrameAssembler:
         self._clock_high_ms: int | None = None
         self._arrivals = 0
         #: The ego's latest observations (:meth:`add_ego`).
-        self._ego: deque[ObjectState] = deque(maxlen=64)
+        self._ego = EgoBuffer(self.config.ego_sync_ms)
         #: The ego joined the last processed frame: the next waits for its sample.
         self._ego_expected = False
         self._next_sweep_ns = 0
 
-    # -- the time line ---------------------------------------------------------------------
+    # -- the clock and the time line's newest stamp -----------------------------------------
 
     def latest_ms(self) -> int | None:
         """The newest stamp of the time line (processed or pending), None before the first."""
         newest = max(self.pending) if self.pending else None
-        if self.last_flushed_ms is None:
+        if self.last_processed_ms is None:
             return newest
-        return self.last_flushed_ms if newest is None else max(newest, self.last_flushed_ms)
-
-    def _reject(self, reason: str, detail: str) -> None:
-        self.rejected[reason] += 1
-        self._report(reason, detail)
+        return self.last_processed_ms if newest is None else max(newest, self.last_processed_ms)
 
     def _clear(self, out: list[AssembledFrame], detail: str, now_ns: int) -> None:
         """Process what is pending (it belonged to the old line), then clear every history."""
@@ -209,12 +187,12 @@ class FrameAssembler:
         self.pending.clear()
         self._arrived.clear()
         self._quiet_since.clear()
-        self.last_flushed_ms = None
+        self.last_processed_ms = None
         self.expected = set()
         self._ego.clear()
         self._ego_expected = False
         self.predictor.reset()
-        self._reject("time_jumped_back", detail)
+        self._event("time_jumped_back", detail)
 
     def observe_clock(self, clock_ms: int, now_ns: int | None = None) -> list[AssembledFrame]:
         """Note the node's clock; if it jumped back by more than ``time_jump_ms``, clear every history."""
@@ -240,7 +218,7 @@ class FrameAssembler:
         out = self.observe_clock(clock_ms, now_ns) if clock_ms is not None else []
         if now_ns >= self._next_sweep_ns:
             self._forget_silent(now_ns)
-        problem = self._problem(state, clock_ms)
+        problem = observation_problem(state, self.config, clock_ms)
         if problem is None and self.config.ego_id and state.object_id == self.config.ego_id:
             problem = ("ego_id_in_input", f"an input object has the ego's id {state.object_id!r}: the ego comes "
                        "from its own odometry only, never twice")
@@ -271,67 +249,24 @@ class FrameAssembler:
         or before the ego's last is ``ego_out_of_order_stamp``; one more than ``time_jump_ms`` behind
         the time line, ``ego_stale``.
         """
-        problem = self._problem(state, clock_ms)
-        buf, latest = self._ego, self.latest_ms()
-        if problem is None and latest is not None and state.t_ms < latest - self.config.time_jump_ms:
-            problem = ("stale", f"ego stamp {state.t_ms} ms is more than {self.config.time_jump_ms} ms behind the "
-                       f"frames ({latest} ms)")
-        if problem is None and buf and state.t_ms <= buf[-1].t_ms:
-            problem = ("out_of_order_stamp", f"ego stamp {state.t_ms} ms, last {buf[-1].t_ms} ms")
+        problem = (observation_problem(state, self.config, clock_ms)
+                   or self._ego.problem(state, self.latest_ms(), self.config.time_jump_ms))
         if problem is not None:
             self._reject("ego_" + problem[0], problem[1])
             return []
-        buf.append(state)
+        self._ego.add(state)
         out: list[AssembledFrame] = []
         if self.pending:
             self._process_complete(max(self.pending), out, time.monotonic_ns() if now_ns is None else now_ns)
         return out
-
-    def _ego_at(self, stamp: int) -> ObjectState | None:
-        """The ego's state at ``stamp``: interpolated between its samples around it, else the nearest in sync."""
-        buf, sync = self._ego, self.config.ego_sync_ms
-        after = next((i for i, st in enumerate(buf) if st.t_ms >= stamp), None)
-        if after is not None and after > 0 and buf[after].t_ms - buf[after - 1].t_ms <= 2 * sync:
-            a, b = buf[after - 1], buf[after]
-            w = (stamp - a.t_ms) / (b.t_ms - a.t_ms)
-            turn = math.remainder(b.heading - a.heading, math.tau)
-            speed = a.speed + w * (b.speed - a.speed)
-            return ObjectState(a.object_id, stamp, a.x + w * (b.x - a.x), a.y + w * (b.y - a.y),
-                               math.remainder(a.heading + w * turn, math.tau), speed, a.frame_id)
-        near = min(buf, key=lambda st: abs(st.t_ms - stamp), default=None)
-        if near is None or abs(near.t_ms - stamp) > sync:
-            return None
-        return dataclasses.replace(near, t_ms=stamp)
-
-    def _problem(self, state: ObjectState, clock_ms: int | None) -> tuple[str, str] | None:
-        """(reason, detail) if the observation itself is unusable (checks 1-3 of the module's docstring)."""
-        cfg, oid, t = self.config, state.object_id, state.t_ms
-        if not oid:
-            return "missing_object_id", "an observation with an empty object id"
-        if len(oid) > cfg.max_object_id_len:
-            return "object_id_too_long", f"object id of {len(oid)} characters ({oid[:32]!r}...)"
-        if t <= 0:
-            return "zero_stamp", f"object {oid}: header stamp is zero (unset) or before the epoch"
-        if clock_ms is not None and t > clock_ms + cfg.max_stamp_ahead_ms:
-            return ("stamp_ahead_of_clock",
-                    f"object {oid}: stamp {t} ms is {t - clock_ms} ms ahead of the clock ({clock_ms} ms)")
-        if state.frame_id != cfg.frame_id:
-            return "wrong_frame_id", f"object {oid}: frame_id {state.frame_id!r}, expected {cfg.frame_id!r}"
-        reason = value_problem(state)
-        if reason is not None:
-            return reason, f"object {oid}: x={state.x}, y={state.y}, heading={state.heading}, speed={state.speed}"
-        if cfg.map_box is not None:
-            x0, y0, x1, y1 = cfg.map_box
-            if not (x0 <= state.x <= x1 and y0 <= state.y <= y1):
-                return ("off_map", f"object {oid}: ({state.x:.1f}, {state.y:.1f}) is outside the map's area "
-                        f"x {x0:.0f}..{x1:.0f}, y {y0:.0f}..{y1:.0f}")
-        return None
 
     def complete_through(self, stamp_ms: int, now_ns: int | None = None) -> list[AssembledFrame]:
         """Process every pending frame up to ``stamp_ms`` now (an input whose message is a whole frame)."""
         out: list[AssembledFrame] = []
         self._process_up_to(stamp_ms, out, time.monotonic_ns() if now_ns is None else now_ns)
         return out
+
+    # -- on and off the time line ------------------------------------------------------------
 
     def _off_line_reason(self, t: int, latest: int | None, obj: _Object | None) -> str | None:
         """Why a stamp is off the time line (see the module's docstring), or None if it is on it."""
@@ -358,14 +293,14 @@ class FrameAssembler:
             self._drop_runs(obj)
         obj.on_line_ns = now_ns
         t, oid = state.t_ms, state.object_id
-        if self.last_flushed_ms is not None and t <= self.last_flushed_ms:
+        if self.last_processed_ms is not None and t <= self.last_processed_ms:
             # Its frame was processed already: keep the sample in the history if it is news for the
             # object (no prediction at that stamp), else it is a duplicate / out-of-order stamp.
             counts: Counter[str] = Counter()
             if self.predictor.add_frame([state], counts) == 1:
                 self.late_added += 1
                 obj.last_ms = max(obj.last_ms, t)
-                if t == self.last_flushed_ms:
+                if t == self.last_processed_ms:
                     self.expected.add(oid)  # it belongs to the last processed frame: expect it in the next
             else:
                 reason = next(iter(counts))
@@ -440,8 +375,8 @@ class FrameAssembler:
         else:
             self._process_up_to(None, out, now_ns)  # forward: the old frames are complete
             self.expected = set()
-            self._report("time_jumped_forward", f"the tracked objects jumped forward together ({n_group} of "
-                         f"them, from {latest} ms to {to_ms} ms)")
+            self._event("time_jumped_forward", f"the tracked objects jumped forward together ({n_group} of "
+                        f"them, from {latest} ms to {to_ms} ms)")
         for st in released:
             obj = self.objects.setdefault(st.object_id, _Object(st.object_id))
             obj.seen_ns = now_ns
@@ -483,15 +418,16 @@ class FrameAssembler:
             if not expected or not self._ego_ready(stamp):
                 return
             frame = self.pending[stamp]
-            if not (expected.issubset(frame) or all(self._reported(o) >= stamp for o in expected)):
+            if not (expected.issubset(frame) or all(self._reported_through(o) >= stamp for o in expected)):
                 return
             self._process(stamp, out, now_ns)
 
     def _ego_ready(self, stamp: int) -> bool:
         """Whether the ego (if it joined the last frame) has a sample at or after ``stamp``."""
-        return not self._ego_expected or (bool(self._ego) and self._ego[-1].t_ms >= stamp)
+        return not self._ego_expected or self._ego.reaches(stamp)
 
-    def _reported(self, oid: str) -> int:
+    def _reported_through(self, oid: str) -> int:
+        """The newest stamp object ``oid`` has reported on the time line (0: none)."""
         obj = self.objects.get(oid)
         return obj.last_ms if obj is not None else 0
 
@@ -521,12 +457,12 @@ class FrameAssembler:
         states = self.pending.pop(stamp, {})
         arrived = self._arrived.pop(stamp, now_ns)
         self._quiet_since.pop(stamp, None)
-        if self.last_flushed_ms is not None and stamp <= self.last_flushed_ms:
+        if self.last_processed_ms is not None and stamp <= self.last_processed_ms:
             return
         t0 = time.perf_counter()
         result = None
         expected = set(states)  # the ego is joined below: _ego_expected says whether to wait for it
-        ego = self._ego_at(stamp) if self._ego else None
+        ego = self._ego.at(stamp) if self._ego else None
         self._ego_expected = ego is not None
         if ego is not None:
             states = {**states, ego.object_id: ego}
@@ -537,7 +473,7 @@ class FrameAssembler:
         except Exception as exc:  # noqa: BLE001 - a bug must cost one frame, not the stream
             self._reject("internal_error", f"frame {stamp} ms: {type(exc).__name__}: {exc}")
         self.expected = expected
-        self.last_flushed_ms = stamp
+        self.last_processed_ms = stamp
         out.append(AssembledFrame(stamp, states, result, arrived, (time.perf_counter() - t0) * 1000.0))
 
     @property
@@ -548,3 +484,13 @@ class FrameAssembler:
     def held_observations(self) -> int:
         """Observations held off the time line right now."""
         return sum(len(r.states) for o in self.objects.values() for r in o.runs)
+
+    # -- counts --------------------------------------------------------------------------------
+
+    def _reject(self, reason: str, detail: str) -> None:
+        self.rejected[reason] += 1
+        self._report(reason, detail)
+
+    def _event(self, name: str, detail: str) -> None:
+        self.events[name] += 1
+        self._report_event(name, detail)

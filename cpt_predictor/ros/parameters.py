@@ -1,19 +1,29 @@
-"""The node's parameters: one declaration table (name, default, range, description, settable at run time).
+"""The node's parameters: one declaration table (name, default, range, description, settable at run time),
+and what their values mean for the core (:func:`node_settings`).
 
 Defaults come from the core's configuration classes (:class:`~cpt_predictor.online.predictor.PredictorConfig`,
 :class:`~cpt_predictor.online.frame_assembler.AssemblerConfig`), so the node, ``predict`` and
 ``config/params.yaml`` (checked by ``test/test_node_parameters.py``) cannot drift apart.  Ranges go
-into the descriptors, where rclpy enforces them on every set (at start and at run time).
+into the descriptors, where rclpy enforces them on every set (at start and at run time).  The
+values become the core's configurations in one place, :func:`node_settings` (the units, and the ego
+only with its topic); no rclpy here, so that is tested without a node.
 """
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 from cpt_predictor.formats.autoware import LABEL_NAMES, TRACKED_OBJECTS_TOPIC, VEHICLE_LABELS
+from cpt_predictor.formats.prediction_rows import RowOptions
 from cpt_predictor.formats.track_messages import MAP_FRAME, ODOMETRY_TOPIC
+from cpt_predictor.model.model_file import default_model_path
 from cpt_predictor.online.frame_assembler import AssemblerConfig
 from cpt_predictor.online.predictor import PredictorConfig
+from cpt_predictor.scene.conflicts import ConflictZone
 
 #: Per-object topics; group 1 is the object id (``/tracked_objects/track_12/pose`` -> ``12``, the
 #: naming of :func:`cpt_predictor.formats.track_messages.pose_topic`; ``/tracked_objects/car7/pose`` -> ``car7``).
@@ -129,3 +139,84 @@ def markdown_table() -> str:
         lines.append(f"| `{p.name}` | `{default}` | {limits} | {'settable' if p.dynamic else 'read-only'} | "
                      f"{p.description.replace('|', '/')} |")
     return "\n".join(lines) + "\n"
+
+
+#: String parameters whose value must be one of their choices (checked at start; rclpy has no enum ranges).
+_CHOICE_PARAMETERS = ("input_style", "input_reliability", "ego_reliability", "autoware_classes")
+
+
+def resolve_existing(path: str) -> str:
+    """``path`` as given if it exists, else relative to the package's source tree (for config files)."""
+    p = Path(path).expanduser()
+    if p.is_absolute() or p.exists():
+        return str(p)
+    here = Path(__file__).resolve().parents[2] / p
+    return str(here) if here.exists() else str(p)
+
+
+def model_path(value: str) -> str:
+    """The model file a ``model_file`` value names: the shipped one when empty."""
+    return value or str(default_model_path())
+
+
+@dataclass(frozen=True)
+class NodeSettings:
+    """What the node's parameter values mean for the core, worked out once."""
+
+    #: ``odometry``, ``pose`` or ``autoware``.
+    input_style: str
+    #: The Lanelet2 map and the optional reference-path YAML, resolved (:func:`resolve_existing`; "" if not given).
+    map_file: str
+    paths_file: str
+    #: The model file as the node reports it (:func:`model_path`).
+    model_path: str
+    #: The ego vehicle's object id, "" without an ego (no ``ego_odometry_topic``).
+    ego_id: str
+    predictor: PredictorConfig
+    #: The assembler's thresholds; its ``map_box`` is the scene's (:meth:`assembler_config`).
+    assembler: AssemblerConfig
+    #: Margin (m) of the map box around the scene's reference paths.
+    off_map_margin_m: float
+    predict_ego_decision: bool
+    publish_modes: bool
+
+    def assembler_config(self, map_box: tuple[float, float, float, float] | None) -> AssemblerConfig:
+        """The assembler's configuration with the scene's map box."""
+        return dataclasses.replace(self.assembler, map_box=map_box)
+
+    def row_options(self, zones: Sequence[ConflictZone]) -> RowOptions:
+        """The rows the node publishes: its ego's view, and the modes on each zone's merging path if published."""
+        return RowOptions(ego_id=self.ego_id, predict_ego_decision=self.predict_ego_decision,
+                          mode_paths={z.id: z.path("merging") for z in zones} if self.publish_modes else None)
+
+
+def node_settings(values: Mapping[str, Any]) -> NodeSettings:
+    """The settings of the parameter ``values`` (name -> value, every parameter of :data:`PARAMETERS`).
+
+    ValueError names a string outside its choices and an empty ``map_file`` (without ``paths_file``).
+    """
+    for name in _CHOICE_PARAMETERS:
+        problem = choice_problem(name, values[name])
+        if problem:
+            raise ValueError(problem)
+    map_file, paths_file = (resolve_existing(values[k]) if values[k] else "" for k in ("map_file", "paths_file"))
+    if not map_file and not paths_file:
+        raise ValueError("parameter map_file is empty: give the Lanelet2 map (--ros-args -p map_file:=MAP.osm)")
+    style = values["input_style"]
+    ego_id = values["ego_id"] if values["ego_odometry_topic"] else ""
+    predictor = PredictorConfig(
+        window=int(round(values["history_s"] / values["dt_s"])),
+        dt_ms=int(round(values["dt_s"] * 1000)),
+        max_target_dist_m=values["max_target_dist_m"],
+        max_interacting_dist_m=values["max_interacting_dist_m"],
+        stale_ms=int(values["stale_timeout_s"] * 1000),
+    )
+    assembler = AssemblerConfig(frame_id=values["frame_id"], single_stream=style != "pose",
+                                frame_quiet_ms=int(values["frame_quiet_ms"]), ego_id=ego_id,
+                                time_jump_ms=int(values["time_jump_ms"]), jump_confirm_ms=int(values["jump_confirm_ms"]),
+                                max_stamp_ahead_ms=int(values["max_stamp_ahead_ms"]))
+    return NodeSettings(input_style=style, map_file=map_file, paths_file=paths_file,
+                        model_path=model_path(values["model_file"]), ego_id=ego_id, predictor=predictor,
+                        assembler=assembler, off_map_margin_m=float(values["off_map_margin_m"]),
+                        predict_ego_decision=bool(values["predict_ego_decision"]),
+                        publish_modes=bool(values["publish_modes"]))
