@@ -85,9 +85,9 @@ def main(argv=None) -> int:
                     help="synthetic vehicles start this far (m) before each route's first lanelet")
     a = ap.parse_args(argv)
     from cpt_predictor.data import extract_file, frames_from_cases, read_tracks
+    from cpt_predictor.data.map_check import check_map, format_report
     from cpt_predictor.scene import Scene
     from cpt_predictor.scene.lanelet_paths import LaneletTopology
-    from cpt_predictor.data.map_check import check_map, format_report
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

@@ -24,7 +24,8 @@ from cpt_predictor.scene.conflicts import ConflictZone
 def replay_tracks(
     zones: Sequence[ConflictZone], tracks: TrackTable, config: PredictorConfig | None = None
 ) -> tuple[list[PairKey], PairWindows | None, int, Counter[str]]:
-    """All frames of :func:`~cpt_predictor.online.offline.replayed_frames` at once: (keys, windows, frames, rejected)."""
+    """All frames of :func:`~cpt_predictor.online.offline.replayed_frames` at once:
+    (keys, windows, frames, rejected)."""
     keys: list[PairKey] = []
     parts: list[PairWindows] = []
     n_frames = 0

@@ -7,11 +7,10 @@ from dataclasses import fields
 
 import numpy as np
 import pytest
+from offline_support import predict_batches, replay_tracks, window_batches
 
 from cpt_predictor.data.tracks import read_tracks
 from cpt_predictor.model.model_file import default_model_path, load_model
-from offline_support import predict_batches, replay_tracks, window_batches
-
 from cpt_predictor.online.offline import CSV_COLUMNS, format_float, predict_tracks, write_predictions_csv
 from cpt_predictor.scene.scene import Scene
 from cpt_predictor.simulate import ScenarioConfig, simulate_scenario, write_scenario

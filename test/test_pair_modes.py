@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from cpt_predictor.model.model_file import load_model
 from cpt_predictor.formats.prediction_rows import PairKey, prediction_rows
+from cpt_predictor.model.model_file import load_model
 from cpt_predictor.pair.pair_model import (
     MODE_FIELDS,
     PairInputs,

@@ -97,8 +97,8 @@ def test_the_conditional_probabilities_are_in_the_ego_rows_and_documents_only():
 
 
 def test_version_2_carries_the_modes_and_reads_version_1():
-    from cpt_predictor.formats.prediction_document import VERSION
     from cpt_predictor.formats.modes import Mode
+    from cpt_predictor.formats.prediction_document import VERSION
 
     rows = prediction_rows(KEYS[:1], _prediction([0.8]))
     rows[0]["modes"] = [Mode("pass", 0.8, 0.1, (1.0, 2.0), (10.0, 11.0), (5.0, 5.5), (0.0, 0.1)),

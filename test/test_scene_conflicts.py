@@ -10,8 +10,8 @@ from scene_test_maps import merge_map, ring_map
 
 from cpt_predictor.scene import ConflictError, Scene, SceneWarning, conflict_point, conflicts_from_yaml
 from cpt_predictor.scene.conflicts import ConflictZone, zone_from_polylines
-from cpt_predictor.scene.map_zones import conflicts_from_map
 from cpt_predictor.scene.map_loading import load_lanelet_map
+from cpt_predictor.scene.map_zones import conflicts_from_map
 from cpt_predictor.scene.reference_path import ReferencePath
 
 # ------------------------------------------------------------------ conflict point geometry

@@ -12,8 +12,8 @@ import pytest
 from cpt_predictor.scene import Scene, SceneWarning
 from cpt_predictor.scene.assignment import AssignmentParams, assign_along_track
 from cpt_predictor.scene.lanelet_paths import LaneletTopology, centerline_xy
-from cpt_predictor.scene.map_zones import conflicts_from_map
 from cpt_predictor.scene.map_loading import load_lanelet_map
+from cpt_predictor.scene.map_zones import conflicts_from_map
 
 DATA = Path(os.environ.get("CPT_SHARED_DATA", Path(__file__).resolve().parents[1].parent / "shared" / "data"))
 MAPS = DATA / "interaction" / "maps"

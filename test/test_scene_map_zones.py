@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 from scene_test_maps import fan_map, ring_map
 
+from cpt_predictor.data.map_check import check_map, drive, expected_routes, lanelet_routes, ring_entries, route_xy
 from cpt_predictor.scene import Scene
 from cpt_predictor.scene.lanelet_paths import LaneletTopology
 from cpt_predictor.scene.map_zones import self_overlap_cut
-from cpt_predictor.data.map_check import check_map, drive, expected_routes, lanelet_routes, ring_entries, route_xy
 from cpt_predictor.scene.polylines import extended_straight, start_direction
 
 MAPS = Path(__file__).resolve().parents[2] / "shared" / "data" / "interaction" / "maps"

@@ -25,6 +25,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from cpt_predictor.formats.track_messages import ObjectState
 from cpt_predictor.scene.conflicts import ConflictZone
 
+
 def prediction_markers(stamp_ms: int, rows: Sequence[Mapping[str, Any]], states: Mapping[str, ObjectState],
                        zones: Sequence[ConflictZone], frame_id: str, lifetime_s: float) -> MarkerArray:
     """The markers of one frame: its zones, and per row (``states``: the frame's objects) its P(pass) and modes."""

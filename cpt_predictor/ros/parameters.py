@@ -213,7 +213,8 @@ def node_settings(values: Mapping[str, Any]) -> NodeSettings:
     )
     assembler = AssemblerConfig(frame_id=values["frame_id"], single_stream=style != "pose",
                                 frame_quiet_ms=int(values["frame_quiet_ms"]), ego_id=ego_id,
-                                time_jump_ms=int(values["time_jump_ms"]), jump_confirm_ms=int(values["jump_confirm_ms"]),
+                                time_jump_ms=int(values["time_jump_ms"]),
+                                jump_confirm_ms=int(values["jump_confirm_ms"]),
                                 max_stamp_ahead_ms=int(values["max_stamp_ahead_ms"]))
     return NodeSettings(input_style=style, map_file=map_file, paths_file=paths_file,
                         model_path=model_path(values["model_file"]), ego_id=ego_id, predictor=predictor,

@@ -191,7 +191,8 @@ def _pair_zone(topo: LaneletTopology, zid: str, rule_id: int, y, r, stop_xy, *, 
         if first is not None and (not tail or tail[0].id != first.id):
             continue
         la = a_back + [y] + tail
-        geo = first_conflict(chain_and_starts(la)[0], [(xy, s0) for xy, s0, _ in b_pieces], merge_tolerance, merge_length)
+        geo = first_conflict(chain_and_starts(la)[0], [(xy, s0) for xy, s0, _ in b_pieces], merge_tolerance,
+                             merge_length)
         if geo is not None and (best is None or (geo.s_merging, geo.s_circulating) < best[0][:2]):
             best = ((geo.s_merging, geo.s_circulating), geo, la)
     if best is None:
