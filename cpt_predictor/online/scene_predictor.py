@@ -64,11 +64,9 @@ class PathGroup:
     """
 
     def __init__(self, trackers: dict[str, BatchPathTracker]) -> None:
-        """Group ``trackers`` (path key -> tracker); each tracker's ``group`` is set to this group."""
+        """The group of ``trackers`` (path key -> tracker); :meth:`join` makes it theirs."""
         self.keys = list(trackers)
         self.trackers = [trackers[k] for k in self.keys]
-        for tr in self.trackers:
-            tr.group = self
         paths = [tr.path for tr in self.trackers]
         params = [tr.params for tr in self.trackers]
         nvert = np.array([len(p.xy) for p in paths], dtype=np.intp)
@@ -94,6 +92,14 @@ class PathGroup:
         self._lo, self._hi = self._lo[:, None], self._hi[:, None]  # (P, 1, 2) against points (n, 2)
         self._bounded = [bool(np.isfinite(r)) for r in radius]
         self._trees: list | None = None
+
+    @classmethod
+    def join(cls, trackers: dict[str, BatchPathTracker]) -> PathGroup:
+        """Group ``trackers`` and set each one's ``group`` to it: the predictor then updates them in one pass."""
+        group = cls(trackers)
+        for tracker in group.trackers:
+            tracker.group = group
+        return group
 
     def update(self, ids: list[str], xy: np.ndarray, heading: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """Per path key: (on (n,), s (n,)) for the next sample of each object, as each tracker's ``update``."""
@@ -189,7 +195,7 @@ def predictor_for_zones(
         for z in zones
         for role in ROLES
     }
-    PathGroup(trackers)
+    PathGroup.join(trackers)
     return Predictor(zone_paths(zones), trackers, config)
 
 
