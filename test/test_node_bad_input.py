@@ -357,11 +357,11 @@ def test_the_node_survives_a_burst_of_everything(harness):
 def test_pose_style_a_topic_of_the_wrong_type_is_reported_and_the_others_predicted(tmp_path, harness):
     """Per-object topics: one matching the pattern but carrying std_msgs/String is counted, the real ones used."""
     from geometry_msgs.msg import PoseStamped
+    from message_support import pose_message
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import String
 
     from cpt_predictor.formats.track_messages import pose_topic
-    from cpt_predictor.ros.messages import pose_message
 
     probe, env = claim_domain()  # a node of its own (same name as the module's): a domain of its own
     procs = Processes(tmp_path, env)

@@ -28,10 +28,9 @@ def _installed_type_hash(msgtype: str) -> str:
 
 def _read_back(bag):
     from geometry_msgs.msg import PoseStamped
+    from message_support import state_from_odometry, state_from_pose
     from nav_msgs.msg import Odometry
     from rclpy.serialization import deserialize_message
-
-    from cpt_predictor.ros.messages import state_from_odometry, state_from_pose
 
     rows = []
     with Reader(bag) as reader:

@@ -93,7 +93,9 @@ def test_child_frame_ids():
 
 
 def test_odometry_and_pose_messages_round_trip():
-    from cpt_predictor.ros.messages import odometry_message, pose_message, state_from_odometry, state_from_pose
+    from message_support import pose_message, state_from_odometry, state_from_pose
+
+    from cpt_predictor.ros.messages import odometry_message
 
     msg = odometry_message(17, int(tm.stamp_ns(12_300)), 1.5, -2.25, 2.0, -3.0, 1.0)
     assert msg.header.frame_id == "map" and msg.child_frame_id == "17"
@@ -109,7 +111,9 @@ def test_odometry_and_pose_messages_round_trip():
 
 
 def test_state_from_bad_messages_names_the_problem():
-    from cpt_predictor.ros.messages import odometry_message, state_from_odometry
+    from message_support import state_from_odometry
+
+    from cpt_predictor.ros.messages import odometry_message
 
     msg = odometry_message(3, 0, 1.0, 2.0, 0.5, 1.0, 0.0)
     msg.pose.pose.position.y = float("inf")
