@@ -1,4 +1,4 @@
-"""train: fit the CPT model (theta by IOC, then alpha and gamma) on track files and write a parameter file."""
+"""train: fit the model on track files (theta by IOC, then the decision-level parameters) and write a parameter file."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--base", help="parameter file with the starting values and the fixed settings "
                         "(feature scales, v_traffic, horizon; default: the shipped config/cpt_params.yaml)")
     parser.add_argument("--model", choices=["interactive", "paper"], default="interactive",
-                        help="interactive (default): the outcome trajectories of issue 11 (let the other go "
+                        help="interactive (default): outcome trajectories a driver can picture (let the other go "
                         "first, commitment, zone sharing), a learned belief p_Iy, ASC and temperature; paper: "
                         "the paper's exact model (the options below apply to it)")
     parser.add_argument("--full", action="store_true", help="fit the full CPT (beta, lambda, delta, u0, "

@@ -100,7 +100,8 @@ def eut(seed: int = 0) -> CptModel:
 
 
 class InteractiveModel:
-    """The interactive model (issue 11) with theta fixed and its decision-level parameters fitted per fold.
+    """The interactive model (the outcome trajectories of :mod:`cpt_predictor.utility.outcomes`) with theta fixed
+    and its decision-level parameters fitted per fold.
 
     ``stages``: the parameters fitted, stage by stage (:func:`~cpt_predictor.pair.cpt_fit.fit_interactive`);
     ``interaction``: the starting / fixed interaction parameters (an ablation fixes a weight at 0 by

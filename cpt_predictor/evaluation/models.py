@@ -77,7 +77,7 @@ MODEL_FACTORIES: dict[str, ModelFactory] = {
     "lstm": _lstm,
     # CPT and its EUT special case (cpt_predictor/evaluation/cpt_models.py): theta from the shipped
     # parameter file, the CPT parameters fitted per fold by logistic regression.
-    # the interactive model (issue 11) and its ablations: theta from the shipped file (IOC), the
+    # the interactive model and its ablations: theta from the shipped file (IOC), the
     # decision-level parameters fitted per fold
     "cpt": _cpt("cpt"),
     "eut_interactive": _cpt("eut_interactive"),

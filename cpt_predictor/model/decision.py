@@ -213,7 +213,7 @@ def conditional_p_pass(
     return yields, continues
 
 
-# --- the interactive model (issue 11): outcome utilities with interaction terms, a belief model ---------
+# --- the interactive model: outcome utilities with interaction terms, a belief model ---------------------
 
 #: The belief model's inputs are scaled by these (s, m, m/s) so that its coefficients are comparable.
 BELIEF_GAP_CLIP_S = 10.0

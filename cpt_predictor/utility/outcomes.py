@@ -1,4 +1,4 @@
-"""The outcome trajectories of the interactive utility model (issue 11): what passing, failing to pass and
+"""The outcome trajectories of the interactive utility model: what passing, failing to pass and
 yielding cost when the conflict zone is shared in time.
 
 The paper's Assumption-2 utilities (:mod:`.trajectories`) stay inside a 3 s horizon and do not depend on
@@ -12,7 +12,7 @@ weights are learned from the labelled decisions (:class:`cpt_predictor.model.dec
 ``yield`` (let I go first)  the optimum under s_k <= bound for every step before I, at constant speed, has
     cleared the zone (``t_I,clear``), free afterwards (the paper's footnote: the yield bound from I's
     trajectory).  Its wait, ``wait = max(0, t_I,clear - t_T,bound)`` (capped at the lookahead), is priced
-    by the waiting weight: waiting 0.5 s and waiting 8 s no longer cost the same.
+    by the waiting weight, so that waiting 0.5 s and waiting 8 s cost differently.
 ``failed pass`` (T sets off, I does not yield)  T follows the passing optimum for its reaction (commitment)
     time t_r (Green 2000: 0.75-1.5 s), then either brakes at decel_max to a stop (and then still lets I
     go: the same wait as yielding) or carries on; both are priced with the time T spends in the conflict
