@@ -21,9 +21,9 @@ from cpt_predictor.model.model_file import (
     model_to_dict,
     paper_model_path,
     parse_model,
-    portable_command,
     save_model,
 )
+from cpt_predictor.model.portable_command import portable_command
 
 SHIPPED = Path(__file__).resolve().parents[1] / "config" / "cpt_params.yaml"
 

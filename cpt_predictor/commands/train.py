@@ -38,7 +38,8 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from cpt_predictor.model.decision import CptParameters, Weighting
-    from cpt_predictor.model.model_file import default_model_path, load_model, portable_command, save_model
+    from cpt_predictor.model.model_file import default_model_path, load_model, save_model
+    from cpt_predictor.model.portable_command import portable_command
     from cpt_predictor.pair.cpt_fit import EUT_FREE, FULL_FREE, PAPER_FREE
     from cpt_predictor.training import train
 
