@@ -35,8 +35,10 @@ class Clock:
 
 
 def assembler(**cfg) -> tuple[FrameAssembler, list[tuple[str, str]]]:
+    """An assembler and the list of its reports: rejections and time-line events, in order."""
     reports: list[tuple[str, str]] = []
-    a = FrameAssembler(make_predictor(), AssemblerConfig(**cfg), lambda r, d: reports.append((r, d)))
+    a = FrameAssembler(make_predictor(), AssemblerConfig(**cfg), lambda r, d: reports.append((r, d)),
+                       lambda e, d: reports.append((e, d)))
     return a, reports
 
 
@@ -135,7 +137,7 @@ def test_the_clock_jumping_back_clears_every_history_once():
     frames = []
     for k in range(12):
         frames += feed(a, pair_states(k), clock, clock_ms=10_000 + 100 * k)  # the bag looped, /clock with it
-    assert a.rejected == {"time_jumped_back": 1} and a.predictor.resets == 1
+    assert a.events == {"time_jumped_back": 1} and not a.rejected and a.predictor.resets == 1
     assert sorted(pairs_by_stamp(frames)) == [10_000 + 100 * k for k in range(9, 12)]
 
 
@@ -147,7 +149,7 @@ def test_the_objects_jumping_back_together_clear_once_and_lose_no_frame():
     frames = []
     for k in range(14):
         frames += feed(a, pair_states(k), clock)  # a looped bag without /clock
-    assert a.rejected == {"time_jumped_back": 1} and a.predictor.resets == 1
+    assert a.events == {"time_jumped_back": 1} and not a.rejected and a.predictor.resets == 1
     # the two frames held while the jump was not yet certain are released: every frame is there
     assert [f.stamp_ms for f in frames] == [10_000 + 100 * k for k in range(14)]
     assert sorted(pairs_by_stamp(frames)) == [10_000 + 100 * k for k in range(9, 14)]
@@ -161,7 +163,7 @@ def test_the_objects_jumping_forward_together_move_the_line_without_a_reset():
         frames += feed(a, pair_states(k), clock)
     for k in range(12, 30):
         frames += feed(a, pair_states(k, t0=20_000), clock)  # 10 s later
-    assert a.predictor.resets == 0 and not a.rejected
+    assert a.predictor.resets == 0 and not a.rejected and a.events == {"time_jumped_forward": 1}
     assert ("time_jumped_forward" in {r for r, _ in reports})
     later = [s for s in pairs_by_stamp(frames) if s > 20_000]
     assert later == [20_000 + 100 * k for k in range(12 + 9, 30)]  # a fresh window, nothing lost
@@ -247,7 +249,7 @@ def test_a_ghost_that_came_first_cannot_hold_the_line():
     for k in range(14):
         frames += feed(a, pair_states(k), clock)
     assert sorted(pairs_by_stamp(frames)) == [10_000 + 100 * k for k in range(9, 14)]
-    assert a.rejected == {"time_jumped_back": 1}
+    assert a.events == {"time_jumped_back": 1} and not a.rejected
 
 
 def _ego_states(k_from: int, k_to: int, every_ms: int = 20, offset_ms: int = 7):
