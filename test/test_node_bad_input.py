@@ -105,12 +105,13 @@ class Harness:
             assert 0.0 <= p["p_pass"] <= 1.0
         return rows
 
-    def rejected(self) -> dict[str, int]:
+    def rejected(self, prefix: str = "rejected.") -> dict[str, int]:
+        """The counts of /diagnostics under ``prefix``: ``rejected.`` (bad input) or ``events.`` (time jumps)."""
         d = self.probe.fresh_diagnostics()
-        return {k.removeprefix("rejected."): int(v) for k, v in d.items() if k.startswith("rejected.")}
+        return {k.removeprefix(prefix): int(v) for k, v in d.items() if k.startswith(prefix)}
 
-    def delta(self, before: dict[str, int]) -> dict[str, int]:
-        after = self.rejected()
+    def delta(self, before: dict[str, int], prefix: str = "rejected.") -> dict[str, int]:
+        after = self.rejected(prefix)
         return {k: after[k] - before.get(k, 0) for k in after if after[k] != before.get(k, 0)}
 
 
@@ -302,13 +303,14 @@ def test_time_jumping_backwards_clears_the_history(harness):
     tid, iid, stamps = harness.stream()
     harness.assert_predicted(tid, iid, stamps)
     d0 = harness.probe.fresh_diagnostics()
-    before = harness.rejected()
+    before, events_before = harness.rejected(), harness.rejected("events.")
     t_back = stamps[-1] - 8_000  # a looped bag: 8 s back
     tid2, iid2, stamps2 = harness.stream(t0=t_back)
     harness.assert_predicted(tid2, iid2, stamps2)  # a fresh 1 s window, then predictions again
     d1 = harness.probe.fresh_diagnostics()
     assert int(d1["history_resets"]) == int(d0["history_resets"]) + 1
-    assert harness.delta(before) == {"time_jumped_back": 1}  # and no sample was taken for out of order
+    assert harness.delta(events_before, "events.") == {"time_jumped_back": 1}
+    assert harness.delta(before) == {}  # an event, not bad input: and no sample was taken for out of order
     assert int(d1["tracked_objects"]) == 2  # the objects of before the jump are gone
 
 
@@ -316,7 +318,7 @@ def test_an_object_lagging_the_others_is_late_not_a_time_jump(harness):
     """A per-object stream drained late (its stamps in order, 1.5 s behind the rest) clears nothing."""
     (lagging, _) = harness.ids()
     d0 = harness.probe.fresh_diagnostics()
-    before = harness.rejected()
+    before = harness.rejected("events.")
 
     def extra(k: int, t: int, _target):
         # frames 0-9 on time, then silent, then frames 10-24 arriving 1.5 s late (own order kept)
@@ -329,7 +331,7 @@ def test_an_object_lagging_the_others_is_late_not_a_time_jump(harness):
     harness.assert_predicted(tid, iid, stamps)  # a reset would cost the pair a 1 s window of predictions
     d1 = harness.probe.fresh_diagnostics()
     assert int(d1["history_resets"]) == int(d0["history_resets"])
-    assert "time_jumped_back" not in harness.delta(before)
+    assert "time_jumped_back" not in harness.delta(before, "events.")
 
 
 def test_the_node_survives_a_burst_of_everything(harness):

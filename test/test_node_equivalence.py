@@ -234,7 +234,8 @@ def test_a_flood_of_hostile_clocks_leaves_every_prediction_of_the_replay_equal_t
     online = _assert_frames_and_pairs(docs, diag, scenario, rejections=True)
     _assert_same(online, scenario["offline"], FLOAT_FIELDS, TOL)
     rejected = {k.removeprefix("rejected."): int(v) for k, v in diag.items() if k.startswith("rejected.")}
-    assert int(diag["history_resets"]) == 0 and "time_jumped_back" not in rejected, rejected
+    events = {k.removeprefix("events."): int(v) for k, v in diag.items() if k.startswith("events.")}
+    assert int(diag["history_resets"]) == 0 and "time_jumped_back" not in events, events
     assert rejected.get("stamp_ahead_of_clock", 0) > 100 and rejected.get("malformed_message", 0) > 100, rejected
     # the flood did arrive (over ~15 s of replay); 2 s worth, not 5: a hostile publisher starved of a core
     # on a loaded machine sends fewer, and what matters is that the predictions stayed exact under it

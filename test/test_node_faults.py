@@ -215,7 +215,7 @@ def test_objects_that_vanish_are_forgotten_and_reacquired_with_a_fresh_window(fa
 
 def test_stamps_jumping_forward_10_s_restart_the_windows(faults):
     h = faults
-    before = h.rejected()
+    before, events_before = h.rejected(), h.rejected("events.")
     resets = int(h.probe.fresh_diagnostics()["history_resets"])
     first = [h.t_next + DT_MS * k for k in range(15)]
     second = [first[-1] + 10_000 + DT_MS * k for k in range(20)]
@@ -226,8 +226,9 @@ def test_stamps_jumping_forward_10_s_restart_the_windows(faults):
     assert _predicted_at(h, *pair) == first[9:] + second[9:]
     d1 = h.probe.fresh_diagnostics()
     assert int(d1["history_resets"]) == resets  # forward is not a loop: no reset, the old samples age out
-    d = h.delta(before)
-    assert "internal_error" not in d and "time_jumped_back" not in d, d
+    d, events = h.delta(before), h.delta(events_before, "events.")
+    assert "internal_error" not in d and "time_jumped_back" not in events, (d, events)
+    assert events.get("time_jumped_forward", 0) >= 1, events  # the move is counted, as an event
 
 
 def test_the_node_killed_mid_stream_and_restarted_predicts_again(faults):
