@@ -53,3 +53,43 @@ def test_the_readme_table_is_the_declaration_table():
     text = (ROOT / "README.md").read_text()
     table = text.split("<!-- parameters:begin -->\n", 1)[1].split("<!-- parameters:end -->", 1)[0]
     assert table == markdown_table(), "regenerate the README's parameter table (see the Parameters section)"
+
+
+def _values(**changes):
+    values = {p.name: (list(p.default) if isinstance(p.default, tuple) else p.default) for p in PARAMETERS}
+    values.update({"map_file": "some/map.osm", **changes})
+    return values
+
+
+def test_node_settings_work_out_the_units_and_the_ego_once():
+    from cpt_predictor.ros.parameters import node_settings
+
+    s = node_settings(_values(history_s=2.0, dt_s=0.05, stale_timeout_s=1.5, max_target_dist_m=30.0,
+                              frame_quiet_ms=25, input_style="pose"))
+    assert (s.predictor.window, s.predictor.dt_ms, s.predictor.stale_ms) == (40, 50, 1500)
+    assert s.predictor.max_target_dist_m == 30.0 and s.assembler.frame_quiet_ms == 25
+    assert not s.assembler.single_stream and s.assembler.map_box is None
+    assert s.assembler_config((0.0, 0.0, 1.0, 1.0)).map_box == (0.0, 0.0, 1.0, 1.0)
+    # the ego only with its topic, the same id for the assembler and the rows
+    assert s.ego_id == "" and s.assembler.ego_id == "" and s.row_options([]).ego_id == ""
+    ego = node_settings(_values(ego_odometry_topic="/ego/odometry", ego_id="av", predict_ego_decision=True,
+                                publish_modes=False))
+    assert ego.ego_id == ego.assembler.ego_id == ego.row_options([]).ego_id == "av"
+    assert ego.row_options([]).predict_ego_decision and ego.row_options([]).mode_paths is None
+
+
+def test_the_parameters_module_needs_no_rclpy():
+    import subprocess
+    import sys
+
+    code = "import sys, cpt_predictor.ros.parameters; assert 'rclpy' not in sys.modules, 'rclpy imported'"
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_node_settings_name_what_is_wrong():
+    from cpt_predictor.ros.parameters import node_settings
+
+    with pytest.raises(ValueError, match="input_style must be one of"):
+        node_settings(_values(input_style="udp"))
+    with pytest.raises(ValueError, match="map_file is empty"):
+        node_settings(_values(map_file=""))
