@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import copy
 import gc
+import math
 import sys
 import time
 from collections import Counter, deque
@@ -29,7 +30,6 @@ from typing import Any
 
 import numpy as np
 import rclpy
-import rclpy.logging
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import (
@@ -122,8 +122,8 @@ class CptPredictorNode(Node):
         self.publish_markers = bool(prm["publish_markers"])
         #: Models loaded by the on-set callback, taken by the post-set callback.
         self._checked_models: dict[str, ModelFile] = {}
-        #: One logger per rejection reason, so that rclpy throttles each reason on its own.
-        self._rejection_loggers: dict[str, Any] = {}
+        #: When (monotonic s) each rejection reason was last warned about.
+        self._warned: dict[str, float] = {}
         self._last_tick_ns = time.monotonic_ns()
         self.cycle_ms: deque[float] = deque(maxlen=1000)
         self.latency_ms: deque[float] = deque(maxlen=1000)
@@ -180,13 +180,17 @@ class CptPredictorNode(Node):
     # -- warnings ---------------------------------------------------------------------------
 
     def _warn_rejected(self, reason: str, detail: str) -> None:
-        """A rejection (the node's or the assembler's): a warning, throttled per reason."""
-        logger = self._rejection_loggers.get(reason)
-        if logger is None:
-            logger = self._rejection_loggers[reason] = rclpy.logging.get_logger(self.get_logger().name)
-        n = self.assembler.rejected[reason] + self.rejected[reason]
-        logger.warning(f"rejected input ({reason}): {detail} [{n} so far; this warning is throttled]",
-                       throttle_duration_sec=WARN_THROTTLE_S)
+        """A rejection (the node's or the assembler's): a warning, at most one per reason every WARN_THROTTLE_S.
+
+        Not rclpy's ``throttle_duration_sec``: its logger finds its call site with ``inspect`` on every
+        call, logged or not, ~2 ms each on this machine, and a flood of bad input (~900 rejections/s in
+        ``test_node_equivalence``'s hostile neighbour) would starve the node.  This check costs ~0.2 us.
+        """
+        now = time.monotonic()
+        if now - self._warned.get(reason, -math.inf) >= WARN_THROTTLE_S:
+            self._warned[reason] = now
+            n = self.assembler.rejected[reason] + self.rejected[reason]
+            self.get_logger().warning(f"rejected input ({reason}): {detail} [{n} so far; this warning is throttled]")
 
     def _log_event(self, name: str, detail: str) -> None:
         """A move of the assembler's time line (a loop, a seek): every one logged."""
