@@ -7,23 +7,19 @@ yields to both directions of the main road, whose westbound lane may turn left a
 from __future__ import annotations
 
 import math
-import sys
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
+from scene_test_maps import junction_map
 
-sys.path.insert(0, str(Path(__file__).parent))
-from scene_test_maps import junction_map  # noqa: E402
-
-from cpt_predictor.data import CaseParams, extract_cases, zone_path_tracks, zones_path_tracks  # noqa: E402
-from cpt_predictor.data.tracks import TrackTable  # noqa: E402
-from cpt_predictor.online.predictor import ObjectState  # noqa: E402
-from cpt_predictor.online.scene_predictor import predictor_for_zones, shared_paths  # noqa: E402
-from cpt_predictor.scene import Scene  # noqa: E402
-from cpt_predictor.scene.assignment import AssignmentParams, path_params  # noqa: E402
-from cpt_predictor.scene.lanelet_paths import chain_xy  # noqa: E402
+from cpt_predictor.data import CaseParams, extract_cases, zone_path_tracks, zones_path_tracks
+from cpt_predictor.data.tracks import TrackTable
+from cpt_predictor.online.predictor import ObjectState
+from cpt_predictor.online.scene_predictor import predictor_for_zones, shared_paths
+from cpt_predictor.scene import Scene
+from cpt_predictor.scene.assignment import AssignmentParams, path_params
+from cpt_predictor.scene.lanelet_paths import chain_xy
 
 
 @pytest.fixture(scope="module")

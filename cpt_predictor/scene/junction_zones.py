@@ -34,14 +34,9 @@ import lanelet2
 import numpy as np
 from numpy.typing import NDArray
 
-from cpt_predictor.scene.conflicts import (
-    ConflictZone,
-    SceneWarning,
-    first_conflict,
-    path_key,
-    stop_line_position,
-)
-from cpt_predictor.scene.lanelet_paths import LaneletTopology, _chain
+from cpt_predictor.scene.conflict_geometry import first_conflict, line_crossing_s, stop_line_position
+from cpt_predictor.scene.conflicts import ConflictZone, SceneWarning, path_key
+from cpt_predictor.scene.lanelet_paths import LaneletTopology, chain_and_starts
 from cpt_predictor.scene.polylines import cut_polyline, extended_straight, smooth_polyline
 from cpt_predictor.scene.reference_path import ReferencePath
 
@@ -110,8 +105,8 @@ def route_conflict(topo: LaneletTopology, m: Route, c: Route, search_ahead: floa
     """The first conflict of route ``m`` (from its rule lanelet on, up to ``search_ahead`` m past its end) with
     route ``c`` (from its rule lanelet on), or None."""
     layer = topo.lanelet_map.laneletLayer
-    xy_m, starts_m = _chain([layer.get(i) for i in m.ids])
-    xy_c, starts_c = _chain([layer.get(i) for i in c.ids])
+    xy_m, starts_m = chain_and_starts([layer.get(i) for i in m.ids])
+    xy_c, starts_c = chain_and_starts([layer.get(i) for i in c.ids])
     a0 = float(starts_m[m.k]) + FORK_CLEARANCE
     a1 = float(starts_m[m.k + 1]) + search_ahead
     b0 = float(starts_c[c.k]) + FORK_CLEARANCE
@@ -128,7 +123,7 @@ def route_conflict(topo: LaneletTopology, m: Route, c: Route, search_ahead: floa
 def lanelet_at(route: Route, topo: LaneletTopology, s: float) -> int:
     """Index (into ``route.ids``) of the lanelet holding arc length ``s`` of the route's raw centerline."""
     layer = topo.lanelet_map.laneletLayer
-    _, starts = _chain([layer.get(i) for i in route.ids])
+    _, starts = chain_and_starts([layer.get(i) for i in route.ids])
     return int(min(np.searchsorted(starts[1:], s - 1e-6), len(route.ids) - 1))
 
 
@@ -146,7 +141,7 @@ def route_polyline(topo: LaneletTopology, route: Route, before: float, after: fl
     raw centerline's start on it (raw arc length + offset = arc length on the returned polyline, up to the
     smoothing)."""
     layer = topo.lanelet_map.laneletLayer
-    xy, starts = _chain([layer.get(i) for i in route.ids])
+    xy, starts = chain_and_starts([layer.get(i) for i in route.ids])
     s_k = float(starts[route.k])
     ext_xy, s_k2 = extended_straight(xy, s_k, before, float(starts[-1]) - s_k + after)
     if smoothing > 0:
@@ -206,20 +201,10 @@ def _stop_on_path(path: ReferencePath, lines: Iterable[NDArray]) -> float | None
     """The signed s of the line crossing ``path`` closest before its conflict point (within the limit), or None."""
     best = None
     for line in lines:
-        crossing = _crossing_s(path, line)
+        crossing = line_crossing_s(path, line)
         if crossing is not None and -MAX_MAP_STOP_LINE_DIST <= crossing <= 0 and (best is None or crossing > best):
             best = crossing
     return best
-
-
-def _crossing_s(path: ReferencePath, line: NDArray) -> float | None:
-    from cpt_predictor.scene.conflicts import _first_crossing
-
-    line_len = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(line, axis=0), axis=1))])
-    q = path.xy[:-1]
-    sv = np.diff(path.xy, axis=0)
-    hit = _first_crossing(line, line_len, q, sv, np.linalg.norm(sv, axis=1), path.arclength[:-1])
-    return None if hit is None else float(hit[1] - path.s_origin)
 
 
 def rule_conflicts(
