@@ -173,3 +173,41 @@ def test_routes_without_lead_in_reach_every_zone_the_map_allows(roundabout):
     topo = LaneletTopology(scene.lanelet_map)
     assert rep.routes == lanelet_routes(topo)
     assert all(len(route_xy(topo, r)) >= 2 for r in rep.routes)
+
+
+# ------------------------------------------------------------------ the INTERACTION intersections
+INTERSECTIONS = {
+    # map: number of zones (scene.junction_zones: every pair of routes through a rule's lanelets that meets)
+    "DR_USA_Intersection_GL": 78,
+    "DR_USA_Intersection_EP0": 23,
+    "DR_USA_Intersection_EP1": 12,
+    "DR_USA_Intersection_MA": 8,
+}
+
+
+@pytest.mark.parametrize("name", sorted(INTERSECTIONS))
+def test_intersection_zones_cover_every_yield_lanelet_with_stop_lines(name):
+    path = MAPS / f"{name}.osm"
+    if not path.exists():
+        pytest.skip(f"{path} is absent (the INTERACTION maps are expected in ../shared/data/interaction/maps)")
+    import lanelet2
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        scene = Scene.from_map(path)
+    assert len(scene.zones) == INTERSECTIONS[name]
+    yields = {ll.id for r in scene.lanelet_map.regulatoryElementLayer if isinstance(r, lanelet2.core.RightOfWay)
+              for ll in r.yieldLanelets()}
+    assert yields <= {i for z in scene.zones for i in z.merging.lanelet_ids}
+    # synthetic vehicles along every route, starting 30 m before the map
+    rep = check_map(scene.lanelet_map, scene.zones, source=name, lead_in=30.0)
+    assert set(rep.junction_yields) == yields
+    # every zone has its stop line (GL's rule 50004 has none of its own: the map's stop line across the lane)
+    # and is approached as target and as interacting vehicle from well before its conflict point
+    kinds = ("no stop line", "stop line", "no route approaches", "degenerate", "the map covers only")
+    assert [m for m in rep.problems if any(k in m for k in kinds)] == []
+    for z in scene.zones:
+        m = [h.s_start for h in rep.hits if h.zone_id == z.id and h.role == "merging"]
+        c = [h.s_start for h in rep.hits if h.zone_id == z.id and h.role == "circulating"]
+        assert m and min(m) <= -20.0, (z.id, m)
+        assert c and min(c) <= -35.0, (z.id, c)

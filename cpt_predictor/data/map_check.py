@@ -11,7 +11,9 @@ conflict point after starting at least ``MIN_APPROACH_M`` before it.
 (merging path) or interacting vehicle (circulating path), and flags:
 
 * ring entries (a lanelet off the ring whose successor is on it) that no zone's merging path
-  covers, and entry routes that approach no zone as target;
+  covers, and entry routes that approach no zone as target; at a junction (rules away from a ring,
+  :mod:`cpt_predictor.scene.junction_zones`), every route through a yield lanelet that approaches no
+  zone as target;
 * zones no route approaches as target or as interacting vehicle;
 * degenerate zones (merging and circulating paths on the same lanelets before the conflict point);
 * stop lines that are missing or implausible (past the conflict point, or far before it), and
@@ -32,6 +34,7 @@ from cpt_predictor.data.cases import MIN_APPROACH_M, CaseParams, PathTrack, appr
 from cpt_predictor.pair.window import DT_MS
 from cpt_predictor.scene.assignment import assign_along_track
 from cpt_predictor.scene.conflicts import ROLES
+from cpt_predictor.scene.junction_zones import junction_rules, right_of_way_rules
 from cpt_predictor.scene.lanelet_paths import LaneletTopology, chain_xy
 from cpt_predictor.scene.map_zones import conflicts_from_map
 
@@ -69,6 +72,7 @@ class MapReport:
     hits: list[RouteHit]
     map_before: dict[str, float]  # zone id -> metres of the merging path the map covers before the CP
     problems: list[str] = field(default_factory=list)
+    junction_yields: list[int] = field(default_factory=list)  # yield lanelets of rules away from a ring
 
     def hits_of(self, route: int, role: str | None = None) -> list[RouteHit]:
         """The approaches of one route (of one role)."""
@@ -199,6 +203,12 @@ def check_map(lanelet_map, zones=None, source: str = "", params=None, lead_in: f
             if not rep.hits_of(k, "merging"):
                 p.append(f"ring entry lanelet {e}: route {k} {routes[k]} approaches no zone as target")
                 break
+    rep.junction_yields = sorted({y.id for rule in junction_rules(topo, right_of_way_rules(lanelet_map))
+                                  for y in rule.yieldLanelets()})
+    for y in rep.junction_yields:
+        for k in rep.routes_through(y):
+            if not rep.hits_of(k, "merging"):
+                p.append(f"junction yield lanelet {y}: route {k} {routes[k]} approaches no zone as target")
     before_cp = {z.id: {role: _lanelets_before_cp(topo, z.path(role)) for role in ROLES}
                  for z in zones}
     by_id = {z.id: z for z in zones}
@@ -298,6 +308,9 @@ def format_report(rep: MapReport) -> str:
     """A human-readable report."""
     lines = [f"map {rep.source}: {len(rep.zones)} zones, {len(rep.entries)} ring entries {rep.entries}, "
              f"{len(rep.ring)} ring lanelets, {len(rep.routes)} routes"]
+    if rep.junction_yields:
+        lines.append(f"  junction yield lanelets {rep.junction_yields}: every route through them paired with every "
+                     "route through the rule's right-of-way lanelets (scene.junction_zones)")
     for z in rep.zones:
         cov = z.coverage()
         stop = "none" if z.stop_line_s is None else f"{z.stop_line_s:.2f}"

@@ -83,19 +83,22 @@ def _params(params: AssignmentParams | None, overrides: dict) -> AssignmentParam
 
 
 def path_params(path: ReferencePath, p: AssignmentParams) -> AssignmentParams:
-    """The tolerances ``p`` widened to the path's lane: a vehicle within ``path.half_width`` of it is on it.
+    """The tolerances ``p`` for ``path``: a path that knows its lane's width is judged by it.
 
-    Junction approaches widen where queues split (DR_USA_Intersection_GL's south approach is 8 m wide
-    at its stop line, left-turners wait 4 m off its centerline); paths without a known width (0) keep
-    ``p``.
+    A path with ``half_width > 0`` (the junction routes of :mod:`cpt_predictor.scene.junction_zones`)
+    takes vehicles within ``max(DEFAULT_LATERAL_TOL, half_width)`` of it as on it, whatever the role's
+    default (a circulating path's wide default is meant for ring lanelets; at a junction it would put
+    the adjacent lane's traffic on the path): DR_USA_Intersection_GL's south approach is 8 m wide at
+    its stop line, where left-turners wait 4 m off its centerline.  Other paths keep ``p``.
     """
     hw = path.half_width
-    if hw <= p.lateral_tol:
+    if hw <= 0:
         return p
     from dataclasses import replace
 
-    exit_tol = max(p.lateral_tol_exit, hw * HYSTERESIS_FACTOR)
-    return replace(p, lateral_tol=hw, lateral_tol_exit=exit_tol, search_radius=max(p.search_radius, exit_tol))
+    tol = max(DEFAULT_LATERAL_TOL, hw)
+    exit_tol = tol * HYSTERESIS_FACTOR
+    return replace(p, lateral_tol=tol, lateral_tol_exit=exit_tol, search_radius=max(p.search_radius, exit_tol))
 
 
 def assignment_conditions(

@@ -167,10 +167,10 @@ def lanelet_width(lanelet) -> float:
 
 
 def route_half_width(topo: LaneletTopology, route: Route) -> float:
-    """Half the widest width of the route's lanelets up to its rule lanelet (the approach), at most
-    :data:`MAX_HALF_WIDTH`."""
+    """Half the widest width of the route's lanelets up to the one after its rule lanelet (the approach and
+    the way into the junction, where its conflicts are), at most :data:`MAX_HALF_WIDTH`."""
     layer = topo.lanelet_map.laneletLayer
-    return min(MAX_HALF_WIDTH, 0.5 * max(lanelet_width(layer.get(i)) for i in route.ids[:route.k + 1]))
+    return min(MAX_HALF_WIDTH, 0.5 * max(lanelet_width(layer.get(i)) for i in route.ids[:route.k + 2]))
 
 
 def _projection_near(xy: NDArray, s_near: float, point: NDArray, window: float = 10.0) -> float:

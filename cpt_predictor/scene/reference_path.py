@@ -75,8 +75,7 @@ class ReferencePath:
         name: a label (e.g. ``"rule_50001/merging"``).
         lanelet_ids: the Lanelet2 lanelets the path was built from, in driving order (may be empty).
         half_width: half the width of the lane the path follows where it is widest (m; 0 if unknown): the
-            path assignment takes vehicles this far off the path as on it
-            (:func:`~cpt_predictor.scene.assignment.path_params`).
+            path assignment judges vehicles by it (:func:`~cpt_predictor.scene.assignment.path_params`).
 
     """
 
