@@ -227,3 +227,28 @@ def junction_map(path: Path) -> tuple[Path, dict[str, int], int]:
 
     lanelet2.io.write(str(path), m, UtmProjector(Origin(0.0, 0.0)))
     return path, {k: v.id for k, v in b.lanelets.items()}, re.id
+
+
+def drive_route(lanelet_map, ids, route: list[str], speed: float, t0_ms: int, n: int, tid: int) -> dict:
+    """A vehicle along the centerlines of ``route`` (lanelet names) at constant speed, 10 Hz."""
+    from cpt_predictor.scene.lanelet_paths import chain_xy
+
+    layer = lanelet_map.laneletLayer
+    xy = chain_xy([layer.get(ids[name]) for name in route])
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
+    q = np.minimum(speed * 0.1 * np.arange(n), s[-1])
+    x, y = np.interp(q, s, xy[:, 0]), np.interp(q, s, xy[:, 1])
+    k = np.clip(np.searchsorted(s, q, side="right") - 1, 0, len(xy) - 2)
+    h = np.arctan2(*(xy[k + 1] - xy[k]).T[::-1])
+    t = t0_ms + 100 * np.arange(n)
+    return {"track_id": np.full(n, tid), "frame_id": t // 100, "timestamp_ms": t, "x": x, "y": y,
+            "vx": speed * np.cos(h), "vy": speed * np.sin(h), "psi_rad": h}
+
+
+def track_table(vehicles: list[dict]):
+    """A TrackTable of cars from the columns of each vehicle (:func:`drive_route`)."""
+    from cpt_predictor.data.tracks import TrackTable
+
+    cols = {k: np.concatenate([v[k] for v in vehicles]) for k in vehicles[0]}
+    n = cols["track_id"].shape[0]
+    return TrackTable(agent_type=np.array(["car"] * n), length=np.full(n, 4.5), width=np.full(n, 1.8), **cols)

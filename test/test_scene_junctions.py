@@ -11,15 +11,13 @@ import warnings
 
 import numpy as np
 import pytest
-from scene_test_maps import junction_map
+from scene_test_maps import drive_route, junction_map, track_table
 
 from cpt_predictor.data import CaseParams, extract_cases, zone_path_tracks, zones_path_tracks
-from cpt_predictor.data.tracks import TrackTable
 from cpt_predictor.online.predictor import ObjectState
 from cpt_predictor.online.scene_predictor import predictor_for_zones, shared_paths
 from cpt_predictor.scene import Scene
 from cpt_predictor.scene.assignment import AssignmentParams, path_params
-from cpt_predictor.scene.lanelet_paths import chain_xy
 
 
 @pytest.fixture(scope="module")
@@ -92,31 +90,11 @@ def test_a_wide_yield_lanelet_widens_the_assignment(junction):
     assert enter[0]
 
 
-def drive_route(scene, ids, route: list[str], speed: float, t0_ms: int, n: int, tid: int) -> dict:
-    """A vehicle along the centerlines of ``route`` (lanelet names) at constant speed, 10 Hz."""
-    layer = scene.lanelet_map.laneletLayer
-    xy = chain_xy([layer.get(ids[name]) for name in route])
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
-    q = np.minimum(speed * 0.1 * np.arange(n), s[-1])
-    x, y = np.interp(q, s, xy[:, 0]), np.interp(q, s, xy[:, 1])
-    k = np.clip(np.searchsorted(s, q, side="right") - 1, 0, len(xy) - 2)
-    h = np.arctan2(*(xy[k + 1] - xy[k]).T[::-1])
-    t = t0_ms + 100 * np.arange(n)
-    return {"track_id": np.full(n, tid), "frame_id": t // 100, "timestamp_ms": t, "x": x, "y": y,
-            "vx": speed * np.cos(h), "vy": speed * np.sin(h), "psi_rad": h}
-
-
-def table(vehicles: list[dict]) -> TrackTable:
-    cols = {k: np.concatenate([v[k] for v in vehicles]) for k in vehicles[0]}
-    n = cols["track_id"].shape[0]
-    return TrackTable(agent_type=np.array(["car"] * n), length=np.full(n, 4.5), width=np.full(n, 1.8), **cols)
-
-
-def crossing_traffic(scene, ids) -> TrackTable:
+def crossing_traffic(scene, ids):
     # T (1) goes straight north at 6 m/s and reaches y = 0 after 10 s; I (2) comes west at 10 m/s and turns
     # left across it into the south leg, at (1.75, 0) after ~7.9 s: T yields to a turning priority car
-    return table([drive_route(scene, ids, ["s_app", "s_in", "s_straight", "n_out"], 6.0, 0, 150, 1),
-                  drive_route(scene, ids, ["w_in", "w_left", "s_out"], 10.0, 0, 150, 2)])
+    return track_table([drive_route(scene.lanelet_map, ids, ["s_app", "s_in", "s_straight", "n_out"], 6.0, 0, 150, 1),
+                        drive_route(scene.lanelet_map, ids, ["w_in", "w_left", "s_out"], 10.0, 0, 150, 2)])
 
 
 def test_a_turning_priority_car_is_one_pair_at_the_conflict_nearest_the_target(junction):
@@ -170,3 +148,24 @@ def test_cases_at_a_junction_label_the_conflict_both_reach(junction):
             for pa, pb in zip(a, b, strict=True):
                 np.testing.assert_array_equal(pa.on, pb.on)
                 np.testing.assert_allclose(pa.s, pb.s, atol=1e-9)
+
+
+def test_conflict_labels_from_the_map_alone(junction):
+    from cpt_predictor.data.conflict_labels import conflict_labels
+
+    scene, ids, rule = junction
+    tracks = crossing_traffic(scene, ids)
+    # a third car drives east and turns right into the south leg 40 s later: it meets nobody
+    lone = drive_route(scene.lanelet_map, ids, ["e_in", "e_right", "s_out"], 10.0, 40000, 100, 3)
+    cols = {k: np.concatenate([tracks_col, lone[k]]) for k, tracks_col in
+            (("track_id", tracks.track_id), ("frame_id", tracks.frame_id), ("timestamp_ms", tracks.timestamp_ms),
+             ("x", tracks.x), ("y", tracks.y), ("vx", tracks.vx), ("vy", tracks.vy), ("psi_rad", tracks.psi_rad))}
+    lab = conflict_labels(scene.lanelet_map, track_table([cols]), "crossing.csv")
+    assert lab.n_pairs == 1
+    assert set(lab.target_id) == {1} and set(lab.interacting_id) == {2} and not lab.label_pass.any()
+    assert set(lab.rule_id) == {rule} and set(lab.kind) == {"crossing"}
+    # frames: every sample from the first full window of both (0.9 s) to the first passage (I at ~7.86 s)
+    assert lab.t_ms.min() == 900 and 7700 <= lab.t_ms.max() < 7860
+    np.testing.assert_allclose(lab.time_to_first_s, (7860 - lab.t_ms) / 1000.0, atol=0.06)
+    # distances along the routes (on the route's 0.5 m samples): T starts 60 m before the crossing at (1.75, 0)
+    np.testing.assert_allclose(lab.dist_target_m, 60.0 - 6.0 * lab.t_ms / 1000.0, atol=0.6)  # 0.5 m samples

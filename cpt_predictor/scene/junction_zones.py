@@ -51,6 +51,30 @@ SAME_POINT = 1.0
 MAX_MAP_STOP_LINE_DIST = 30.0
 
 
+class RouteChains:
+    """The centerline and lanelet start arc lengths of routes, and lanelet widths, computed once per map."""
+
+    def __init__(self, topo: LaneletTopology) -> None:
+        self.topo = topo
+        self._chains: dict[tuple[int, ...], tuple[NDArray, NDArray]] = {}
+        self._widths: dict[int, float] = {}
+
+    def chain(self, ids: tuple[int, ...]) -> tuple[NDArray, NDArray]:
+        """(xy, starts) of the lanelets ``ids`` (:func:`~cpt_predictor.scene.lanelet_paths.chain_and_starts`)."""
+        got = self._chains.get(ids)
+        if got is None:
+            layer = self.topo.lanelet_map.laneletLayer
+            got = self._chains[ids] = chain_and_starts([layer.get(i) for i in ids])
+        return got
+
+    def width(self, lanelet_id: int) -> float:
+        """:func:`lanelet_width` of a lanelet."""
+        got = self._widths.get(lanelet_id)
+        if got is None:
+            got = self._widths[lanelet_id] = lanelet_width(self.topo.lanelet_map.laneletLayer.get(lanelet_id))
+        return got
+
+
 @dataclass(frozen=True)
 class Route:
     """A chain of lanelets through one lanelet of a rule: ``ids`` in driving order, ``k`` the rule's lanelet."""
@@ -100,48 +124,48 @@ class RouteConflict:
     kind: str
 
 
-def route_conflict(topo: LaneletTopology, m: Route, c: Route, search_ahead: float, merge_tolerance: float,
+def route_conflict(chains: RouteChains, m: Route, c: Route, search_ahead: float, merge_tolerance: float,
                    merge_length: float) -> RouteConflict | None:
-    """The first conflict of route ``m`` (from its rule lanelet on, up to ``search_ahead`` m past its end) with
-    route ``c`` (from its rule lanelet on), or None."""
-    layer = topo.lanelet_map.laneletLayer
-    xy_m, starts_m = chain_and_starts([layer.get(i) for i in m.ids])
-    xy_c, starts_c = chain_and_starts([layer.get(i) for i in c.ids])
+    """The first conflict of route ``m`` with route ``c``, each from its rule lanelet on to ``search_ahead`` m past
+    that lanelet's end, or None."""
+    xy_m, starts_m = chains.chain(m.ids)
+    xy_c, starts_c = chains.chain(c.ids)
     a0 = float(starts_m[m.k]) + FORK_CLEARANCE
     a1 = float(starts_m[m.k + 1]) + search_ahead
     b0 = float(starts_c[c.k]) + FORK_CLEARANCE
     if a1 <= a0 or starts_c[-1] <= b0:
         return None
     part_m = cut_polyline(xy_m, a0, a1)
-    part_c = cut_polyline(xy_c, b0, np.inf)
+    part_c = cut_polyline(xy_c, b0, float(starts_c[c.k + 1]) + search_ahead)
+    if np.any(part_m.min(axis=0) > part_c.max(axis=0) + merge_tolerance) or \
+            np.any(part_c.min(axis=0) > part_m.max(axis=0) + merge_tolerance):
+        return None  # the bounding boxes do not overlap: they never meet
     geo = first_conflict(part_m, [(part_c, b0)], merge_tolerance, merge_length)
     if geo is None:
         return None
     return RouteConflict(m, c, np.asarray(geo.point, float), a0 + geo.s_merging, geo.s_circulating, geo.kind)
 
 
-def lanelet_at(route: Route, topo: LaneletTopology, s: float) -> int:
+def lanelet_at(route: Route, chains: RouteChains, s: float) -> int:
     """Index (into ``route.ids``) of the lanelet holding arc length ``s`` of the route's raw centerline."""
-    layer = topo.lanelet_map.laneletLayer
-    _, starts = chain_and_starts([layer.get(i) for i in route.ids])
+    _, starts = chains.chain(route.ids)
     return int(min(np.searchsorted(starts[1:], s - 1e-6), len(route.ids) - 1))
 
 
-def conflict_key(topo: LaneletTopology, rc: RouteConflict) -> tuple:
+def conflict_key(chains: RouteChains, rc: RouteConflict) -> tuple:
     """What makes two route conflicts the same zone: the lanelets of both routes up to the conflict point."""
-    km = lanelet_at(rc.merging, topo, rc.s_merging)
-    kc = lanelet_at(rc.circulating, topo, rc.s_circulating)
+    km = lanelet_at(rc.merging, chains, rc.s_merging)
+    kc = lanelet_at(rc.circulating, chains, rc.s_circulating)
     return rc.merging.ids[:km + 1], rc.circulating.ids[:kc + 1]
 
 
-def route_polyline(topo: LaneletTopology, route: Route, before: float, after: float, smoothing: float
+def route_polyline(chains: RouteChains, route: Route, before: float, after: float, smoothing: float
                    ) -> tuple[NDArray[np.float64], float]:
     """The route's centerline, extended straight where the map ends (``before`` m before its rule lanelet,
     ``after`` m past its end) and smoothed with a Gaussian of ``smoothing`` m; and the arc length offset of the
     raw centerline's start on it (raw arc length + offset = arc length on the returned polyline, up to the
     smoothing)."""
-    layer = topo.lanelet_map.laneletLayer
-    xy, starts = chain_and_starts([layer.get(i) for i in route.ids])
+    xy, starts = chains.chain(route.ids)
     s_k = float(starts[route.k])
     ext_xy, s_k2 = extended_straight(xy, s_k, before, float(starts[-1]) - s_k + after)
     if smoothing > 0:
@@ -166,11 +190,10 @@ def lanelet_width(lanelet) -> float:
     return float(widths.max())
 
 
-def route_half_width(topo: LaneletTopology, route: Route) -> float:
+def route_half_width(chains: RouteChains, route: Route) -> float:
     """Half the widest width of the route's lanelets up to the one after its rule lanelet (the approach and
     the way into the junction, where its conflicts are), at most :data:`MAX_HALF_WIDTH`."""
-    layer = topo.lanelet_map.laneletLayer
-    return min(MAX_HALF_WIDTH, 0.5 * max(lanelet_width(layer.get(i)) for i in route.ids[:route.k + 2]))
+    return min(MAX_HALF_WIDTH, 0.5 * max(chains.width(i) for i in route.ids[:route.k + 2]))
 
 
 def _projection_near(xy: NDArray, s_near: float, point: NDArray, window: float = 10.0) -> float:
@@ -208,7 +231,7 @@ def _stop_on_path(path: ReferencePath, lines: Iterable[NDArray]) -> float | None
 
 
 def rule_conflicts(
-    topo: LaneletTopology,
+    chains: RouteChains,
     rule,
     *,
     before_merging: float,
@@ -220,6 +243,7 @@ def rule_conflicts(
 ) -> list[tuple[int, int, RouteConflict]]:
     """``(yield id, right-of-way id, conflict)`` of every route pair of one rule that meets (module docstring)."""
     margin = ROUTE_MARGIN
+    topo = chains.topo
     out = []
     for y in sorted(rule.yieldLanelets(), key=lambda ll: ll.id):
         m_routes = routes_through(topo, y, before_merging + margin, search_ahead + after + margin)
@@ -227,7 +251,7 @@ def rule_conflicts(
             c_routes = routes_through(topo, r, before_circulating + margin, search_ahead + after + margin)
             for m in m_routes:
                 for c in c_routes:
-                    rc = route_conflict(topo, m, c, search_ahead, merge_tolerance, merge_length)
+                    rc = route_conflict(chains, m, c, search_ahead, merge_tolerance, merge_length)
                     if rc is not None:
                         out.append((y.id, r.id, rc))
     return out
@@ -259,14 +283,15 @@ def junction_zones(
     opts = dict(before_merging=before_merging, before_circulating=before_circulating, after=after,
                 search_ahead=search_ahead, merge_tolerance=merge_tolerance, merge_length=merge_length)
     stop_lines = map_stop_lines(topo.lanelet_map)
+    chains = RouteChains(topo)
     polylines: dict = {}
     seen: dict[tuple, list[NDArray]] = {}
     out: dict[int, list[ConflictZone]] = {}
     for rule in rules:
         kept = []
-        found = rule_conflicts(topo, rule, **opts)
+        found = rule_conflicts(chains, rule, **opts)
         for y, r, rc in found:
-            key = conflict_key(topo, rc)
+            key = conflict_key(chains, rc)
             if any(np.linalg.norm(p - rc.point) < SAME_POINT for p in seen.get(key, [])):
                 continue
             seen.setdefault(key, []).append(rc.point)
@@ -283,7 +308,7 @@ def junction_zones(
             count[(y, r)] = n + 1
             zid = (f"rule_{rule.id}" if len(kept) == 1 else f"rule_{rule.id}_{y}_{r}" if per_pair[(y, r)] == 1
                    else f"rule_{rule.id}_{y}_{r}_{n}")
-            zones.append(_zone(topo, zid, int(rule.id), rc, own_stop, stop_lines, polylines, smoothing,
+            zones.append(_zone(chains, zid, int(rule.id), rc, own_stop, stop_lines, polylines, smoothing,
                                before_merging, before_circulating, after))
         if not found:
             warnings.warn(f"RightOfWay {rule.id}: no route through a yield lanelet meets a route through a "
@@ -292,7 +317,7 @@ def junction_zones(
     return out
 
 
-def _zone(topo: LaneletTopology, zid: str, rule_id: int, rc: RouteConflict, own_stop: NDArray | None,
+def _zone(chains: RouteChains, zid: str, rule_id: int, rc: RouteConflict, own_stop: NDArray | None,
           stop_lines: Sequence[NDArray], polylines: dict, smoothing: float, before_merging: float,
           before_circulating: float, after: float) -> ConflictZone:
     """The zone of one route conflict: both routes' polylines (shared, :func:`route_polyline`) with its origin."""
@@ -301,8 +326,8 @@ def _zone(topo: LaneletTopology, zid: str, rule_id: int, rc: RouteConflict, own_
     for role, route, s_cp in (("merging", rc.merging, rc.s_merging),
                               ("circulating", rc.circulating, rc.s_circulating)):
         if route not in polylines:
-            polylines[route] = (*route_polyline(topo, route, before + ROUTE_MARGIN, after + ROUTE_MARGIN, smoothing),
-                                route_half_width(topo, route))
+            polylines[route] = (*route_polyline(chains, route, before + ROUTE_MARGIN, after + ROUTE_MARGIN,
+                                                smoothing), route_half_width(chains, route))
         xy, offset, half_width = polylines[route]
         s0 = _projection_near(xy, s_cp + offset, rc.point)
         paths.append(ReferencePath(xy, s_origin=s0, name=path_key(zid, role), lanelet_ids=route.ids,
