@@ -14,6 +14,8 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/launch", glob("launch/*.launch.xml") + glob("launch/*.launch.py")),
+        ("share/" + package_name + "/schema", glob("schema/*.schema.json")),
     ],
     install_requires=[
         "setuptools", "numpy", "scipy", "casadi", "numba", "PyYAML", "lanelet2", "rosbags", "tqdm", "matplotlib",

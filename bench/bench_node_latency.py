@@ -17,7 +17,8 @@ Set-up per run (a fresh node each time, on a ROS domain of its own, localhost on
   frame; ``autoware``: one ``autoware_perception_msgs/TrackedObjects`` per frame on
   ``/perception/object_recognition/tracking/objects`` (16-byte UUIDs, CAR with probability 1, the
   node's ``input_style:=autoware``);
-* ``--ego``: each style also runs with the ego vehicle on (``ego_odometry_topic:=/ego/odometry``):
+* ``--ego``: each style also runs with the ego vehicle on (``use_ego_odometry``,
+  ``~/input/ego_odometry:=/ego/odometry``):
   the first moving object is the ego, published as ``nav_msgs/Odometry`` (``child_frame_id``
   ``base_link``) on ``/ego/odometry`` just before the frame's tracker input, and left out of the
   tracker's stream;
@@ -390,6 +391,7 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
     from nav_msgs.msg import Odometry
     from rclpy.executors import SingleThreadedExecutor
 
+    from cpt_predictor.formats.topics import remap_arguments
     from cpt_predictor.ros.demo_session import follow_diagnostics, free_domain, stop_processes
 
     domain = free_domain()
@@ -401,12 +403,13 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
     tag = f"{style}{'_ego' if ego else ''}_{n_objects}"
     prof = workdir / f"node_{tag}.prof"
     node_cmd = [sys.executable, *(["-m", "cProfile", "-o", str(prof)] if profile else []), "-m",
-                "cpt_predictor.ros.node", "--ros-args", "-p", f"map_file:={map_file}",
+                "cpt_predictor.ros.node", "--ros-args",
+                *remap_arguments({"~/input/ego_odometry": EGO_TOPIC}), "-p", f"map_file:={map_file}",
                 "-p", "input_reliability:=reliable", "-p", "diagnostics_period_s:=0.5",
                 "-p", f"input_style:={style}", "-p", f"input_depth:={INPUT_DEPTH}",
                 "-p", f"frame_quiet_ms:={QUIET_MS:g}"]
     if ego:
-        node_cmd += ["-p", f"ego_odometry_topic:={EGO_TOPIC}", "-p", "ego_reliability:=reliable"]
+        node_cmd += ["-p", "use_ego_odometry:=true", "-p", "ego_reliability:=reliable"]
     for prm in node_params:
         node_cmd += ["-p", prm]
     sub_out = workdir / f"sub_{tag}.json"

@@ -119,12 +119,13 @@ def run(map_file: Path, bag: Path, seconds: float, work: Path) -> dict:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
+    from cpt_predictor.formats.topics import remap_arguments
     from cpt_predictor.ros.demo_session import follow_diagnostics, free_domain, stop_processes
 
     domain = free_domain()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
     logs = {k: open(work / f"{k}.log", "w") for k in ("node", "replay")}
-    node = subprocess.Popen([sys.executable, "-m", "cpt_predictor.ros.node", "--ros-args", "-p",
+    node = subprocess.Popen([sys.executable, "-m", "cpt_predictor.ros.node", "--ros-args", *remap_arguments(), "-p",
                              f"map_file:={map_file}"], stdout=logs["node"], stderr=subprocess.STDOUT, env=env)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)

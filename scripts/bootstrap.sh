@@ -1,17 +1,30 @@
 #!/usr/bin/env bash
-# Create .venv, install cpt_predictor with its pinned dependencies (requirements.txt), and build the
-# workspace's ROS interface packages (msgs/cpt_predictor_msgs, third_party/autoware_perception_msgs)
-# with colcon into .venv/ros_interfaces/install (scripts/ros_env.sh puts it on the paths).
-# Idempotent, in two steps with a stamp each: the pip step re-runs only when requirements.txt or
-# setup.py changed; the interface build only when that, a file under msgs/ or third_party/, or the
-# fix-up script changed (or its install space is gone).
+# Create .venv, install cpt_predictor with its pinned dependencies (requirements.txt) and ROS 2's
+# launch library (vendored, third_party/ros2_launch*, pure Python), and build the workspace's ROS
+# interface packages (msgs/cpt_predictor_msgs, third_party/autoware_perception_msgs,
+# third_party/composition_interfaces) with colcon into .venv/ros_interfaces/install
+# (scripts/ros_env.sh puts it on the paths).
+# Idempotent, in two steps with a stamp each: the pip step re-runs only when requirements.txt,
+# setup.py or a vendored launch package changed; the interface build only when that, a file under
+# msgs/ or third_party/, or the fix-up script changed (or its install space is gone).
+# Every run (cheap) links the package into the venv's ament prefix as colcon --symlink-install
+# would (share/cpt_predictor/{config,launch,schema} -> the checkout's, lib/cpt_predictor/ -> the
+# entry points), so $(find-pkg-share cpt_predictor) and launch_ros's <node pkg="cpt_predictor">
+# work in the venv (cpt-predictor launch).
 # Usage: bash scripts/bootstrap.sh        (prints the venv's python path on the last line)
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 venv="${CPT_VENV:-$root/.venv}"
 python="${PYTHON:-python3}"
 stamp="$venv/.cpt_bootstrap_stamp"
-want=$(cat "$root/requirements.txt" "$root/setup.py" | sha256sum | cut -d' ' -f1)
+# The vendored launch packages (pure Python, installed by pip below).
+launch_pkgs=(third_party/ros2_launch/launch third_party/ros2_launch/launch_xml third_party/ros2_launch/launch_yaml
+             third_party/ros2_launch_ros/launch_ros)
+want=$(
+  cd "$root"
+  { cat requirements.txt setup.py; find "${launch_pkgs[@]}" -type f -print0 | sort -z | xargs -0 sha256sum; } \
+    | sha256sum | cut -d' ' -f1
+)
 # The interface packages: colcon workspace, its inputs, its stamp (inside the install space, so
 # removing the install space forces a rebuild).
 ws="$venv/ros_interfaces"
@@ -43,6 +56,10 @@ else
   }
   pip_install -r "$root/requirements.txt"
   pip_install --no-deps -e "$root"
+  # ROS 2's launch library (Jazzy), vendored: pure Python, no dependency beyond requirements.txt
+  started=$SECONDS
+  pip_install --no-deps --no-build-isolation "${launch_pkgs[@]/#/$root/}"
+  echo "bootstrap: launch library installed in $((SECONDS - started)) s" >&2
   # compile the utility solver's kernels once (numba caches them under cpt_predictor/utility/__pycache__):
   # both specialisations, the paper model's and the interactive model's (per-step bounds)
   "$venv/bin/python" -c "from cpt_predictor.utility.solver import warm_up; warm_up()
@@ -59,7 +76,7 @@ if [ ! -f "$iface_stamp" ] || [ "$(cat "$iface_stamp")" != "$iface_want" ]; then
   for tool in cmake c++ make; do
     command -v "$tool" >/dev/null || { echo "bootstrap: '$tool' not found; the interface packages need cmake and a C/C++ compiler (e.g. apt-get install cmake g++ make)" >&2; exit 1; }
   done
-  echo "bootstrap: building the interface packages (cpt_predictor_msgs, autoware_perception_msgs; about two minutes)..." >&2
+  echo "bootstrap: building the interface packages (cpt_predictor_msgs, autoware_perception_msgs, composition_interfaces; about two minutes)..." >&2
   echo "--- interface packages $(date -u +%FT%TZ)" >>"$log"
   # The registry's message wheels were built under /opt/python/cp311-cp311 and their exported
   # rosidl Python targets name that Python's and numpy's include directories, which do not exist
@@ -82,6 +99,13 @@ if [ ! -f "$iface_stamp" ] || [ "$(cat "$iface_stamp")" != "$iface_want" ]; then
   echo "$iface_want" > "$iface_stamp"
   did=1
 fi
+# cpt_predictor in the venv's ament prefix, linked to this checkout (see the header)
+share="$venv/share/cpt_predictor"
+mkdir -p "$venv/share/ament_index/resource_index/packages" "$share" "$venv/lib/cpt_predictor"
+: >"$venv/share/ament_index/resource_index/packages/cpt_predictor"
+for d in config launch schema package.xml; do ln -sfn "$root/$d" "$share/$d"; done
+for exe in cpt_predictor_node cpt-predictor; do ln -sfn "$venv/bin/$exe" "$venv/lib/cpt_predictor/$exe"; done
+
 if [ -n "$did" ]; then
   echo "bootstrap: done" >&2
 fi

@@ -19,4 +19,8 @@ if [ -d "$_cpt_iface/lib" ]; then
     *) export AMENT_PREFIX_PATH="$_cpt_iface:${AMENT_PREFIX_PATH:-$_cpt_venv}" ;; esac  # the venv: ROS's prefix
   unset _cpt_site
 fi
+# The venv is a ROS prefix too (the registry's packages, the vendored launch library, cpt_predictor
+# itself: scripts/bootstrap.sh links it in), for ament_index lookups such as $(find-pkg-share ...).
+case ":${AMENT_PREFIX_PATH:-}:" in *":$_cpt_venv:"*) ;;
+  *) export AMENT_PREFIX_PATH="${AMENT_PREFIX_PATH:+$AMENT_PREFIX_PATH:}$_cpt_venv" ;; esac
 unset _cpt_iface _cpt_venv

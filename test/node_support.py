@@ -20,6 +20,7 @@ from typing import Any
 
 from ros_tools_support import CLI, ROOT, free_domain, ros_env
 
+from cpt_predictor.formats.topics import remap_arguments
 from cpt_predictor.ros.demo_session import stop_processes
 
 BIN = Path(sys.executable).parent
@@ -65,9 +66,12 @@ class Processes:
         stop_processes(self.procs.values())
 
 
-def node_argv(map_file: str | Path, **params: Any) -> list[str]:
-    """``cpt_predictor_node --ros-args -p map_file:=... -p k:=v ...``."""
-    argv = [*NODE_EXE, "--ros-args", "-p", f"map_file:={map_file}"]
+def node_argv(map_file: str | Path, remaps: dict[str, str] | None = None, **params: Any) -> list[str]:
+    """``cpt_predictor_node --ros-args -r ~/...:=... -p map_file:=... -p k:=v ...``.
+
+    Every private topic remapped to the launch files' default (``remaps``: others, by private name).
+    """
+    argv = [*NODE_EXE, "--ros-args", *remap_arguments(remaps), "-p", f"map_file:={map_file}"]
     for k, v in params.items():
         argv += ["-p", f"{k}:={str(v).lower() if isinstance(v, bool) else v}"]
     return argv

@@ -209,7 +209,8 @@ def _ego_run(tmp_path, scenario, ego_track: str, bad_ego: bool):
 
     from cpt_predictor.ros.messages import odometry_messages
 
-    run = Run(tmp_path, scenario, input_style="odometry", ego_odometry_topic=EGO_TOPIC, ego_id="ego")
+    run = Run(tmp_path, scenario, input_style="odometry", use_ego_odometry=True, ego_id="ego",
+              remaps={"~/input/ego_odometry": EGO_TOPIC})
     try:
         pub = run.probe.node.create_publisher(Odometry, ODOMETRY_TOPIC, run.qos)
         ego_pub = run.probe.node.create_publisher(Odometry, EGO_TOPIC, run.qos)

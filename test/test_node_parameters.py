@@ -1,30 +1,19 @@
-"""The node's parameter table: one source for the node, ``predict`` and config/params.yaml (no ROS needed)."""
+"""The node's parameter table: one source for the node, ``predict`` and the parameter file (no ROS needed).
+
+The parameter file and its schema: ``test_parameter_schema.py``.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import pytest
-import yaml
 
 from cpt_predictor.online.frame_assembler import AssemblerConfig
 from cpt_predictor.online.predictor import PredictorConfig
 from cpt_predictor.ros.parameters import BY_NAME, PARAMETERS, choice_problem
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def test_config_params_yaml_sets_exactly_the_table_with_its_defaults():
-    doc = yaml.safe_load((ROOT / "config" / "params.yaml").read_text())
-    params = doc["cpt_predictor"]["ros__parameters"]
-    params.pop("use_sim_time")  # rclpy's own
-    assert set(params) - set(BY_NAME) == set(), "params.yaml sets parameters the node does not declare"
-    assert set(BY_NAME) - set(params) <= {"paths_file"}, "params.yaml should show every parameter"
-    for name, value in params.items():
-        if name != "map_file":  # the example points at the INTERACTION map
-            default = BY_NAME[name].default
-            default = list(default) if isinstance(default, tuple) else default
-            assert value == default, f"{name}: params.yaml {value!r}, node default {default!r}"
 
 
 def test_defaults_come_from_the_core_configs():

@@ -67,6 +67,10 @@ def test_colcon_build_installs_like_ros_expects(tmp_path):
     assert (install / "share" / "ament_index" / "resource_index" / "packages" / "cpt_predictor").is_file()
     assert (share / "package.xml").is_file()
     assert (share / "config" / "cpt_params.yaml").is_file()
+    # Autoware's layout: the launch files, the node's parameter file and its schema
+    for rel in ("launch/cpt_predictor.launch.xml", "launch/cpt_predictor.launch.py",
+                "config/cpt_predictor.param.yaml", "schema/cpt_predictor.schema.json"):
+        assert (share / rel).is_file(), rel
     exe = install / "lib" / "cpt_predictor" / "cpt-predictor"
     assert exe.is_file() and os.access(exe, os.X_OK)
     # What `ros2 run cpt_predictor cpt-predictor` would start must run from the install space alone.

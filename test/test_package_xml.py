@@ -35,6 +35,7 @@ PYTHON_KEYS = {
     "rosbags": "python3-rosbags-pip",
     "pytest": "python3-pytest",
     "hypothesis": "python3-hypothesis",
+    "jsonschema": "python3-jsonschema",
 }
 
 #: Optional extras (setup.py ``extras_require`` / requirements.txt), imported only where they are used.
@@ -109,8 +110,23 @@ def _missing_message(keys: dict[str, set[str]], have: set[str], tag: str, worksp
     return out
 
 
+def launch_file_needs() -> dict[str, set[str]]:
+    """What the shipped launch files need: the imports of ``launch/*.launch.py``, and for the XML files the
+    XML front end (``launch_xml``) and, for a ``<node>``, ``launch_ros``."""
+    found = imports_of(ROOT / "launch")
+    for xml in sorted((ROOT / "launch").glob("*.launch.xml")):
+        name = str(xml.relative_to(ROOT))
+        found["launch_xml"].add(name)
+        if ET.parse(xml).getroot().find(".//node") is not None:
+            found["launch_ros"].add(name)
+    return found
+
+
 def test_exec_dependencies_are_exactly_the_imports_of_the_package():
-    keys = required_keys(imports_of(ROOT / PACKAGE), {PACKAGE})
+    found = imports_of(ROOT / PACKAGE)
+    for module, files in launch_file_needs().items():
+        found[module] |= files
+    keys = required_keys(found, {PACKAGE})
     have = declared("depend", "exec_depend")
     problems = _missing_message(keys, have, "exec_depend", workspace_packages())
     problems += [f"<exec_depend>{key}</exec_depend> is declared but {PACKAGE}/ never imports it"

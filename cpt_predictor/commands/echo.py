@@ -18,6 +18,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--count", type=int, default=None, metavar="N", help="exit after N valid documents")
     parser.add_argument("--timeout", type=float, default=None, metavar="S", help="exit after S seconds")
     parser.add_argument("--json", action="store_true", help="print each document as one raw JSON line")
+    parser.add_argument("--explain", action="store_true",
+                        help="under each pair its explanation: the two prospects, p_Iy, what decided")
     parser.add_argument(
         "--best-effort", action="store_true", help="subscribe best-effort (default reliable, as the node publishes)"
     )
@@ -46,7 +48,8 @@ def run(args: argparse.Namespace) -> int:
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = rclpy.create_node(f"cpt_echo_{os.getpid()}")
-        echo = PredictionsEcho(node, args.topic, json_lines=args.json, reliable=not args.best_effort)
+        echo = PredictionsEcho(node, args.topic, json_lines=args.json, explain=args.explain,
+                               reliable=not args.best_effort)
         try:
             echo.run(args.count, args.timeout)
         except KeyboardInterrupt:

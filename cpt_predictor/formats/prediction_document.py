@@ -27,6 +27,10 @@ document has them or ``"none"``.
 Real-valued fields are numbers, or ``null`` where a value is not finite. Readers ignore keys they do
 not know (later versions may add some).
 
+Optional per pair (``publish_explanations``): ``explanation``, one line a person can read (:func:`explanation`:
+the two prospects, p_Iy and what decided), e.g. ``PASS 0.57: V(pass) 12.74 [13.10 if I yields
+(p_Iy 0.04), 12.70 if not] > V(yield) 12.47; passing is better even if I does not yield``.
+
 Version 2 (this writer) adds to version 1: ``modes`` per pair, the target's two predicted
 trajectories (``decision``, ``probability``, ``dt`` and per step k = 1..N at t + k dt the map
 ``x``, ``y`` and the path's ``s``; :mod:`cpt_predictor.online.modes`), the ego fields and
@@ -153,6 +157,8 @@ def predictions_document(stamp: float, pairs: Sequence[Mapping[str, Any]], frame
             item.update({k: _number_or_null(pair[k]) for k in EGO_FIELDS})
         if pair.get("modes"):
             item["modes"] = [_mode_item(m) for m in pair["modes"]]
+        if pair.get("explanation"):
+            item["explanation"] = str(pair["explanation"])
         out.append(item)
     doc = {"schema": SCHEMA, "version": VERSION, "stamp": float(stamp), "frame_id": str(frame_id), "pairs": out}
     return json.dumps(doc, separators=(",", ":"), allow_nan=False)
@@ -242,6 +248,8 @@ def parse_predictions_document(text: str | bytes) -> dict[str, Any]:
         for k in EGO_FIELDS:
             if k in pair and pair[k] is not None and not _is_number(pair[k]):
                 raise PredictionDocumentError(f"pairs[{i}].{k} must be a number or null, got {pair[k]!r}")
+        if "explanation" in pair and not isinstance(pair["explanation"], str):
+            raise PredictionDocumentError(f"pairs[{i}].explanation must be a string, got {pair['explanation']!r}")
         modes = pair.get("modes", [])
         if not isinstance(modes, list):
             raise PredictionDocumentError(f"pairs[{i}].modes must be a list, got {type(modes).__name__}")
@@ -274,12 +282,52 @@ _COLUMNS = (
 )
 
 
-def predictions_table(doc: Mapping[str, Any]) -> list[str]:
-    """Readable lines of a parsed document: a title line, a header, one row per pair (by zone, target)."""
-    pairs = sorted(doc["pairs"], key=lambda p: (str(p["zone_id"]), p["target_id"], p["interacting_id"]))
+def predictions_table(doc: Mapping[str, Any], explain: bool = False) -> list[str]:
+    """Readable lines of a parsed document: a title line, a header, one row per pair (by zone, target).
+
+    ``explain``: under each row its ``explanation`` (the document's, else made from the row's values).
+    """
+    pairs = sorted(doc["pairs"], key=lambda p: (str(p["zone_id"]), str(p["target_id"]), str(p["interacting_id"])))
     n = len(pairs)
     lines = [f"stamp {doc['stamp']:.3f} s  frame {doc['frame_id']}  {n} pair{'s' if n != 1 else ''}"]
     if pairs:
         lines.append("  ".join(h.rjust(w) for h, w, _ in _COLUMNS))
-        lines.extend("  ".join(f(p).rjust(w) for _, w, f in _COLUMNS) for p in pairs)
+        for p in pairs:
+            lines.append("  ".join(f(p).rjust(w) for _, w, f in _COLUMNS))
+            if explain:
+                lines.append(f"    {p['target_id']} vs {p['interacting_id']}: {p.get('explanation') or explanation(p)}")
     return lines
+
+
+def _num(v: Any) -> float:
+    return float(v) if v is not None else math.nan
+
+
+def explanation(row: Mapping[str, Any]) -> str:
+    """One line on why a pair's prediction is what it is: the two prospects, p_Iy, and what decided.
+
+    The pass prospect has two outcomes, passing if I yields (utility ``u_pass_yield``, probability
+    p_Iy) and the failed pass if it does not (``u_pass_noyield``); the yield prospect one
+    (``u_yield``); CPT's values ``v_pass`` / ``v_yield`` (eq. CPT) give P(pass) (eqs. soft-max-1/2).
+    CPT respects stochastic dominance, so the decision is fixed by the utilities alone when passing
+    is better than yielding even if I does not yield, or worse even if I yields; otherwise the belief
+    p_Iy (with the probability weighting) decided.  A row without the utilities (a document of the
+    node) names the values only.
+    """
+    p = _num(row.get("p_pass"))
+    if not math.isfinite(p):
+        return f"the target's own decision is not predicted (p_Iy {_num(row.get('p_interacting_yields')):.2f})"
+    head = f"{decision_label(decision_of(p))} {p:.2f}: "
+    v_pass, v_yield, p_iy = _num(row.get("v_pass")), _num(row.get("v_yield")), _num(row.get("p_interacting_yields"))
+    rel = ">" if v_pass > v_yield else "<" if v_pass < v_yield else "="
+    u_py, u_pn, u_y = (_num(row.get(k)) for k in ("u_pass_yield", "u_pass_noyield", "u_yield"))
+    if not all(math.isfinite(u) for u in (u_py, u_pn, u_y)):
+        return head + f"V(pass) {v_pass:.2f} {rel} V(yield) {v_yield:.2f}, p_Iy {p_iy:.2f}"
+    if u_pn >= u_y:
+        why = "passing is better even if I does not yield"
+    elif u_py <= u_y:
+        why = "yielding is better even if I yields"
+    else:
+        why = f"passing pays only if I yields: the belief p_Iy {p_iy:.2f} decided"
+    return (head + f"V(pass) {v_pass:.2f} [{u_py:.2f} if I yields (p_Iy {p_iy:.2f}), {u_pn:.2f} if not] "
+            f"{rel} V(yield) {v_yield:.2f}; {why}")

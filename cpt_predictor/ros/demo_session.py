@@ -27,6 +27,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
 from cpt_predictor.formats.prediction_document import PredictionDocumentError, parse_predictions_document
+from cpt_predictor.formats.topics import remap_arguments
 from cpt_predictor.formats.track_messages import NODE_NAME, PREDICTIONS_TOPIC
 
 #: Domain ids the session picks from (the default port mapping allows 0..101; keep off 0).
@@ -164,7 +165,8 @@ class DemoSession:
 
     def start_node(self, map_file: Path, **params: Any) -> subprocess.Popen:
         """``cpt_predictor_node --ros-args -p map_file:=MAP -p k:=v ...``."""
-        argv = [sys.executable, "-m", "cpt_predictor.ros.node", "--ros-args", "-p", f"map_file:={map_file}"]
+        argv = [sys.executable, "-m", "cpt_predictor.ros.node", "--ros-args", *remap_arguments(),
+                "-p", f"map_file:={map_file}"]
         for k, v in params.items():
             argv += ["-p", f"{k}:={str(v).lower() if isinstance(v, bool) else v}"]
         return self.start("node", argv)

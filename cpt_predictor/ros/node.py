@@ -53,12 +53,17 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import ReliabilityPolicy, qos_profile_sensor_data
 from rosbags.typesys import Stores, get_typestore
-from std_msgs.msg import ColorRGBA, String
+from std_msgs.msg import ColorRGBA, Float64, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
 from cpt_predictor.formats.autoware import LABEL_NAMES, TRACKED_OBJECTS_TYPE, tracked_object_states
-from cpt_predictor.formats.prediction_document import NO_DECISION, prediction_rows, predictions_document
+from cpt_predictor.formats.prediction_document import (
+    NO_DECISION,
+    explanation,
+    prediction_rows,
+    predictions_document,
+)
 from cpt_predictor.formats.track_messages import (
     STAMP_EPOCH_NS,
     InputError,
@@ -77,6 +82,7 @@ from cpt_predictor.ros import custom_types
 from cpt_predictor.ros.autoware_output import AutowarePredictedObjects
 from cpt_predictor.ros.cdr_fast import odometry_fields, pose_stamped_fields
 from cpt_predictor.ros.parameters import PARAMETERS, ParameterSpec, choice_problem
+from cpt_predictor.ros.processing_time import ProcessingTime
 from cpt_predictor.ros.typed_predictions import TypedPredictions
 from cpt_predictor.scene.scene import Scene
 
@@ -87,12 +93,16 @@ WARN_THROTTLE_S = 5.0
 FLUSH_PERIOD_S = 0.002
 #: At most this many queued messages are taken in one subscription callback.
 DRAIN_MAX = 5000
+#: Off-map observations without any on the map after which the node warns that the map's frame is wrong.
+OFF_MAP_ALONE = 20
 #: Reasons that are events, not rejected input (diagnostics do not count them as bad input).
 _EVENTS = ("time_jumped_back", "time_jumped_forward")
 
 
 def resolve_existing(path: str) -> str:
-    """``path`` as given if it exists, else relative to the package's source tree (for config files)."""
+    """``path`` as given if it exists, else relative to the package's source tree (for config files); "" stays ""."""
+    if not path.strip():
+        return ""
     p = Path(path).expanduser()
     if p.is_absolute() or p.exists():
         return str(p)
@@ -131,9 +141,12 @@ class CptPredictorNode(Node):
         self.frame_id = prm["frame_id"]
         map_file, paths_file = resolve_existing(prm["map_file"]), prm["paths_file"]
         if not map_file and not paths_file:
-            raise ValueError("parameter map_file is empty: give the Lanelet2 map (--ros-args -p map_file:=MAP.osm)")
-        self.scene = (Scene.from_yaml(resolve_existing(paths_file), map_path=map_file or None) if paths_file
-                      else Scene.from_map(map_file))
+            raise ValueError("parameter map_file is empty: give the Lanelet2 map (ros2 launch cpt_predictor "
+                             "cpt_predictor.launch.xml map_file:=MAP.osm, or --ros-args -p map_file:=MAP.osm)")
+        origin = (float(prm["map_origin_lat"]), float(prm["map_origin_lon"]))
+        self.scene = (Scene.from_yaml(resolve_existing(paths_file), map_path=map_file or None, origin=origin,
+                                      projector=prm["map_projector"]) if paths_file
+                      else Scene.from_map(map_file, origin, projector=prm["map_projector"]))
         self.model_path = prm["model_file"] or str(default_model_path())
         self.model: ModelFile = load_model(resolve_existing(self.model_path))
         warm_up_prediction(self.model)  # every compiled kernel now, not at the first pair (~0.3 s; s uncached)
@@ -149,14 +162,15 @@ class CptPredictorNode(Node):
             predictor_for_zones(self.scene.zones, self.config),
             AssemblerConfig(frame_id=self.frame_id, map_box=self.scene.bounds(float(prm["off_map_margin_m"])),
                             single_stream=self.style != "pose", frame_quiet_ms=int(prm["frame_quiet_ms"]),
-                            ego_id=prm["ego_id"] if prm["ego_odometry_topic"] else "",
+                            ego_id=prm["ego_id"] if prm["use_ego_odometry"] else "",
                             time_jump_ms=int(prm["time_jump_ms"]), jump_confirm_ms=int(prm["jump_confirm_ms"]),
                             max_stamp_ahead_ms=int(prm["max_stamp_ahead_ms"])),
             report=self._warn)
-        self.ego_id = prm["ego_id"] if prm["ego_odometry_topic"] else ""
+        self.ego_id = prm["ego_id"] if prm["use_ego_odometry"] else ""
         self.predict_ego_decision = bool(prm["predict_ego_decision"])
         self.marker_lifetime = float(prm["marker_lifetime_s"])
         self.publish_modes = bool(prm["publish_modes"])
+        self.publish_explanations = bool(prm["publish_explanations"])
         #: Per zone: the merging path, on which a target's modes lie.
         self._merging_paths = {z.id: z.path("merging") for z in self.scene.zones}
         self.publish_markers = bool(prm["publish_markers"])
@@ -169,14 +183,19 @@ class CptPredictorNode(Node):
         self.cycle_ms: deque[float] = deque(maxlen=1000)
         self.latency_ms: deque[float] = deque(maxlen=1000)
         self.frames = 0
+        #: Observations taken into frames (on the map); none while many were off it: the map's frame is wrong.
+        self.objects_on_map = 0
+        self.processing_time = ProcessingTime(float(prm["processing_time_tolerance_ms"]),
+                                              float(prm["processing_time_consecutive_excess_tolerance_ms"]))
         self.pairs_last = 0
         self.predictions_published = 0
 
-        self.pub_predictions = self.create_publisher(String, "~/predictions", 100)
-        self.pub_markers = self.create_publisher(MarkerArray, "~/markers", 10)
+        self.pub_predictions = self.create_publisher(String, "~/output/predictions", 100)
+        self.pub_markers = self.create_publisher(MarkerArray, "~/debug/markers", 10)
+        self.pub_processing_time = self.create_publisher(Float64, "~/debug/processing_time_ms", 10)
         self.typed = TypedPredictions.create(self) if prm["publish_typed"] else None
-        self.predicted_objects = (AutowarePredictedObjects.create(self, prm["predicted_objects_topic"])
-                                  if prm["predicted_objects_topic"] else None)
+        self.predicted_objects = (AutowarePredictedObjects.create(self, "~/output/objects")
+                                  if prm["publish_predicted_objects"] else None)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_service(Trigger, "~/reload_model", self._on_reload)
         self.add_on_set_parameters_callback(self._check_parameters)
@@ -194,10 +213,10 @@ class CptPredictorNode(Node):
         self.pose_last_seen: dict[str, float] = {}
         self.foreign_types: dict[str, str] = {}
         if self.style == "odometry":
-            self.input_topics = [prm["odometry_topic"]]
+            self.input_topics = [self.resolve_topic_name("~/input/odometry")]
             self._subscribe(Odometry, self.input_topics[0], None)
         elif self.style == "autoware":
-            self.input_topics = [prm["tracked_objects_topic"]]
+            self.input_topics = [self.resolve_topic_name("~/input/objects")]
             self._subscribe_tracked_objects(self.input_topics[0], prm["autoware_classes"])
         else:
             self.pose_regex = re.compile(prm["pose_topic_regex"])
@@ -209,7 +228,7 @@ class CptPredictorNode(Node):
             ego_qos = copy.copy(self.qos)
             ego_qos.reliability = (ReliabilityPolicy.RELIABLE if prm["ego_reliability"] == "reliable"
                                    else ReliabilityPolicy.BEST_EFFORT)
-            self._subscribe(Odometry, prm["ego_odometry_topic"], self.ego_id, qos=ego_qos, ego=True)
+            self._subscribe(Odometry, "~/input/ego_odometry", self.ego_id, qos=ego_qos, ego=True)
         # armed only while frames are pending (:meth:`_arm_flush_timer`): idle, a 500 Hz timer would cost
         # the executor a wait-set rebuild per tick
         self._flush_timer = self.create_timer(FLUSH_PERIOD_S, self._flush_quiet_frames, clock=self._steady)
@@ -219,8 +238,9 @@ class CptPredictorNode(Node):
         # Everything built so far (map, scene, model, compiled kernels) lives as long as the node: out of
         # the collector's sight, a full collection no longer walks it (60-90 ms pauses at 200 objects).
         gc.freeze()
+        placed = f" ({self.scene.coordinates.describe()})" if self.scene.coordinates is not None else ""
         self.get_logger().info(
-            f"{len(self.scene.zones)} conflict zones from {self.scene.source}; model {self.model_path} "
+            f"{len(self.scene.zones)} conflict zones from {self.scene.source}{placed}; model {self.model_path} "
             f"({self.model.kind}, alpha={self.model.cpt.alpha:.4g}, gamma={self.model.cpt.gamma:.4g}); "
             f"input {self.style}")
 
@@ -417,7 +437,10 @@ class CptPredictorNode(Node):
             except Exception as exc:  # noqa: BLE001 - a bug must cost one frame, not the node
                 self._reject("internal_error", f"frame {frame.stamp_ms} ms: {type(exc).__name__}: {exc}")
             self.frames += 1
+            self.objects_on_map += len(frame.states)
             self.cycle_ms.append(frame.step_ms + (time.perf_counter() - t0) * 1000.0)
+            self.processing_time.add(frame.stamp_ms, self.cycle_ms[-1])
+            self.pub_processing_time.publish(Float64(data=self.cycle_ms[-1]))
         if frames:
             self.assembler.processing_ended()
         if bool(self.assembler.pending) != self._flush_armed:
@@ -436,7 +459,11 @@ class CptPredictorNode(Node):
             for row, m in zip(rows, modes, strict=True):
                 if m:
                     row["modes"] = m
-        return [self._ego_view(row) for row in rows] if self.ego_id else rows
+        rows = [self._ego_view(row) for row in rows] if self.ego_id else rows
+        if self.publish_explanations:
+            for row in rows:
+                row["explanation"] = explanation(row)
+        return rows
 
     def _ego_view(self, row: dict[str, Any]) -> dict[str, Any]:
         """The ego as the target: its own decision only with ``predict_ego_decision`` (p_Iy and TTCs stay)."""
@@ -508,6 +535,7 @@ class CptPredictorNode(Node):
         except Exception:  # noqa: BLE001 - graph queries are best effort
             pass
         a = self.assembler
+        self._check_map_frame()
         st = DiagnosticStatus(name=f"{NODE_NAME}: predictor", hardware_id=NODE_NAME)
         cyc = np.array(self.cycle_ms) if self.cycle_ms else np.array([0.0])
         lat = np.array(self.latency_ms) if self.latency_ms else np.array([0.0])
@@ -517,6 +545,10 @@ class CptPredictorNode(Node):
         st.level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
         st.message = f"{a.tracked_objects} objects, {self.pairs_last} active pairs" + (
             f", {bad} inputs rejected" if bad else "")
+        timing = self.processing_time
+        if timing.level > 0:  # Autoware's predictor: WARN over the tolerance, ERROR for long
+            st.level = max(st.level, bytes([timing.level]))
+            st.message = f"{timing.message()}; {st.message}"
         values = {
             "tracked_objects": a.tracked_objects,
             "active_pairs": self.pairs_last,
@@ -536,6 +568,7 @@ class CptPredictorNode(Node):
             "model_file": self.model_path,
             "input_topics": len(self.input_topics),
         }
+        values.update(timing.values())
         values.update({f"rejected.{k}": v for k, v in sorted(a.rejected.items())})
         values.update({f"skipped.{k}": v for k, v in sorted(self.skipped.items())})
         values["typed_output"] = "on" if self.typed is not None and self.typed.publisher is not None else "off"
@@ -543,6 +576,21 @@ class CptPredictorNode(Node):
         arr = DiagnosticArray(status=[st])
         arr.header.stamp = self.get_clock().now().to_msg()
         self.pub_diag.publish(arr)
+
+    def _check_map_frame(self) -> None:
+        """Warn (throttled) while no tracked object has ever been inside the map's bounds but some were off it."""
+        off = self.assembler.rejected.get("off_map", 0)
+        if self.objects_on_map == 0 and off >= OFF_MAP_ALONE:
+            x0, y0, x1, y1 = self.scene.bounds()
+            placed = self.scene.coordinates.describe() if self.scene.coordinates is not None else "paths file"
+            now = time.monotonic()
+            if now - self._warned.get("no_object_on_map", -math.inf) < WARN_THROTTLE_S:
+                return
+            self._warned["no_object_on_map"] = now
+            self.get_logger().warning(f"no tracked object has been inside the map's bounds yet "
+                       f"(x {x0:.0f}..{x1:.0f}, y {y0:.0f}..{y1:.0f} m, map coordinates from {placed}) and "
+                       f"{off} were off it: is the map in the tracker's frame? (Autoware maps: local_x / "
+                       "local_y; others: map_projector, map_origin_lat / map_origin_lon)")
 
     # -- parameters and model reload ---------------------------------------------------------
 

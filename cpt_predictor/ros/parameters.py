@@ -10,14 +10,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from cpt_predictor.formats.autoware import LABEL_NAMES, TRACKED_OBJECTS_TOPIC, VEHICLE_LABELS
-from cpt_predictor.formats.track_messages import MAP_FRAME, ODOMETRY_TOPIC
+from cpt_predictor.formats.autoware import LABEL_NAMES, VEHICLE_LABELS
+from cpt_predictor.formats.track_messages import MAP_FRAME
 from cpt_predictor.online.frame_assembler import AssemblerConfig
 from cpt_predictor.online.predictor import PredictorConfig
+from cpt_predictor.scene.map_loading import MAP_PROJECTORS
 
 #: Per-object topics; group 1 is the object id (``/tracked_objects/track_12/pose`` -> ``12``, the
 #: naming of :func:`cpt_predictor.formats.track_messages.pose_topic`; ``/tracked_objects/car7/pose`` -> ``car7``).
 DEFAULT_POSE_REGEX = r"^/tracked_objects/(?:track_)?([A-Za-z0-9_]+)/pose$"
+#: The node's input styles (``autoware_predicted``: companion mode).
+INPUT_STYLES = ("odometry", "pose", "autoware", "autoware_predicted")
 
 
 @dataclass(frozen=True)
@@ -38,20 +41,28 @@ class ParameterSpec:
 _P, _A = PredictorConfig(), AssemblerConfig()
 
 PARAMETERS: tuple[ParameterSpec, ...] = (
-    ParameterSpec("map_file", "", "Lanelet2 map (.osm); conflict zones from its RightOfWay rules"),
+    ParameterSpec("map_file", "", "Lanelet2 map (.osm or .bin), required (the launch files' map_file argument); "
+                  "conflict zones from its RightOfWay rules"),
     ParameterSpec("paths_file", "", "optional reference-path YAML instead of the map's rules"),
     ParameterSpec("model_file", "", "CPT parameter file (empty: the shipped config/cpt_params.yaml); settable at "
                   "run time: a file that does not load is rejected and the old model kept", dynamic=True),
-    ParameterSpec("input_style", "odometry", "'odometry' (one nav_msgs/Odometry topic), 'pose' (one topic per "
-                  "object) or 'autoware' (autoware_perception_msgs/TrackedObjects)",
-                  choices=("odometry", "pose", "autoware")),
-    ParameterSpec("odometry_topic", ODOMETRY_TOPIC, "nav_msgs/Odometry input topic (style odometry)"),
-    ParameterSpec("tracked_objects_topic", TRACKED_OBJECTS_TOPIC,
-                  "autoware_perception_msgs/TrackedObjects input topic (style autoware)"),
+    ParameterSpec("map_projector", "auto", "how map coordinates are made: 'auto' (a node's local_x / local_y tags "
+                  "where every node carries them, as Autoware's maps and its tracker's frame; else 'utm'), 'local' "
+                  "(local_x / local_y required) or 'utm' (UTM projection of lat/lon at map_origin_lat / "
+                  "map_origin_lon; the INTERACTION maps: origin 0, 0)", choices=MAP_PROJECTORS),
+    ParameterSpec("map_origin_lat", 0.0, "origin latitude of the UTM projection (map_projector utm, or auto on a map "
+                  "without local_x / local_y)", range=(-90.0, 90.0)),
+    ParameterSpec("map_origin_lon", 0.0, "origin longitude of the UTM projection", range=(-180.0, 180.0)),
+    ParameterSpec("input_style", "odometry", "'odometry' (nav_msgs/Odometry on ~/input/odometry), 'pose' (one "
+                  "topic per object), 'autoware' (autoware_perception_msgs/TrackedObjects on ~/input/objects) or "
+                  "'autoware_predicted' (an upstream predictor's PredictedObjects on ~/input/predicted_objects, "
+                  "republished with the conflict-point targets' paths replaced: companion mode)",
+                  choices=INPUT_STYLES),
     ParameterSpec("autoware_classes", tuple(sorted(LABEL_NAMES[label] for label in VEHICLE_LABELS)),
-                  "style autoware: the classes (ObjectClassification labels) that are predicted; others skipped"),
-    ParameterSpec("ego_odometry_topic", "", "the ego vehicle's nav_msgs/Odometry in frame_id (empty: no ego; "
-                  "Autoware: /localization/kinematic_state); the ego then pairs like any tracked object"),
+                  "styles autoware and autoware_predicted: the classes (ObjectClassification labels) that are "
+                  "predicted; the others are passed through"),
+    ParameterSpec("use_ego_odometry", False, "subscribe ~/input/ego_odometry, the ego vehicle's nav_msgs/Odometry in "
+                  "frame_id (Autoware: /localization/kinematic_state); the ego then pairs like any tracked object"),
     ParameterSpec("ego_id", "ego", "the ego vehicle's object id in the pairs"),
     ParameterSpec("ego_reliability", "reliable", "QoS reliability of the ego topic",
                   choices=("best_effort", "reliable")),
@@ -59,9 +70,11 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   "no; the pair still reports p_Iy and the TTCs)"),
     ParameterSpec("publish_modes", True, "publish each pair's two predicted trajectories (modes) in the document, "
                   "the typed message, PredictedObjects and the markers"),
-    ParameterSpec("predicted_objects_topic", "~/predicted_objects", "autoware_perception_msgs/PredictedObjects "
-                  "output (one object per predicted target, its two modes as paths; empty: off)"),
-    ParameterSpec("publish_typed", True, "also publish cpt_predictor_msgs/PairPredictionArray on ~/pair_predictions "
+    ParameterSpec("publish_explanations", True, "a short explanation per pair in the predictions document "
+                  "(the two prospects, p_Iy, what decided)"),
+    ParameterSpec("publish_predicted_objects", True, "publish autoware_perception_msgs/PredictedObjects on "
+                  "~/output/objects: every tracked object of the frame (built only for a listener)"),
+    ParameterSpec("publish_typed", True, "also publish cpt_predictor_msgs/PairPredictionArray on ~/output/pairs "
                   "(needs the interface package; without it the node warns once and publishes JSON only)"),
     ParameterSpec("pose_topic_regex", DEFAULT_POSE_REGEX,
                   "per-object topics (input_style pose); group 1 is the object id"),
@@ -93,6 +106,10 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   dynamic=True),
     ParameterSpec("marker_lifetime_s", 0.5, "lifetime of the pair markers", dynamic=True, range=(0.0, 60.0)),
     ParameterSpec("diagnostics_period_s", 1.0, "period of /diagnostics", range=(0.01, 60.0)),
+    ParameterSpec("processing_time_tolerance_ms", 100.0, "diagnostics WARN while a frame's processing time exceeds "
+                  "this (is_processing_in_time false; Autoware's predictor's key)", range=(0.0, 60_000.0)),
+    ParameterSpec("processing_time_consecutive_excess_tolerance_ms", 1000.0, "diagnostics ERROR once the "
+                  "processing time has exceeded its tolerance for this long (stamps)", range=(0.0, 600_000.0)),
 )
 
 #: The table by name.
@@ -128,4 +145,98 @@ def markdown_table() -> str:
                   f"{p.range[0]:g} .. {p.range[1]:g}" if p.range is not None else "")
         lines.append(f"| `{p.name}` | `{default}` | {limits} | {'settable' if p.dynamic else 'read-only'} | "
                      f"{p.description.replace('|', '/')} |")
+    return "\n".join(lines) + "\n"
+
+
+#: The node's name in the parameter file and the schema.
+NODE_NAME = "cpt_predictor"
+
+
+def _json_value(default: object) -> object:
+    return list(default) if isinstance(default, tuple) else default
+
+
+def json_schema() -> dict[str, object]:
+    """``schema/cpt_predictor.schema.json`` (draft-07, Autoware's layout) from :data:`PARAMETERS`.
+
+    Every parameter has its type, description and default; numbers their range (``minimum`` /
+    ``maximum``), strings with choices an ``enum``.  The shipped file is this, written with
+    ``json.dumps(json_schema(), indent=2)`` (``test/test_parameter_schema.py`` keeps them equal).
+    """
+    properties: dict[str, dict[str, object]] = {}
+    for p in PARAMETERS:
+        d = p.default
+        if isinstance(d, bool):
+            prop: dict[str, object] = {"type": "boolean"}
+        elif isinstance(d, int):
+            prop = {"type": "integer"}
+        elif isinstance(d, float):
+            prop = {"type": "number"}
+        elif isinstance(d, tuple):
+            prop = {"type": "array", "items": {"type": "string"}}
+            if p.name == "autoware_classes":
+                prop["items"] = {"type": "string", "enum": sorted(LABEL_NAMES.values())}
+        else:
+            prop = {"type": "string"}
+        prop["description"] = p.description
+        prop["default"] = _json_value(d)
+        if p.range is not None:
+            low, high = p.range
+            prop["minimum"], prop["maximum"] = (int(low), int(high)) if prop["type"] == "integer" else (low, high)
+        if p.choices:
+            prop["enum"] = list(p.choices)
+        properties[p.name] = prop
+    return {
+        "$schema": "http://json-schema.org/draft-07/schema#",
+        "title": f"Parameters for {NODE_NAME}_node",
+        "type": "object",
+        "definitions": {
+            NODE_NAME: {
+                "type": "object",
+                "properties": properties,
+                "required": [p.name for p in PARAMETERS],
+                "additionalProperties": False,
+            }
+        },
+        "properties": {
+            "/**": {
+                "type": "object",
+                "properties": {"ros__parameters": {"$ref": f"#/definitions/{NODE_NAME}"}},
+                "required": ["ros__parameters"],
+                "additionalProperties": False,
+            }
+        },
+        "required": ["/**"],
+        "additionalProperties": False,
+    }
+
+
+def _yaml_value(value: object) -> str:
+    import json
+
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, tuple):
+        return "[" + ", ".join(value) + "]"
+    if isinstance(value, str):
+        return json.dumps(value)  # a YAML double-quoted scalar (the regex's backslashes escaped)
+    return repr(value)
+
+
+def parameter_file() -> str:
+    """``config/cpt_predictor.param.yaml``: every parameter at its default, under ``/**:`` / ``ros__parameters``.
+
+    Autoware's convention (any node name matches ``/**``); the map is the launch files' ``map_file``
+    argument, so ``map_file`` is empty here (``test/test_parameter_schema.py`` keeps the file equal to this).
+    """
+    lines = [
+        "# Parameters of cpt_predictor_node, every one at its default (schema/cpt_predictor.schema.json;",
+        "# generated from cpt_predictor/ros/parameters.py: python -c 'from cpt_predictor.ros.parameters import",
+        "# parameter_file; print(parameter_file(), end=\"\")' > config/cpt_predictor.param.yaml).",
+        "# map_file is the launch files' argument:",
+        "#   ros2 launch cpt_predictor cpt_predictor.launch.xml map_file:=MAP.osm",
+        "/**:",
+        "  ros__parameters:",
+    ]
+    lines += [f"    {p.name}: {_yaml_value(p.default)}" for p in PARAMETERS]
     return "\n".join(lines) + "\n"

@@ -49,11 +49,13 @@ class PredictionsEcho:
         topic: str,
         *,
         json_lines: bool = False,
+        explain: bool = False,
         reliable: bool = True,
         out: TextIO | None = None,
     ) -> None:
         self.node = node
         self.json_lines = json_lines
+        self.explain = explain
         self.out = out or sys.stdout
         self.refresh = (not json_lines) and self.out.isatty()
         self.summary = EchoSummary()
@@ -79,7 +81,7 @@ class PredictionsEcho:
             line = text if ("\n" not in text and "\r" not in text) else json.dumps(doc, separators=(",", ":"))
             self.out.write(line + "\n")
         else:
-            lines = predictions_table(doc)
+            lines = predictions_table(doc, explain=self.explain)
             if self.refresh:
                 self.out.write(CLEAR_SCREEN)
             self.out.write("\n".join(lines) + "\n" + ("" if self.refresh else "\n"))

@@ -13,7 +13,7 @@ import math
 from typing import Any
 
 #: The node-relative topic of the typed output.
-TOPIC = "~/pair_predictions"
+TOPIC = "~/output/pairs"
 _FLOATS = ("p_pass", "p_yield", "v_pass", "v_yield", "p_interacting_yields", "ttc_target", "ttc_interacting",
            "s_target", "s_interacting", "p_pass_if_ego_yields", "p_pass_if_ego_continues")
 

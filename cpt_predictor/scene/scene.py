@@ -30,6 +30,7 @@ from cpt_predictor.scene.conflicts import (
     conflicts_from_yaml,
     path_key,
 )
+from cpt_predictor.scene.map_loading import MapCoordinates
 from cpt_predictor.scene.reference_path import ReferencePath
 
 
@@ -51,6 +52,8 @@ class Scene:
         self.zones: tuple[ConflictZone, ...] = tuple(zones)
         self.lanelet_map = lanelet_map
         self.source = source
+        #: How the map was placed (``MapCoordinates``; None for zones not from a map file).
+        self.coordinates: MapCoordinates | None = None
         self._by_id: dict[str, ConflictZone] = {}
         for z in self.zones:
             if z.id in self._by_id:
@@ -72,16 +75,24 @@ class Scene:
         cls,
         osm_path: str | os.PathLike[str],
         origin: tuple[float, float] = (0.0, 0.0),
+        projector: str = "auto",
         **options: float,
     ) -> Scene:
-        """Zones from the RightOfWay rules of a Lanelet2 map (options: see ``conflicts_from_map``)."""
-        from cpt_predictor.scene.map_loading import load_lanelet_map
+        """Zones from the RightOfWay rules of a Lanelet2 map (options: see ``conflicts_from_map``).
 
-        lanelet_map = load_lanelet_map(osm_path, origin)
+        ``projector`` and ``origin``: how the map's coordinates are made
+        (:func:`~cpt_predictor.scene.map_loading.load_map_with_coordinates`; Autoware's maps: their
+        ``local_x`` / ``local_y``).
+        """
+        from cpt_predictor.scene.map_loading import load_map_with_coordinates
+
+        lanelet_map, coordinates = load_map_with_coordinates(osm_path, origin, projector=projector)
         zones = conflicts_from_map(lanelet_map, **options)
         if not zones:
             raise ConflictError(f"{osm_path}: no conflict zones found (no usable RightOfWay regulatory elements)")
-        return cls(zones, lanelet_map, source=str(osm_path))
+        scene = cls(zones, lanelet_map, source=str(osm_path))
+        scene.coordinates = coordinates
+        return scene
 
     @classmethod
     def from_yaml(
@@ -89,6 +100,7 @@ class Scene:
         path: str | os.PathLike[str],
         map_path: str | os.PathLike[str] | None = None,
         origin: tuple[float, float] | None = None,
+        projector: str = "auto",
     ) -> Scene:
         """Zones from a YAML scene file (``conflicts_from_yaml``).
 
@@ -117,7 +129,7 @@ class Scene:
                 raise ConflictError(f"{p}: 'origin' must be [lat, lon], got {o!r}")
             origin = (float(o[0]), float(o[1]))
         if map_path is not None:
-            lanelet_map = load_lanelet_map(map_path, origin or (0.0, 0.0))
+            lanelet_map = load_lanelet_map(map_path, origin or (0.0, 0.0), projector=projector)
         return cls(conflicts_from_yaml(p, lanelet_map), lanelet_map, source=str(p))
 
     # ------------------------------------------------------------------ access
