@@ -93,3 +93,18 @@ def test_a_map_whose_nodes_are_half_tagged_is_refused(maps, tmp_path):
 def test_an_empty_map_name_is_one_clear_error():
     with pytest.raises(MapError, match="no map given"):
         load_map_with_coordinates("")
+
+
+def test_the_binary_map_format_of_autowares_vector_map_message_loads_with_the_same_zones(maps, tmp_path):
+    """Autoware's ``LaneletMapBin.data`` is a boost binary archive of the map then the id counter, what
+    lanelet2's ``.bin`` writer writes; a ``.bin`` loads as written (coordinates already local)."""
+    import lanelet2.io
+    from lanelet2.projection import UtmProjector
+
+    lanelet_map, _ = load_map_with_coordinates(maps["autoware"].path)
+    lanelet2.io.write(str(tmp_path / "map.bin"), lanelet_map, UtmProjector(lanelet2.io.Origin(0.0, 0.0)))
+    assert (tmp_path / "map.bin").read_bytes()[8:30] == b"serialization::archive"
+    a, b = Scene.from_map(maps["autoware"].path), Scene.from_map(tmp_path / "map.bin")
+    assert b.coordinates.projector == "bin"
+    for z0, z1 in zip(a.zones, b.zones, strict=True):
+        assert z0.id == z1.id and np.array_equal(z0.path("merging").xy, z1.path("merging").xy)
