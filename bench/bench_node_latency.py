@@ -73,9 +73,10 @@ SPEED = 8.0
 #: Objects per reference path (default): 2 on each of the 8 paths is busy traffic (pairs per frame like
 #: the busiest frames of DR_USA_Roundabout_FT: mean 6, p99 24, at most 16 vehicles); 6 fills the paths.
 PER_PATH = 2
-STYLES = ("odometry", "autoware")
+STYLES = ("odometry", "autoware", "autoware_predicted")
 ODOMETRY_TOPIC = "/tracked_objects/odometry"
 TRACKED_OBJECTS_TOPIC = "/perception/object_recognition/tracking/objects"
+UPSTREAM_TOPIC = "/perception/object_recognition/prediction/map_based/objects"
 EGO_TOPIC = "/ego/odometry"
 PREDICTIONS_TOPIC = "/cpt_predictor/predictions"
 TYPED_TOPIC = "/cpt_predictor/pair_predictions"
@@ -117,6 +118,10 @@ def _input_qos():
 
 
 def _input_type(style: str) -> tuple[type, str]:
+    if style == "autoware_predicted":
+        from autoware_perception_msgs.msg import PredictedObjects
+
+        return PredictedObjects, UPSTREAM_TOPIC
     if style == "autoware":
         from autoware_perception_msgs.msg import TrackedObjects
 
@@ -213,7 +218,7 @@ def relay_main(style: str, ego: bool) -> int:
         def check() -> None:
             if st["done"] or (ego and st["ego"] < st["cur"]):
                 return
-            if style == "autoware" or (st["prev"] and st["prev"] <= st["ids"]):
+            if style != "odometry" or (st["prev"] and st["prev"] <= st["ids"]):
                 emit()
 
         def on_odometry(raw: bytes) -> None:
@@ -283,6 +288,7 @@ def subscriber_main(out: str, style: str, ego: bool, markers: bool = False) -> i
     sizes: dict[str, dict[int, int]] = {key: {} for key, _, _ in OUTPUTS}
     pairs: dict[int, int] = {}
     texts: list[tuple[int, bytes]] = []
+    objects_at: dict[int, float] = {}
     try:
         node = rclpy.create_node("latency_subscriber")
         qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
@@ -305,7 +311,13 @@ def subscriber_main(out: str, style: str, ego: bool, markers: bool = False) -> i
             relay[int(raw[8:8 + n - 1])] = now
 
         def sizer(key: str):
-            return lambda raw: sizes[key].__setitem__(_stamp_ms(raw), len(raw))
+            def on(raw: bytes) -> None:
+                now = time.monotonic()
+                t = _stamp_ms(raw)
+                sizes[key][t] = len(raw)
+                if key == "objects":
+                    objects_at[t] = now
+            return on
 
         cls, topic = _input_type(style)
         _raw_subscription(node, cls, topic, qos, on_input)
@@ -331,7 +343,7 @@ def subscriber_main(out: str, style: str, ego: bool, markers: bool = False) -> i
     finally:
         rclpy.try_shutdown()
     Path(out).write_text(json.dumps({"input": last_input, "docs": docs, "relay": relay, "pairs": pairs,
-                                     "sizes": sizes}))
+                                     "sizes": sizes, "objects_at": objects_at}))
     return 0
 
 
@@ -355,6 +367,8 @@ def input_messages(style: str, frames: list[list[tuple]], t0_ms: int, ego: bool)
             egos.append(None)
         if style == "odometry":
             tracker.append([odometry_message(*row[:1], t_ns, *row[1:]) for row in rows])
+        elif style == "autoware_predicted":
+            tracker.append([upstream_predicted_objects(rows, t_ns)])
         else:
             tracker.append([tracked_objects_message(rows, t_ns)])
     return tracker, egos
@@ -381,6 +395,26 @@ def tracked_objects_message(rows: list[tuple], t_ns: int):
         k.orientation_availability = k.AVAILABLE
         msg.objects.append(o)
     return msg
+
+
+def upstream_predicted_objects(rows: list[tuple], t_ns: int) -> bytes:
+    """One frame as an upstream predictor's ``PredictedObjects`` (CDR bytes): every object a CAR with one
+    straight constant-velocity path of 30 steps at 0.1 s, as a lane-following predictor would send."""
+    from cpt_predictor.formats.predicted_objects_cdr import ObjectRecord, PathRecord, PredictedObjectsRecord, encode
+
+    times = np.arange(1, 31) * 0.1
+    objects = []
+    for oid, x, y, psi, vx, vy in rows:
+        qz, qw = math.sin(psi / 2), math.cos(psi / 2)
+        poses = np.column_stack([x + vx * times, y + vy * times, np.zeros(30), np.zeros(30), np.zeros(30),
+                                 np.full(30, qz), np.full(30, qw)])
+        objects.append(ObjectRecord(uuid=int(oid).to_bytes(16, "big"), classification=[(1, 1.0)],
+                                    pose=np.array([x, y, 0.0, 0.0, 0.0, qz, qw]),
+                                    twist=np.array([math.hypot(vx, vy), 0.0, 0.0, 0.0, 0.0, 0.0]),
+                                    paths=[PathRecord(poses, (0, 100_000_000), 1.0)],
+                                    dimensions=np.array([4.5, 1.8, 1.5])))
+    sec, nsec = divmod(t_ns, 1_000_000_000)
+    return encode(PredictedObjectsRecord(sec, nsec, "map", objects))
 
 
 def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Path, profile: bool,
@@ -472,6 +506,8 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
     lat = np.array([docs[t] - inputs[t] for t in stamps]) * 1000
     relay_lat = np.array([relayed[t] - inputs[t] for t in stamps]) * 1000
     e2e = np.array([docs[t] - sent[t] for t in stamps if t in sent]) * 1000
+    objects_at = {int(k): v for k, v in rec.get("objects_at", {}).items()}
+    objects_lat = np.array([objects_at[t] - inputs[t] for t in stamps if t in objects_at]) * 1000
     n_pairs = np.array([pairs.get(t, 0) for t in stamps], float)
     sizes = {}
     for key, _, _ in OUTPUTS:
@@ -495,6 +531,7 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
         "lat": lat,
         "relay": relay_lat,
         "e2e": e2e,
+        "objects_lat": objects_lat,
         "sizes": sizes,
         "diag": final_diag,
         "cpu_share": cpu_share,
@@ -584,6 +621,13 @@ def main(argv: list[str] | None = None) -> int:
               f"{float(d.get('cycle_time_p50_ms', 'nan')):10.1f} {float(d.get('cycle_time_p99_ms', 'nan')):5.1f} | "
               f"{d.get('tracked_objects', '?'):>7} | {100 * r['cpu_share']:4.0f} % of a core"
               + (f"  ({'; '.join(missing)})" if missing else ""))
+    print("\nPredictedObjects latency (ms; every object of the frame; the companion's whole output): arrival of "
+          "~/output/objects - arrival of the frame's last input message")
+    print("style              ego objects |  p50   p99   max | minus relay p99")
+    for r in results:
+        a = r["objects_lat"]
+        print(f"{r['style']:18s} {'on ' if r['ego'] else 'off'} {r['objects']:7d} | {_p(a, 50):4.1f} {_p(a, 99):5.1f} "
+              f"{(a.max() if a.size else math.nan):5.1f} | {_p(a, 99) - _p(r['relay'], 99):6.1f}")
     print("\noutput size (bytes, serialized CDR, per frame mean / per pair = total / total pairs / per extra pair = "
           "least-squares slope over the frames)")
     print("style    ego objects | " + " | ".join(f"{label:>26s}" for _, _, label in OUTPUTS))

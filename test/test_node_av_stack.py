@@ -151,6 +151,7 @@ def test_autoware_tracked_objects_in_give_the_predictions_of_predict_and_the_typ
             walker.kinematics.pose_with_covariance.pose.position.y = float(tr.y[idx[0]])
             walker.kinematics.pose_with_covariance.pose.orientation.w = 1.0
             walker.kinematics.orientation_availability = walker.kinematics.AVAILABLE
+            walker.shape.dimensions.x, walker.shape.dimensions.y, walker.shape.dimensions.z = 0.5, 0.5, 1.7
             msg.objects.append(walker)
             pub.publish(msg)
             run.probe.spin(WALL_DT)
@@ -187,16 +188,33 @@ def test_autoware_tracked_objects_in_give_the_predictions_of_predict_and_the_typ
             tm = typed[(p["timestamp_ms"], str(p["target_id"]), str(p["interacting_id"]))]
             assert [(m.decision, len(m.x)) for m in tm.modes] == [("pass", 30), ("yield", 30)]
             np.testing.assert_allclose(tm.modes[0].x, modes["pass"]["x"], atol=1e-9)
+    # PredictedObjects: every object of every frame (the pedestrian too), its class and shape as it came;
+    # the targets with their two modes (confidences P(pass), P(yield)), the others one path of confidence 1
     by_stamp = {m.header.stamp.sec * 1000 + m.header.stamp.nanosec // 10**6: m for m in run.objects}
-    for d in with_pairs:
-        t = round(d["stamp"] * 1000)
-        targets = {str(p["target_id"]) for p in d["pairs"]}
+    docs = {round(d["stamp"] * 1000): d for d in run.probe.docs}
+    assert set(by_stamp) == {t for t, _ in frames}
+    for t, idx in frames:
         objs = by_stamp[t].objects
-        assert len(objs) == len(targets)
+        want = {_uuid(i) for i in tr.track_id[idx].tolist()} | {bytes(range(16)).hex()}
+        assert {bytes(o.object_id.uuid).hex() for o in objs} == want
+        p_pass = {}
+        for p in docs[t]["pairs"]:  # a target in several pairs: the first-arriving interacting vehicle's
+            ttc = math.inf if p["ttc_interacting"] is None else p["ttc_interacting"]
+            if p["target_id"] not in p_pass or ttc < p_pass[p["target_id"]][1]:
+                p_pass[p["target_id"]] = (p["p_pass"], ttc)
         for o in objs:
-            assert len(o.kinematics.predicted_paths) == 2
-            assert sum(pp.confidence for pp in o.kinematics.predicted_paths) == pytest.approx(1.0, abs=1e-6)
-            assert all(len(pp.path) == 30 for pp in o.kinematics.predicted_paths)
+            paths = o.kinematics.predicted_paths
+            assert all(len(pp.path) == 30 for pp in paths)
+            uid = bytes(o.object_id.uuid).hex()
+            if uid in p_pass:
+                assert [pp.confidence for pp in paths] == pytest.approx([p_pass[uid][0], 1 - p_pass[uid][0]], abs=1e-6)
+            else:
+                assert [pp.confidence for pp in paths] == [1.0]
+            if uid == bytes(range(16)).hex():
+                assert [c.label for c in o.classification] == [ObjectClassification.PEDESTRIAN]
+                assert o.shape.dimensions.z == pytest.approx(1.7)
+            else:
+                assert [c.label for c in o.classification] == [ObjectClassification.CAR]
     strips = [m for arr in run.markers for m in arr.markers if m.ns == "modes"]
     assert strips and all(m.type == m.LINE_STRIP and len(m.points) == 30 for m in strips)
     assert int(diag["skipped.not_a_vehicle"]) == len(frames)

@@ -1,11 +1,28 @@
-"""Autoware's output: ``autoware_perception_msgs/msg/PredictedObjects``, one object per predicted target.
+"""Autoware's output: ``autoware_perception_msgs/msg/PredictedObjects`` with every tracked object of the frame.
 
-Each target's two modes (:mod:`cpt_predictor.online.modes`) become its ``predicted_paths`` with the
-model's probabilities as ``confidence``.  A target in several pairs (several interacting vehicles)
-takes the modes of the pair whose interacting vehicle arrives first (smallest ``ttc_interacting``):
-the one its decision is about now.  The object id is the target's UUID when its id is one (32 hex
-characters, Autoware's input); any other id maps to a stable name-based UUID (uuid5).  The class is
-not known here (the predictor keeps none): CAR with probability 1; the shape is left unset.
+A planner plans around what ``PredictedObjects`` contains, so every object of the frame is in it
+(as in Autoware's ``map_based_prediction``), not only the targets the model predicts:
+
+* **the targets** of the frame's pairs: their two modes (:mod:`cpt_predictor.online.modes`) as
+  ``predicted_paths``, the model's probabilities as ``confidence``. A target in several pairs (several
+  interacting vehicles) takes the modes of the pair whose interacting vehicle arrives first (smallest
+  ``ttc_interacting``): the one its decision is about now;
+* **every other object**: one path of confidence 1 over the modes' horizon and step, along its path
+  at constant speed (:mod:`cpt_predictor.online.object_paths`).
+
+Classification, shape, existence probability and the initial kinematics (pose, twist, acceleration
+with their covariances) are the input's: in style ``autoware`` each ``TrackedObject`` as it came
+(pedestrians and other skipped classes included, with their constant-speed path); the ``odometry``
+and ``pose`` styles carry no class or shape: ``CAR`` with probability 1, the shape left unset
+(zero dimensions). Object ids: the target's UUID when its id is one (32 hex characters, Autoware's
+input); any other id maps to a stable name-based UUID (uuid5). In the companion mode
+(``autoware_predicted``) the upstream message is republished with every object as it came except
+the targets, whose paths are replaced by the modes (:func:`companion_message`; docs/architecture.md
+argues replacing against re-weighting).
+
+The message is written as CDR bytes (:mod:`cpt_predictor.formats.predicted_objects_cdr`, a few ms at
+200 objects where building rclpy messages costs 60-150 ms) and published raw. No rclpy import at
+module level: the builders are plain functions (``test/test_autoware_output.py``).
 """
 
 from __future__ import annotations
@@ -13,10 +30,22 @@ from __future__ import annotations
 import math
 import re
 import uuid
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import replace
 from typing import Any
 
+import numpy as np
+
+from cpt_predictor.formats.autoware import CAR
+from cpt_predictor.formats.predicted_objects_cdr import (
+    ObjectRecord,
+    PathRecord,
+    PredictedObjectsRecord,
+    encode,
+)
 from cpt_predictor.formats.track_messages import ObjectState
+from cpt_predictor.online.object_paths import constant_speed_paths
+from cpt_predictor.scene.reference_path import ReferencePath
 
 _HEX = re.compile(r"^[0-9a-f]{32}$")
 #: Namespace of the name-based UUIDs of ids that are not UUIDs.
@@ -29,7 +58,7 @@ def object_uuid(object_id: str) -> bytes:
     return bytes.fromhex(text) if _HEX.match(text) else uuid.uuid5(_NAMESPACE, text).bytes
 
 
-def _first_arrival(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+def first_arrival(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     """Per target id: its row (with modes) whose interacting vehicle arrives first (smallest finite TTC)."""
 
     def ttc(row: dict[str, Any]) -> float:
@@ -44,62 +73,134 @@ def _first_arrival(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     return best
 
 
-class AutowarePredictedObjects:
-    """A publisher of PredictedObjects, or a no-op when the vendored package is missing."""
+def _quaternion(yaw: float) -> tuple[float, float]:
+    return math.sin(yaw / 2.0), math.cos(yaw / 2.0)
 
-    def __init__(self, publisher: Any, msgs: Any = None) -> None:
+
+def record_of_state(state: ObjectState) -> ObjectRecord:
+    """An object known by its observation only (styles odometry, pose): CAR, its pose and speed, no shape."""
+    qz, qw = _quaternion(state.heading)
+    twist = np.zeros(6)
+    twist[0] = state.speed if math.isfinite(state.speed) else 0.0
+    return ObjectRecord(uuid=object_uuid(state.object_id), classification=[(CAR, 1.0)],
+                        pose=np.array([state.x, state.y, 0.0, 0.0, 0.0, qz, qw]), twist=twist)
+
+
+def record_of_tracked(obj: Any) -> ObjectRecord:
+    """A ``TrackedObject`` (rclpy's or rosbags', same field names) as the object to publish, without paths."""
+    kin = obj.kinematics
+    pwc, twc, awc = kin.pose_with_covariance, kin.twist_with_covariance, kin.acceleration_with_covariance
+    p, q = pwc.pose.position, pwc.pose.orientation
+    tl, ta = twc.twist.linear, twc.twist.angular
+    al, aa = awc.accel.linear, awc.accel.angular
+    shape = obj.shape
+    footprint = np.array([[pt.x, pt.y, pt.z] for pt in shape.footprint.points], dtype=np.float32).reshape(-1, 3)
+    return ObjectRecord(
+        uuid=bytes(bytearray(obj.object_id.uuid)), existence_probability=float(obj.existence_probability),
+        classification=[(int(c.label), float(c.probability)) for c in obj.classification],
+        pose=np.array([p.x, p.y, p.z, q.x, q.y, q.z, q.w], dtype=float),
+        pose_covariance=np.asarray(pwc.covariance, dtype=float),
+        twist=np.array([tl.x, tl.y, tl.z, ta.x, ta.y, ta.z], dtype=float),
+        twist_covariance=np.asarray(twc.covariance, dtype=float),
+        accel=np.array([al.x, al.y, al.z, aa.x, aa.y, aa.z], dtype=float),
+        accel_covariance=np.asarray(awc.covariance, dtype=float),
+        shape_type=int(shape.type), footprint=footprint,
+        dimensions=np.array([shape.dimensions.x, shape.dimensions.y, shape.dimensions.z], dtype=float))
+
+
+def state_of_record(record: ObjectRecord, t_ms: int = 0) -> ObjectState:
+    """The position, heading (the orientation's yaw) and speed (body-frame linear twist's norm) of a record."""
+    x, y, _, qx, qy, qz, qw = (float(v) for v in record.pose)
+    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    return ObjectState(record.uuid.hex(), t_ms, x, y, yaw, math.hypot(float(record.twist[0]), float(record.twist[1])))
+
+
+def _duration(dt: float) -> tuple[int, int]:
+    sec, frac = divmod(dt, 1.0)
+    return int(sec), int(round(frac * 1e9))
+
+
+def mode_paths(row: Mapping[str, Any], z: float = 0.0) -> list[PathRecord]:
+    """A target's modes as ``PredictedPath`` records (confidence: the mode's probability)."""
+    out = []
+    for mode in row["modes"]:
+        h = np.asarray(mode.heading, dtype=float)
+        poses = np.column_stack([mode.x, mode.y, np.full(len(h), z), np.zeros(len(h)), np.zeros(len(h)),
+                                 np.sin(h / 2.0), np.cos(h / 2.0)])
+        out.append(PathRecord(poses, _duration(mode.dt), float(mode.probability)))
+    return out
+
+
+def _poses(xy: np.ndarray, heading: np.ndarray, z: float) -> np.ndarray:
+    k = len(heading)
+    return np.column_stack([xy[:, 0], xy[:, 1], np.full(k, z), np.zeros(k), np.zeros(k), np.sin(heading / 2.0),
+                            np.cos(heading / 2.0)])
+
+
+def with_paths(records: Sequence[ObjectRecord], states: Sequence[ObjectState], rows: list[dict[str, Any]],
+               paths: Sequence[ReferencePath], times: np.ndarray, dt: float,
+               keep: Iterable[int] = ()) -> list[ObjectRecord]:
+    """``records`` with their predicted paths: a target's (``states[i].object_id`` in ``rows``) its modes, every
+    other one its constant-speed path; the indices in ``keep`` stay as they are (companion: upstream's paths)."""
+    targets = first_arrival(rows)
+    keep = set(keep)
+    out: list[ObjectRecord | None] = [None] * len(records)
+    rest = []
+    for i, (rec, st) in enumerate(zip(records, states, strict=True)):
+        row = targets.get(st.object_id)
+        if row is not None:
+            out[i] = replace(rec, paths=mode_paths(row, float(rec.pose[2])))
+        elif i in keep:
+            out[i] = rec
+        else:
+            rest.append(i)
+    if rest:
+        xy, heading = constant_speed_paths([states[i] for i in rest], paths, times)
+        step = _duration(dt)
+        for j, i in enumerate(rest):
+            z = float(records[i].pose[2])
+            out[i] = replace(records[i], paths=[PathRecord(_poses(xy[j], heading[j], z), step, 1.0)])
+    return out  # type: ignore[return-value]
+
+
+def companion_message(upstream: PredictedObjectsRecord, rows: list[dict[str, Any]]) -> PredictedObjectsRecord:
+    """The upstream message with the targets' paths replaced by their modes, every other object as it came."""
+    targets = first_arrival(rows)
+    objects = []
+    for rec in upstream.objects:
+        row = targets.get(rec.uuid.hex())
+        objects.append(rec if row is None else replace(rec, paths=mode_paths(row, float(rec.pose[2]))))
+    return replace(upstream, objects=objects)
+
+
+def stamp_parts(stamp_ms: int) -> tuple[int, int]:
+    """(sec, nanosec) of a stamp in ms."""
+    sec, ms = divmod(int(stamp_ms), 1000)
+    return sec, ms * 1_000_000
+
+
+class AutowarePredictedObjects:
+    """A raw publisher of PredictedObjects, or a no-op when the vendored package is missing."""
+
+    def __init__(self, publisher: Any) -> None:
         """Use :meth:`create`."""
-        self.publisher, self._msgs = publisher, msgs
+        self.publisher = publisher
 
     @classmethod
     def create(cls, node: Any, topic: str) -> AutowarePredictedObjects:
         """The output of ``node`` on ``topic`` (a warning and a no-op without autoware_perception_msgs)."""
         try:
-            import autoware_perception_msgs.msg as msgs
+            from autoware_perception_msgs.msg import PredictedObjects
         except ImportError as exc:
             node.get_logger().warning(f"autoware_perception_msgs is not importable ({exc}): no PredictedObjects")
             return cls(None)
-        return cls(node.create_publisher(msgs.PredictedObjects, topic, 10), msgs)
+        return cls(node.create_publisher(PredictedObjects, topic, 10))
 
-    def message(self, stamp_ms: int, rows: list[dict[str, Any]], states: Mapping[str, ObjectState],
-                frame_id: str) -> Any:
-        """The PredictedObjects of one frame."""
-        from geometry_msgs.msg import Pose
+    def wanted(self) -> bool:
+        """Whether a message would reach anyone (built for a listener only)."""
+        return self.publisher is not None and self.publisher.get_subscription_count() > 0
 
-        m = self._msgs
-        out = m.PredictedObjects()
-        out.header.frame_id = frame_id
-        out.header.stamp.sec, ms = divmod(int(stamp_ms), 1000)
-        out.header.stamp.nanosec = ms * 1_000_000
-        for tid, row in sorted(_first_arrival(rows).items()):
-            obj = m.PredictedObject()
-            obj.object_id.uuid = list(object_uuid(tid))
-            obj.existence_probability = 1.0
-            obj.classification = [m.ObjectClassification(label=m.ObjectClassification.CAR, probability=1.0)]
-            st = states.get(tid)
-            k = obj.kinematics
-            if st is not None:
-                pose = k.initial_pose_with_covariance.pose
-                pose.position.x, pose.position.y = st.x, st.y
-                pose.orientation.z, pose.orientation.w = math.sin(st.heading / 2), math.cos(st.heading / 2)
-                if math.isfinite(st.speed):
-                    k.initial_twist_with_covariance.twist.linear.x = st.speed
-            for mode in row["modes"]:
-                path = m.PredictedPath()
-                path.confidence = float(mode.probability)
-                sec, frac = divmod(mode.dt, 1.0)
-                path.time_step.sec, path.time_step.nanosec = int(sec), int(round(frac * 1e9))
-                for x, y, h in zip(mode.x, mode.y, mode.heading, strict=True):
-                    p = Pose()
-                    p.position.x, p.position.y = x, y
-                    p.orientation.z, p.orientation.w = math.sin(h / 2), math.cos(h / 2)
-                    path.path.append(p)
-                k.predicted_paths.append(path)
-            out.objects.append(obj)
-        return out
-
-    def publish(self, stamp_ms: int, rows: list[dict[str, Any]], states: Mapping[str, ObjectState],
-                frame_id: str) -> None:
-        """Publish one frame's PredictedObjects (nothing without the package)."""
-        if self.publisher is not None and self.publisher.get_subscription_count() > 0:  # built for a listener only
-            self.publisher.publish(self.message(stamp_ms, rows, states, frame_id))
+    def publish(self, message: PredictedObjectsRecord) -> None:
+        """Publish one message (its CDR bytes)."""
+        if self.publisher is not None:
+            self.publisher.publish(encode(message))

@@ -33,7 +33,7 @@ import time
 from collections import Counter, deque
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import rclpy
@@ -57,7 +57,20 @@ from std_msgs.msg import ColorRGBA, Float64, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
-from cpt_predictor.formats.autoware import LABEL_NAMES, TRACKED_OBJECTS_TYPE, tracked_object_states
+from cpt_predictor.formats.autoware import (
+    LABEL_NAMES,
+    SKIP_NOT_A_VEHICLE,
+    TRACKED_OBJECTS_TYPE,
+    highest_probability_label,
+    tracked_object_states,
+)
+from cpt_predictor.formats.predicted_objects_cdr import (
+    ObjectRecord,
+    PredictedObjectsRecord,
+)
+from cpt_predictor.formats.predicted_objects_cdr import (
+    decode as decode_predicted_objects,
+)
 from cpt_predictor.formats.prediction_document import (
     NO_DECISION,
     explanation,
@@ -68,18 +81,28 @@ from cpt_predictor.formats.track_messages import (
     STAMP_EPOCH_NS,
     InputError,
     ObjectState,
+    OdometryFields,
     observed_state,
     odometry_fields_of,
     pose_fields_of,
+    stamp_ms,
 )
 from cpt_predictor.model.model_file import ModelFile, ModelFileError, default_model_path, load_model
 from cpt_predictor.online.frame_assembler import AssembledFrame, AssemblerConfig, FrameAssembler
 from cpt_predictor.online.modes import frame_modes
 from cpt_predictor.online.predictor import PredictorConfig
 from cpt_predictor.online.scene_predictor import predictor_for_zones
-from cpt_predictor.pair.pair_model import predict_windows, warm_up_prediction
+from cpt_predictor.pair.pair_model import mode_dt, mode_times, predict_windows, warm_up_prediction
 from cpt_predictor.ros import custom_types
-from cpt_predictor.ros.autoware_output import AutowarePredictedObjects
+from cpt_predictor.ros.autoware_output import (
+    AutowarePredictedObjects,
+    companion_message,
+    record_of_state,
+    record_of_tracked,
+    stamp_parts,
+    state_of_record,
+    with_paths,
+)
 from cpt_predictor.ros.cdr_fast import odometry_fields, pose_stamped_fields
 from cpt_predictor.ros.parameters import PARAMETERS, ParameterSpec, choice_problem
 from cpt_predictor.ros.processing_time import ProcessingTime
@@ -93,6 +116,8 @@ WARN_THROTTLE_S = 5.0
 FLUSH_PERIOD_S = 0.002
 #: At most this many queued messages are taken in one subscription callback.
 DRAIN_MAX = 5000
+#: Frames' input messages kept for PredictedObjects at most (frames not yet published).
+MAX_FRAME_INPUTS = 200
 #: Off-map observations without any on the map after which the node warns that the map's frame is wrong.
 OFF_MAP_ALONE = 20
 #: Reasons that are events, not rejected input (diagnostics do not count them as bad input).
@@ -122,6 +147,13 @@ def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
         else:
             d.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
     return d
+
+
+class _Classification(NamedTuple):
+    """An ObjectClassification's two fields (for :func:`~cpt_predictor.formats.autoware.highest_probability_label`)."""
+
+    label: int
+    probability: float
 
 
 class CptPredictorNode(Node):
@@ -195,7 +227,13 @@ class CptPredictorNode(Node):
         self.pub_processing_time = self.create_publisher(Float64, "~/debug/processing_time_ms", 10)
         self.typed = TypedPredictions.create(self) if prm["publish_typed"] else None
         self.predicted_objects = (AutowarePredictedObjects.create(self, "~/output/objects")
-                                  if prm["publish_predicted_objects"] else None)
+                                  if prm["publish_predicted_objects"] or prm["input_style"] == "autoware_predicted"
+                                  else None)
+        #: Per stamp (ms): the input message of the frame, for PredictedObjects (style autoware: the
+        #: TrackedObjects; autoware_predicted: the upstream PredictedObjectsRecord).
+        self._frame_inputs: dict[int, Any] = {}
+        #: The map's reference paths, along which objects in no pair get their constant-speed path.
+        self._object_paths = list(self.scene.paths.values())
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_service(Trigger, "~/reload_model", self._on_reload)
         self.add_on_set_parameters_callback(self._check_parameters)
@@ -218,6 +256,9 @@ class CptPredictorNode(Node):
         elif self.style == "autoware":
             self.input_topics = [self.resolve_topic_name("~/input/objects")]
             self._subscribe_tracked_objects(self.input_topics[0], prm["autoware_classes"])
+        elif self.style == "autoware_predicted":
+            self.input_topics = [self.resolve_topic_name("~/input/predicted_objects")]
+            self._subscribe_predicted_objects(self.input_topics[0], prm["autoware_classes"])
         else:
             self.pose_regex = re.compile(prm["pose_topic_regex"])
             if self.pose_regex.groups < 1:
@@ -336,7 +377,8 @@ class CptPredictorNode(Node):
 
         def on_raw(raw: bytes, clock_ms: int | None) -> list[AssembledFrame]:
             try:
-                res = tracked_object_states(deserialize(raw, TRACKED_OBJECTS_TYPE), classes)
+                msg = deserialize(raw, TRACKED_OBJECTS_TYPE)
+                res = tracked_object_states(msg, classes)
             except Exception as exc:  # noqa: BLE001 - bad bytes must never stop the node
                 self._reject("malformed_message", f"{topic}: {type(exc).__name__}: {exc}")
                 return []
@@ -344,6 +386,8 @@ class CptPredictorNode(Node):
             for err in res.errors:
                 self._reject(err.reason, str(err))
             frames: list[AssembledFrame] = []
+            if self.predicted_objects is not None and msg.objects:
+                self._keep_frame_input(stamp_ms(int(msg.header.stamp.sec), int(msg.header.stamp.nanosec)), msg)
             for state in res.states:
                 frames += self.assembler.add(state, clock_ms=clock_ms)
             if res.states:
@@ -351,6 +395,61 @@ class CptPredictorNode(Node):
             return frames
 
         return self._draining_subscription(TrackedObjects, topic, self.qos, on_raw)
+
+    def _subscribe_predicted_objects(self, topic: str, class_names: list[str]) -> Any:
+        """Style ``autoware_predicted`` (companion): an upstream predictor's PredictedObjects, one frame each.
+
+        Its vehicles (``autoware_classes``) are observations like a TrackedObjects' (pose, body-frame
+        twist, UUID); the message is republished when its frame is (:meth:`_publish`), unchanged at once
+        if it holds no vehicle (no frame comes of it).
+        """
+        from autoware_perception_msgs.msg import PredictedObjects  # the vendored package
+
+        classes = {label for label, name in LABEL_NAMES.items() if name in class_names}
+
+        def on_raw(raw: bytes, clock_ms: int | None) -> list[AssembledFrame]:
+            try:
+                msg = decode_predicted_objects(raw)
+            except Exception as exc:  # noqa: BLE001 - bad bytes must never stop the node
+                self._reject("malformed_message", f"{topic}: {type(exc).__name__}: {exc}")
+                return []
+            states = []
+            for rec in msg.objects:
+                if highest_probability_label(_Classification(lb, p) for lb, p in rec.classification) not in classes:
+                    self.skipped[SKIP_NOT_A_VEHICLE] += 1
+                    continue
+                x, y, _, qx, qy, qz, qw = (float(v) for v in rec.pose)
+                fields = OdometryFields(msg.sec, msg.nanosec, msg.frame_id, rec.uuid.hex(), x, y, qx, qy, qz, qw,
+                                        float(rec.twist[0]), float(rec.twist[1]))
+                try:
+                    states.append(observed_state(fields, rec.uuid.hex()))
+                except InputError as exc:
+                    self._reject(exc.reason, str(exc))
+            if not states:  # no frame comes of it: republish it as it came
+                if self.predicted_objects is not None and self.predicted_objects.wanted():
+                    self.predicted_objects.publish(msg)
+                return []
+            self._keep_frame_input(stamp_ms(msg.sec, msg.nanosec), msg)
+            frames: list[AssembledFrame] = []
+            for state in states:
+                frames += self.assembler.add(state, clock_ms=clock_ms)
+            return frames + self.assembler.complete_through(max(st.t_ms for st in states))
+
+        return self._draining_subscription(PredictedObjects, topic, self.qos, on_raw)
+
+    def _keep_frame_input(self, stamp: int, msg: Any) -> None:
+        """Keep a frame's input message until its frame is published (bounded: the oldest go first)."""
+        self._frame_inputs[stamp] = msg
+        while len(self._frame_inputs) > MAX_FRAME_INPUTS:
+            self._frame_inputs.pop(next(iter(self._frame_inputs)))
+
+    def _frame_input(self, stamp: int) -> Any:
+        """The input message of the frame at ``stamp`` (None if none), older ones dropped."""
+        for old in [s for s in self._frame_inputs if s < stamp]:
+            upstream = self._frame_inputs.pop(old)
+            if self.style == "autoware_predicted" and self.predicted_objects is not None:
+                self.predicted_objects.publish(upstream)  # a frame that never came: never lose the objects
+        return self._frame_inputs.pop(stamp, None)
 
     def _clock_ms(self) -> int | None:
         """The node's clock (sim time once /clock came, else wall) on the stamps' time base; None if unset."""
@@ -478,12 +577,33 @@ class CptPredictorNode(Node):
         if self.typed is not None:
             self.typed.publish(stamp, pairs, self.frame_id)
         if self.predicted_objects is not None:
-            self.predicted_objects.publish(stamp, pairs, states, self.frame_id)
+            upstream = self._frame_input(stamp)
+            if self.predicted_objects.wanted():
+                self.predicted_objects.publish(companion_message(upstream, pairs) if self.style == "autoware_predicted"
+                                               and upstream is not None else
+                                               self._objects_message(stamp, pairs, states, upstream))
         self.predictions_published += 1
         self.pairs_last = len(pairs)
         if self.publish_markers and self.pub_markers.get_subscription_count() > 0:
             # building a MarkerArray costs ~0.1 ms per pair: only for a listener (RViz)
             self.pub_markers.publish(self._markers(stamp, pairs, states))
+
+    def _objects_message(self, stamp: int, pairs: list[dict[str, Any]], states: dict[str, ObjectState],
+                         tracked: Any) -> PredictedObjectsRecord:
+        """Every object of the frame with its paths (:mod:`~cpt_predictor.ros.autoware_output`): the TrackedObjects
+        as they came (style autoware), else the frame's observations; the ego is not an object."""
+        if tracked is not None:
+            records: list[ObjectRecord] = []
+            for obj in tracked.objects:
+                rec = record_of_tracked(obj)
+                if len(rec.uuid) == 16:  # (an object without a UUID was rejected, bad_object_id)
+                    records.append(rec)
+            objs = [states.get(r.uuid.hex()) or state_of_record(r, stamp) for r in records]
+        else:
+            objs = [s for k, s in states.items() if k != self.ego_id]
+            records = [record_of_state(s) for s in objs]
+        objects = with_paths(records, objs, pairs, self._object_paths, mode_times(self.model), mode_dt(self.model))
+        return PredictedObjectsRecord(*stamp_parts(stamp), self.frame_id, objects)
 
     def _markers(self, stamp: int, pairs: list[dict[str, Any]], states: dict[str, ObjectState]) -> MarkerArray:
         arr = MarkerArray()
