@@ -34,8 +34,9 @@ BENCHMARKS: dict[str, tuple[str, list[str], list[str]]] = {
     "training": ("bench_training.py", [], ["--skip-full", "--speedup-files", "5"]),
     "node_memory": ("bench_node_memory.py", ["--minutes", "10"], ["--minutes", "1"]),
     "node_latency": ("bench_node_latency.py", ["--objects", "10", "50", "200", "--style", "odometry", "autoware",
-                                               "--ego"],
-                     ["--seconds", "10", "--objects", "50", "--style", "odometry", "autoware", "--ego"]),
+                                               "autoware_predicted", "--ego"],
+                     ["--seconds", "10", "--objects", "50", "--style", "odometry", "autoware", "autoware_predicted",
+                      "--ego"]),
     "frame_compute": ("bench_frame_compute.py", ["--objects", "10", "50", "200", "500"],
                       ["--frames", "100", "--objects", "50"]),
 }

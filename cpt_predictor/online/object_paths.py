@@ -7,7 +7,7 @@ confidence 1, over the same horizon and step as the modes:
 * an object on one of the map's reference paths (the zones' merging and circulating paths: lanelet
   chains through the routing graph) within :data:`ON_PATH_M` of it and heading within
   :data:`ON_PATH_HEADING_RAD` of its direction moves along that path at its current speed
-  (the nearest such path; the heading of each pose is the path's there);
+  (the nearest such path; the heading of each pose is the direction of its step along the path);
 * any other object (off the paths, or moving against them) moves in a straight line along its
   heading at its current speed, as Autoware's ``map_based_prediction`` does for objects off the lanes.
 
@@ -21,7 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from cpt_predictor.formats.track_messages import ObjectState
-from cpt_predictor.scene.reference_path import ReferencePath, wrap_angle
+from cpt_predictor.scene.reference_path import ReferencePath
 
 #: Lateral distance (m) within which an object is taken to drive on a path.
 ON_PATH_M = 2.0
@@ -46,7 +46,9 @@ def constant_speed_paths(states: Sequence[ObjectState], paths: Sequence[Referenc
     best_s = np.zeros(n)
     for i, path in enumerate(paths):
         s, d, path_heading = path.project(pos, max_distance=4 * ON_PATH_M + 10.0)
-        ok = (np.abs(d) <= ON_PATH_M) & (np.abs(wrap_angle(yaw - path_heading)) <= ON_PATH_HEADING_RAD)
+        with np.errstate(invalid="ignore"):  # NaN: far from the path
+            turn = (yaw - path_heading + np.pi) % (2 * np.pi) - np.pi
+            ok = (np.abs(d) <= ON_PATH_M) & (np.abs(turn) <= ON_PATH_HEADING_RAD)
         ok &= np.abs(d) < best_d
         best[ok], best_d[ok], best_s[ok] = i, np.abs(d[ok]), s[ok]
     straight = best < 0
@@ -57,6 +59,9 @@ def constant_speed_paths(states: Sequence[ObjectState], paths: Sequence[Referenc
         on = best == i
         if on.any():
             s_k = best_s[on, None] + dist[on]
-            xy[on] = path.point_at(s_k)
-            heading[on] = path.heading_at(s_k)
+            pts = path.point_at(np.concatenate([best_s[on, None], s_k], axis=1))  # now, then each step
+            xy[on] = pts[:, 1:]
+            step = np.diff(pts, axis=1)  # the heading of each step: the path's direction there
+            moving = np.hypot(step[..., 0], step[..., 1]) > 1e-6
+            heading[on] = np.where(moving, np.arctan2(step[..., 1], step[..., 0]), yaw[on, None])
     return xy, heading

@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 import re
 import uuid
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -131,36 +131,29 @@ def mode_paths(row: Mapping[str, Any], z: float = 0.0) -> list[PathRecord]:
     return out
 
 
-def _poses(xy: np.ndarray, heading: np.ndarray, z: float) -> np.ndarray:
-    k = len(heading)
-    return np.column_stack([xy[:, 0], xy[:, 1], np.full(k, z), np.zeros(k), np.zeros(k), np.sin(heading / 2.0),
-                            np.cos(heading / 2.0)])
-
-
 def with_paths(records: Sequence[ObjectRecord], states: Sequence[ObjectState], rows: list[dict[str, Any]],
-               paths: Sequence[ReferencePath], times: np.ndarray, dt: float,
-               keep: Iterable[int] = ()) -> list[ObjectRecord]:
-    """``records`` with their predicted paths: a target's (``states[i].object_id`` in ``rows``) its modes, every
-    other one its constant-speed path; the indices in ``keep`` stay as they are (companion: upstream's paths)."""
+               paths: Sequence[ReferencePath], times: np.ndarray, dt: float) -> list[ObjectRecord]:
+    """``records`` (made for this frame: their ``paths`` are set in place) with their predicted paths: a target's
+    (``states[i].object_id`` in ``rows``) its modes, every other one its constant-speed path."""
     targets = first_arrival(rows)
-    keep = set(keep)
-    out: list[ObjectRecord | None] = [None] * len(records)
     rest = []
     for i, (rec, st) in enumerate(zip(records, states, strict=True)):
         row = targets.get(st.object_id)
         if row is not None:
-            out[i] = replace(rec, paths=mode_paths(row, float(rec.pose[2])))
-        elif i in keep:
-            out[i] = rec
+            rec.paths = mode_paths(row, float(rec.pose[2]))
         else:
             rest.append(i)
     if rest:
         xy, heading = constant_speed_paths([states[i] for i in rest], paths, times)
+        n, k = heading.shape
+        poses = np.zeros((n, k, 7))  # x, y, z, qx, qy, qz, qw of every step of every object, at once
+        poses[:, :, :2] = xy
+        poses[:, :, 2] = np.array([float(records[i].pose[2]) for i in rest])[:, None]
+        poses[:, :, 5], poses[:, :, 6] = np.sin(heading / 2.0), np.cos(heading / 2.0)
         step = _duration(dt)
         for j, i in enumerate(rest):
-            z = float(records[i].pose[2])
-            out[i] = replace(records[i], paths=[PathRecord(_poses(xy[j], heading[j], z), step, 1.0)])
-    return out  # type: ignore[return-value]
+            records[i].paths = [PathRecord(poses[j], step, 1.0)]
+    return list(records)
 
 
 def companion_message(upstream: PredictedObjectsRecord, rows: list[dict[str, Any]]) -> PredictedObjectsRecord:

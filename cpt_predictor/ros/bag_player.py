@@ -189,7 +189,30 @@ def play_bag(
             if not loop:
                 break
         _flush(publishers.values(), log)
+        _linger_for_best_effort(node, list(publishers), log)
         return summary
+
+
+#: Seconds the player stays after its last message while a best-effort subscriber is matched.
+BEST_EFFORT_LINGER_S = 0.5
+
+
+def _linger_for_best_effort(node, topics: list[str], log: Callable[[str], None],
+                            linger_s: float = BEST_EFFORT_LINGER_S) -> bool:
+    """Stay ``linger_s`` if a best-effort subscriber (the node's sensor-data default) reads any topic; whether it did.
+
+    A best-effort reader acknowledges nothing, so :func:`_flush` cannot wait for it; a player that exits at
+    once after its last message tears its writers down while the last frame may still be on its way, and the
+    node never sees the end of the stream (the last frame of a replay went missing so).
+    """
+    try:
+        best_effort = any(info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+                          for topic in topics for info in node.get_subscriptions_info_by_topic(topic))
+    except Exception:  # noqa: BLE001 - a graph query is best effort; lingering costs only time
+        best_effort = True
+    if best_effort:
+        time.sleep(linger_s)
+    return best_effort
 
 
 def _flush(publishers, log: Callable[[str], None], timeout_s: float = 2.0) -> None:
