@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 
+from cpt_predictor.formats.modes import Mode
 from cpt_predictor.formats.predicted_objects_cdr import PredictedObjectsRecord, decode, encode
 from cpt_predictor.formats.track_messages import ObjectState
-from cpt_predictor.online.modes import Mode
 from cpt_predictor.ros.autoware_output import (
     companion_message,
     object_uuid,

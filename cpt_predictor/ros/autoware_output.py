@@ -3,7 +3,7 @@
 A planner plans around what ``PredictedObjects`` contains, so every object of the frame is in it
 (as in Autoware's ``map_based_prediction``), not only the targets the model predicts:
 
-* **the targets** of the frame's pairs: their two modes (:mod:`cpt_predictor.online.modes`) as
+* **the targets** of the frame's pairs: their two modes (:mod:`cpt_predictor.formats.modes`) as
   ``predicted_paths``, the model's probabilities as ``confidence``. A target in several pairs (several
   interacting vehicles) takes the modes of the pair whose interacting vehicle arrives first (smallest
   ``ttc_interacting``): the one its decision is about now;
