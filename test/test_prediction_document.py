@@ -114,3 +114,25 @@ def test_version_2_carries_the_modes_and_reads_version_1():
     bad["pairs"][0]["modes"][0]["x"] = [1.0]
     with pytest.raises(PredictionDocumentError, match="one value per step"):
         parse_predictions_document(json.dumps(bad))
+
+
+def test_the_explanation_names_the_two_prospects_p_iy_and_what_decided():
+    from cpt_predictor.formats.prediction_document import explanation, predictions_table
+
+    base = {"p_pass": 0.8, "v_pass": -40.67, "v_yield": -66.41, "p_interacting_yields": 0.4,
+            "p_pass_if_ego_yields": 0.99, "p_pass_if_ego_continues": 0.03}
+    text = explanation(base)
+    assert text == ("PASS 0.80: V(pass) -40.67 > V(yield) -66.41, p_Iy 0.40; it passes only if I yields "
+                    "(P(pass) 0.99 if I yields, 0.03 if not): the belief p_Iy decided")
+    assert explanation({**base, "p_pass_if_ego_continues": 0.6}).endswith("passes whatever I does "
+                                                                            "(P(pass) 0.99 if I yields, 0.60 if not): "
+                                                                            "the outcomes decided")
+    assert "it yields whatever I does" in explanation({**base, "p_pass": 0.1, "p_pass_if_ego_yields": 0.2})
+    assert "not predicted" in explanation({**base, "p_pass": float("nan")})  # the ego's own decision
+    assert explanation({"p_pass": 0.3, "v_pass": 1.0, "v_yield": 2.0, "p_interacting_yields": 0.5}) == (
+        "yield 0.30: V(pass) 1.00 < V(yield) 2.00, p_Iy 0.50")  # without the conditional P(pass)
+    doc = {"stamp": 1.0, "frame_id": "map", "pairs": [{"zone_id": "z", "target_id": 1, "interacting_id": 2,
+                                                      "timestamp_ms": 1000, "decision": "pass", "explanation": text,
+                                                      **{k: base.get(k) for k in FLOAT_FIELDS}}]}
+    lines = predictions_table(doc, explain=True)
+    assert lines[-1] == f"    1 vs 2: {text}" and len(predictions_table(doc)) == len(lines) - 1

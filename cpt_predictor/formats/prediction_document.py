@@ -272,28 +272,28 @@ def _num(v: Any) -> float:
 def explanation(row: Mapping[str, Any]) -> str:
     """One line on why a pair's prediction is what it is: the two prospects, p_Iy, and what decided.
 
-    The pass prospect has two outcomes, passing if I yields (utility ``u_pass_yield``, probability
-    p_Iy) and the failed pass if it does not (``u_pass_noyield``); the yield prospect one
-    (``u_yield``); CPT's values ``v_pass`` / ``v_yield`` (eq. CPT) give P(pass) (eqs. soft-max-1/2).
-    CPT respects stochastic dominance, so the decision is fixed by the utilities alone when passing
-    is better than yielding even if I does not yield, or worse even if I yields; otherwise the belief
-    p_Iy (with the probability weighting) decided.  A row without the utilities (a document of the
-    node) names the values only.
+    The prospect values V(pass), V(yield) (eq. CPT) give P(pass) (eqs. soft-max-1/2) with the belief
+    p_Iy that I yields (eq. probability_approximation).  What decided is read from P(pass) with that
+    belief fixed to 1 and to 0 (``p_pass_if_ego_yields`` / ``p_pass_if_ego_continues``, which the
+    model computes for every pair: :func:`~cpt_predictor.model.decision.conditional_p_pass`): if both
+    are on the same side of 1/2, the outcomes decided (T passes, or yields, whatever I does); if not,
+    the belief p_Iy did.  A row without them (a document's pair) names the values only; a pair whose
+    target is the ego with its decision not predicted says so.
     """
     p = _num(row.get("p_pass"))
+    p_iy = _num(row.get("p_interacting_yields"))
     if not math.isfinite(p):
-        return f"the target's own decision is not predicted (p_Iy {_num(row.get('p_interacting_yields')):.2f})"
-    head = f"{decision_label(decision_of(p))} {p:.2f}: "
-    v_pass, v_yield, p_iy = _num(row.get("v_pass")), _num(row.get("v_yield")), _num(row.get("p_interacting_yields"))
+        return f"the target's own decision is not predicted (p_Iy {p_iy:.2f})"
+    v_pass, v_yield = _num(row.get("v_pass")), _num(row.get("v_yield"))
     rel = ">" if v_pass > v_yield else "<" if v_pass < v_yield else "="
-    u_py, u_pn, u_y = (_num(row.get(k)) for k in ("u_pass_yield", "u_pass_noyield", "u_yield"))
-    if not all(math.isfinite(u) for u in (u_py, u_pn, u_y)):
-        return head + f"V(pass) {v_pass:.2f} {rel} V(yield) {v_yield:.2f}, p_Iy {p_iy:.2f}"
-    if u_pn >= u_y:
-        why = "passing is better even if I does not yield"
-    elif u_py <= u_y:
-        why = "yielding is better even if I yields"
-    else:
-        why = f"passing pays only if I yields: the belief p_Iy {p_iy:.2f} decided"
-    return (head + f"V(pass) {v_pass:.2f} [{u_py:.2f} if I yields (p_Iy {p_iy:.2f}), {u_pn:.2f} if not] "
-            f"{rel} V(yield) {v_yield:.2f}; {why}")
+    text = (f"{decision_label(decision_of(p))} {p:.2f}: V(pass) {v_pass:.2f} {rel} V(yield) {v_yield:.2f}, "
+            f"p_Iy {p_iy:.2f}")
+    if_yields, if_not = _num(row.get("p_pass_if_ego_yields")), _num(row.get("p_pass_if_ego_continues"))
+    if not (math.isfinite(if_yields) and math.isfinite(if_not)):
+        return text
+    given = f"P(pass) {if_yields:.2f} if I yields, {if_not:.2f} if not"
+    if if_yields >= 0.5 and if_not >= 0.5:
+        return f"{text}; it passes whatever I does ({given}): the outcomes decided"
+    if if_yields < 0.5 and if_not < 0.5:
+        return f"{text}; it yields whatever I does ({given}): the outcomes decided"
+    return f"{text}; it passes only if I yields ({given}): the belief p_Iy decided"

@@ -78,6 +78,8 @@ def prediction_rows(keys: Sequence[PairKey], prediction: PairPrediction | None,
         row = dict(zip(names, values, strict=True))
         row.update(zone_id=key.zone_id, target_id=key.target_id, interacting_id=key.interacting_id,
                    timestamp_ms=key.t_ms, decision=decision_of(row["p_pass"]))
+        if options.explanations:  # (with the conditional P(pass), which only the ego's pairs keep)
+            row["explanation"] = explanation(row)
         if not ego_id or key.interacting_id != ego_id:
             for k in EGO_FIELDS:
                 row.pop(k, None)
@@ -94,7 +96,6 @@ def prediction_rows(keys: Sequence[PairKey], prediction: PairPrediction | None,
                 row.update(p_pass=math.nan, p_yield=math.nan, v_pass=math.nan, v_yield=math.nan,
                            decision=NO_DECISION)
                 row.pop("modes", None)
-    if options.explanations:
-        for row in rows:
-            row["explanation"] = explanation(row)
+                if options.explanations:
+                    row["explanation"] = explanation(row)
     return rows
