@@ -3,9 +3,9 @@
 The project's tests and demo cannot use the INTERACTION data (its licence), so this package
 makes look-alike data: :mod:`~cpt_predictor.simulate.roundabout_map` and
 :mod:`~cpt_predictor.simulate.merge_map` build maps with RightOfWay rules,
-:mod:`~cpt_predictor.simulate.scenario` drives traffic on them whose merging drivers choose to
-pass or yield by sampling a given decision model (:mod:`~cpt_predictor.simulate.drivers`), and
-records the ground truth of every choice.  Pure Python, no ROS.
+:mod:`~cpt_predictor.simulate.scenario` runs traffic on them (:mod:`~cpt_predictor.simulate.traffic`)
+whose merging drivers choose to pass or yield by sampling a given decision model
+(:mod:`~cpt_predictor.simulate.drivers`), and records the ground truth of every choice.  Pure Python, no ROS.
 """
 
 from cpt_predictor.simulate.drivers import PairWindow, ProbPass, model_prob_pass, ttc_rule_prob_pass_window
