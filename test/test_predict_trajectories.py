@@ -41,6 +41,7 @@ def test_trajectories_file_and_an_unchanged_predictions_csv(recording, tmp_path)
         assert [r["decision"] for r in block] == ["pass"] * n + ["yield"] * n
         assert [int(r["k"]) for r in block] == [*range(1, n + 1)] * 2
         np.testing.assert_allclose([float(r["t_s"]) for r in block[:n]], np.arange(1, n + 1) * 0.1)
+        assert [r["t_s"] for r in block[:3]] == ["0.100000", "0.200000", "0.300000"]  # k dt, not 0.30000000000000004
         assert {r["probability"] for r in block[:n]} == {p["p_pass"]}
         assert {r["probability"] for r in block[n:]} == {p["p_yield"]}
         s_pass = np.array([float(r["s"]) for r in block[:n]])

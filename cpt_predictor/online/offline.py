@@ -272,7 +272,8 @@ def write_trajectories_csv(tables: Sequence[PredictionTable], path: str | os.Pat
             if n == 0:
                 continue
             ks = [str(k) for k in range(1, n + 1)]
-            ts = format_floats(np.arange(1, n + 1) * float(dt))
+            # k dt rounded to the nanosecond: 0.3, not the product's 0.30000000000000004
+            ts = format_floats(np.round(np.arange(1, n + 1) * float(dt), 9))
             probs = {"pass": format_floats(pred.p_pass[:P]), "yield": format_floats(pred.p_yield[:P])}
             modes = {"pass": np.asarray(pred.s_pass)[:P], "yield": np.asarray(pred.s_yield)[:P]}
             s_text = {d: format_floats(m) for d, m in modes.items()}  # row-major: pair i, step k at i * n + k
