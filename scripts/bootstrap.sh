@@ -44,8 +44,10 @@ else
   pip_install -r "$root/requirements.txt"
   pip_install --no-deps -e "$root"
   # compile the utility solver's kernels once (numba caches them under cpt_predictor/utility/__pycache__):
-  # both specialisations, the paper model's and the interactive model's (per-step bounds)
+  # both specialisations, the paper model's and the interactive model's (per-step bounds); and the
+  # mode forecast's roll-out (cpt_predictor/forecast/__pycache__)
   "$venv/bin/python" -c "from cpt_predictor.utility.solver import warm_up; warm_up()
+from cpt_predictor.forecast import driver_model; driver_model.warm_up()
 from cpt_predictor.model.model_file import default_model_path, load_model, paper_model_path
 from cpt_predictor.pair.pair_model import warm_up_prediction
 for path in (default_model_path(), paper_model_path()):

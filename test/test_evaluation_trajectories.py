@@ -15,6 +15,8 @@ from cpt_predictor.evaluation.trajectories import (
     evaluate_modes,
     frame_futures,
     frames_and_futures,
+    longitudinal_threshold,
+    misses,
     observed_future,
     table_times,
 )
@@ -74,7 +76,9 @@ def test_errors_of_each_predictor_on_known_truths():
     ev = evaluate_modes(frames, truth, s_pass, s_yield, p_pass, dt)
     rows = {(r["split"], r["t_s"], r["predictor"]): r for r in ev.rows}
     assert ev.dropped == 1 and ev.frames == len(frames) - 1
-    assert {r["split"] for r in ev.rows} == set(SPLITS) and {r["predictor"] for r in ev.rows} == set(PREDICTORS)
+    assert {r["split"] for r in ev.rows} == set(SPLITS) and {r["metric"] for r in ev.rows} == {"path"}
+    assert {r["predictor"] for r in ev.rows} == set(PREDICTORS) - {"outcome trajectories (before)"}
+    assert {r["t_s"] for r in ev.rows} == {1.0, 2.0, 3.0}  # the path table's times within the horizon
     for split in SPLITS:
         for time in (1.0, 2.0, 3.0):
             assert rows[(split, time, "mode of the true decision")]["ade_m"] == pytest.approx(0.0, abs=1e-12)
@@ -91,28 +95,49 @@ def test_errors_of_each_predictor_on_known_truths():
     # the wrong decision costs the most likely mode
     assert rows[("all", 3.0, "most likely mode")]["ade_m"] > 0.0
     lines = ev.table_lines()
-    assert len(lines) == 2 + len(SPLITS) * len(PREDICTORS) and "3 s (horizon)" in lines[0]
+    assert len(lines) == 2 + len(SPLITS) * len(PREDICTORS) and "ADE / FDE 3 s" in lines[0]
 
 
 def test_end_to_end_on_a_simulated_roundabout(tmp_path):
     from cpt_predictor.model.model_file import load_model
+    from cpt_predictor.scene import Scene
     from cpt_predictor.simulate import ScenarioConfig, simulate_scenario, write_scenario
 
     files = write_scenario(simulate_scenario(ScenarioConfig(kind="roundabout", duration_s=60.0, seed=3)), tmp_path)
-    frames, tracks = frames_and_futures(str(files["map"]), [str(files["tracks"])], progress=False)
-    assert len(frames) > 0
-    frames = frames.subset(np.arange(0, len(frames), 7))  # a few frames keep the test small
+    data = frames_and_futures(str(files["map"]), [str(files["tracks"])], progress=False)
+    assert len(data.frames) > 0 and set(data.positions) == {(f, int(t)) for f, t in
+                                                            zip(data.frames.file, data.frames.target_id, strict=True)}
+    # the forecast paths: the zones' merging paths, the same up to their ends, then on along the ring's lanes
+    for zone in Scene.from_map(str(files["map"])).zones:
+        ext, own = data.paths[zone.id], zone.merging
+        assert ext.s_end > own.s_end + 30.0
+        s = np.linspace(own.s_start, own.s_end, 40)
+        np.testing.assert_allclose(ext.point_at(s), own.point_at(s), atol=1e-9)
+        assert np.abs(np.diff(np.unwrap(ext.heading_at(np.linspace(own.s_end, ext.s_end, 200))))).max() < 0.3
+    frames = data.frames.subset(np.arange(0, len(data.frames), 7))  # a few frames keep the test small
+    data = data._replace(frames=frames)
     model = load_model("config/cpt_params.yaml")
-    futures = frame_futures(frames, tracks, 0.1, 30)
+    futures = frame_futures(frames, data.tracks, 0.1, 30)
     # the observed future continues the window: one step of the case's own samples
     assert np.all(np.abs(futures[:, 0] - frames.s_T[:, -1]) < 2.0)
-    ev = evaluate_model_trajectories(frames, tracks, model)
-    assert ev.frames + ev.dropped == len(frames)
-    rows = {(r["split"], r["t_s"], r["predictor"]): r for r in ev.rows}
-    r = rows[("all", 1.0, "best of two modes")]
-    assert r["frames"] > 0 and 0.0 <= r["ade_m"] <= rows[("all", 1.0, "most likely mode")]["ade_m"] + 1e-12
+    ev = evaluate_model_trajectories(data, model, horizon_s=5.0)  # one file: the model's own mode parameters
+    assert ev.frames + ev.dropped == len(frames) and not ev.fold_parameters
+    rows = {(r["metric"], r["split"], r["t_s"], r["predictor"]): r for r in ev.rows}
+    r = rows[("path", "all", 1.0, "best of two modes")]
+    assert r["frames"] > 0 and 0.0 <= r["ade_m"] <= rows[("path", "all", 1.0, "most likely mode")]["ade_m"] + 1e-12
+    miss = rows[("map", "all", 3.0, "best of two modes")]["miss_rate"]
+    assert 0.0 <= miss <= rows[("map", "all", 3.0, "most likely mode")]["miss_rate"] <= 1.0
+    assert rows[("map", "all", 1.0, "observed s on the path")]["ade_m"] < 1.0
     md, tidy = ev.write(tmp_path / "out")
-    assert "best of two modes" in md.read_text() and tidy.read_text().startswith("split,t_s,predictor")
+    assert "best of two modes" in md.read_text() and tidy.read_text().startswith("metric,split,t_s,predictor")
+
+
+def test_miss_rule_of_the_interaction_challenge():
+    np.testing.assert_allclose(longitudinal_threshold(np.array([0.0, 1.4, 6.2, 11.0, 20.0])), [1.0, 1.0, 1.5, 2.0, 2.0])
+    # heading along +y: x is lateral, y longitudinal
+    x, y, psi = np.zeros(4), np.zeros(4), np.full(4, np.pi / 2)
+    got = misses(np.array([0.9, 1.1, 0.0, 0.0]), np.array([0.0, 0.0, 1.4, 1.6]), x, y, psi, np.full(4, 6.2))
+    np.testing.assert_array_equal(got, [False, True, False, True])
 
 
 def test_evaluate_command_writes_the_trajectory_table(tmp_path, capsys):

@@ -24,6 +24,13 @@ def run(args: argparse.Namespace) -> int:
     for name, th, sc in zip(u["features"], u["theta"], u["scales"], strict=True):
         print(f"  utility feature {name:<13} theta={th:+.4g}  scale={sc:.4g}")
     print(f"  v_traffic={u['v_traffic']} m/s  horizon={u['horizon']}  dt={u['dt']} s  decel_max={u['decel_max']} m/s^2")
+    if "modes" in doc:
+        m = doc["modes"]
+        print("  modes: pass " + ", ".join(f"{k}={v:.4g}" for k, v in m["pass"].items()))
+        print("         yield " + ", ".join(f"{k}={v:.4g}" for k, v in m["yield"].items())
+              + f", obstacle_s={m['obstacle_s']:.4g}, release_headway_s={m['release_headway_s']:.4g}")
+    else:
+        print("  modes: none in the file (the FT fit, model.mode_parameters.DEFAULT_MODES)")
     pv = doc["provenance"]
     print(f"  provenance: {pv['date']} | {pv['command']} | {pv['data']}")
     for k, v in pv["metrics"].items():

@@ -6,11 +6,12 @@ interaction cases per file, 1 s windows) or from a frames file saved earlier (``
 ``--cross-map`` / ``--cross-tracks`` (or ``--cross-frames``).  Writes ``report.md``,
 ``results.csv`` and PNG plots into ``--out``.
 
-``--trajectories`` also evaluates the model's predicted trajectories (the pair's two modes of
-``--model``) against what each target really did (:mod:`cpt_predictor.evaluation.trajectories`):
-``trajectories.md`` / ``trajectories.csv`` in ``--out``, the table appended to the report.  It needs
-the recordings (``--map`` / ``--tracks``: the targets' futures come from their tracks);
-``--only-trajectories`` skips the protocols.
+``--trajectories`` also evaluates the predicted trajectories (the pair's two modes, with ``--model``'s
+decision probabilities) against what each target really did (:mod:`cpt_predictor.evaluation.trajectories`):
+``trajectories.md`` / ``trajectories.csv`` in ``--out``, the tables appended to the report.  The mode
+drivers are cross-validated by recording file (``--mode-folds``, fitted inside the folds; 0: the model
+file's own mode parameters, for recordings they were not fitted on).  It needs the recordings (``--map``
+/ ``--tracks``: the targets' futures come from their tracks); ``--only-trajectories`` skips the protocols.
 """
 
 from __future__ import annotations
@@ -62,12 +63,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     tr = parser.add_argument_group("predicted trajectories")
     tr.add_argument("--trajectories", action="store_true",
                     help="also evaluate the model's two modes (pass / yield trajectories) against the targets' "
-                    "observed futures: ADE / FDE at 1, 2, 3 s and the horizon, against constant velocity and "
-                    "acceleration (needs --map/--tracks)")
+                    "observed futures: ADE / FDE at 1, 2, 3, 5 s along the path and up to 15 s on the map, the "
+                    "miss rate at 3 s (INTERACTION's rule), against constant velocity and acceleration (needs "
+                    "--map/--tracks)")
     tr.add_argument("--only-trajectories", action="store_true",
-                    help="only the trajectory evaluation (implies --trajectories; no protocols, no fits)")
+                    help="only the trajectory evaluation (implies --trajectories; no protocols, no decision fits)")
     tr.add_argument("--model", help="parameter file of the trajectory evaluation (default: the shipped "
                     "config/cpt_params.yaml)")
+    tr.add_argument("--mode-folds", type=int, default=5, metavar="K",
+                    help="cross-validate the mode drivers over K folds of recording files, fitted inside the folds "
+                    "(default 5; 0: the --model file's mode parameters as they are)")
     tr.add_argument("--workers", type=int, default=None,
                     help="local processes for the trajectory evaluation's utilities (default: all cores)")
     parser.add_argument("--out", required=True, help="output directory of the report")
@@ -209,7 +214,7 @@ def run(args: argparse.Namespace) -> int:
         from cpt_predictor.evaluation.trajectories import frames_and_futures
 
         traj_frames = frames_and_futures(args.map, args.tracks, progress)
-        frames = traj_frames[0]  # the same cases and frames as frames_from_recordings
+        frames = traj_frames.frames  # the same cases and frames as frames_from_recordings
     else:
         frames = _load(args.map, args.tracks, args.frames, "main", progress)
     if args.save_frames:
@@ -282,8 +287,11 @@ def run_trajectories(args: argparse.Namespace, progress: bool, frames_tracks: An
 
     model_path = args.model or default_model_path()
     model = load_model(model_path)
+    if args.mode_folds == 1 or args.mode_folds < 0:
+        raise EvaluateError(f"--mode-folds {args.mode_folds}: 0 (no fit) or at least 2 folds")
     t0 = time.perf_counter()
-    frames, tracks = frames_tracks if frames_tracks is not None else frames_and_futures(args.map, args.tracks, progress)
+    data = frames_tracks if frames_tracks is not None else frames_and_futures(args.map, args.tracks, progress)
+    frames = data.frames
     t1 = time.perf_counter()
     executor = None
     if args.workers != 1:
@@ -291,7 +299,7 @@ def run_trajectories(args: argparse.Namespace, progress: bool, frames_tracks: An
 
         executor = make_executor(args.workers)
     try:
-        ev = evaluate_model_trajectories(frames, tracks, model, executor)
+        ev = evaluate_model_trajectories(data, model, executor, folds=args.mode_folds)
     finally:
         if executor is not None:
             executor.shutdown()
@@ -300,7 +308,9 @@ def run_trajectories(args: argparse.Namespace, progress: bool, frames_tracks: An
     if len(args.tracks) > 3:  # the shell's expansion of a file range, written back as a range
         first, last = Path(args.tracks[0]), Path(args.tracks[-1])
         command = command.replace(shlex.join(args.tracks), f"{first.parent}/{{{first.name} .. {last.name}}}")
-    ev.notes = [f"Model {model_path}; data {_data_name(args.map, None)}: {_describe(frames, 'pair')}.",
-                f"Command: `{command}` (frames {t1 - t0:.0f} s, modes and errors {t2 - t1:.0f} s)."]
+    fit = (f"mode drivers cross-validated over {len(ev.fold_parameters)} folds of recording files (fitted inside "
+           "the folds)" if ev.fold_parameters else "the model file's mode parameters")
+    ev.notes = [f"Model {model_path} (p_pass), {fit}; data {_data_name(args.map, None)}: {_describe(frames, 'pair')}.",
+                f"Command: `{command}` (frames {t1 - t0:.0f} s, fits, modes and errors {t2 - t1:.0f} s)."]
     ev.write(args.out)
     return ev, ev.lines()

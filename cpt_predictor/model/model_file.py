@@ -31,6 +31,14 @@ Layout (schema ``cpt_predictor/params``, version 2)::
       headway_s: 7.0           # [0, 60] s, critical headway
       wait_headway_s: 7.0      # [-60, 60] s, T goes this long after I has left the zone
       belief: {intercept: 0, gap: 1, d_target: 0, v_target: 0, d_interacting: 0, v_interacting: 0}
+    modes:          # optional (version 2): the mode forecast's drivers (cpt_predictor.model.mode_parameters)
+      pass: {desired_speed: 7.4, max_accel: 1.3, relax_time_s: 1.8}
+      yield: {desired_speed: 5.6, max_accel: 1.3, relax_time_s: 1.1, comfort_decel: 1.5, time_headway_s: 5.4,
+              jam_gap_m: 25.4}
+      obstacle_s: 24.9         # the yield mode's virtual obstacle (m from the conflict point)
+      release_headway_s: -1.7  # it stands until this long after I has left the zone
+      max_decel: 8.0
+      provenance: {data: ..., date: ..., command: ..., metrics: {}}
     provenance:
       data: ...           # what it was trained on
       date: ...           # ISO date
@@ -38,7 +46,9 @@ Layout (schema ``cpt_predictor/params``, version 2)::
       metrics: {}         # name -> number
 
 Version 1 (no ``model``, ``asc_yield``, ``reaction_time_s``, ``lookahead_s``, ``interaction``) still loads, as
-the paper's model; files are written as version 2.
+the paper's model; files are written as version 2.  ``modes`` is optional in version 2 (a file without it
+forecasts with :data:`~cpt_predictor.model.mode_parameters.DEFAULT_MODES`, :func:`mode_parameters`) and is
+written only when the model has it.
 
 Loading uses ``yaml.safe_load``.  Every key is required, unknown keys are rejected (a typo
 must not silently fall back to a default), and each value is checked against its range; the
@@ -52,13 +62,22 @@ import os
 import re
 import shlex
 from collections.abc import Collection, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import yaml
 
 from cpt_predictor.model.decision import CptParameters, InteractionParameters, Weighting
+from cpt_predictor.model.mode_parameters import (
+    DEFAULT_MODES,
+    PASS_KEYS,
+    RANGES,
+    YIELD_KEYS,
+    DriverParameters,
+    ModeParameters,
+    Provenance,
+)
 
 SCHEMA_NAME = "cpt_predictor/params"
 SCHEMA_VERSION = 2
@@ -93,16 +112,6 @@ class UtilityModel:
 
 
 @dataclass(frozen=True)
-class Provenance:
-    """Where a parameter file came from."""
-
-    data: str = ""
-    date: str = ""
-    command: str = ""
-    metrics: dict[str, float] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
 class ModelFile:
     """A loaded, validated parameter file.
 
@@ -114,6 +123,8 @@ class ModelFile:
     utility: UtilityModel
     provenance: Provenance
     interaction: InteractionParameters | None = None
+    #: the mode forecast's parameters (the optional ``modes`` section; None: not in the file)
+    modes: ModeParameters | None = None
 
     @property
     def kind(self) -> str:
@@ -189,7 +200,7 @@ def parse_model(doc: Any) -> ModelFile:
     if kind not in MODEL_KINDS:
         raise ModelFileError(f"model = {kind!r} is outside its allowed range {{{', '.join(MODEL_KINDS)}}}")
     top = _TOP_KEYS_V2 + (("interaction",) if kind == "interactive" else ()) if v2 else _TOP_KEYS
-    _check_keys(doc, top, "")
+    _check_keys({k: v for k, v in doc.items() if not (v2 and k == "modes")}, top, "")
 
     c = _section(doc, "cpt", _CPT_KEYS_V2 if v2 else _CPT_KEYS)
     unit = (0.0, 1.0, True, "(0, 1]")
@@ -258,7 +269,70 @@ def parse_model(doc: Any) -> ModelFile:
         command=str(pv["command"]),
         metrics={str(k): _number(metrics, k, "provenance.metrics") for k in metrics},
     )
-    return ModelFile(cpt=cpt, utility=utility, provenance=provenance, interaction=interaction)
+    modes = _modes(doc["modes"]) if v2 and "modes" in doc else None
+    return ModelFile(cpt=cpt, utility=utility, provenance=provenance, interaction=interaction, modes=modes)
+
+
+_MODES_KEYS = ("pass", "yield", "obstacle_s", "release_headway_s", "max_decel", "provenance")
+
+
+def _range_text(key: str) -> str:
+    lo, hi = RANGES[key]
+    return f"[{lo:g}, {hi:g}]"
+
+
+def _modes(sec: Any) -> ModeParameters:
+    """The optional ``modes`` section (version 2): :class:`~cpt_predictor.model.mode_parameters.ModeParameters`."""
+    if not isinstance(sec, dict):
+        raise ModelFileError(f"modes must be a mapping, got {type(sec).__name__}")
+    _check_keys(sec, _MODES_KEYS, "modes")
+
+    def ranged(section: dict[str, Any], key: str, where: str) -> float:
+        lo, hi = RANGES[key]
+        return _in_range(section, key, where, lo, hi, False, _range_text(key))
+
+    drivers = {}
+    for name, keys in (("pass", PASS_KEYS), ("yield", YIELD_KEYS)):
+        d = sec[name]
+        if not isinstance(d, dict):
+            raise ModelFileError(f"modes.{name} must be a mapping, got {type(d).__name__}")
+        _check_keys(d, keys, f"modes.{name}")
+        drivers[name] = DriverParameters(**{k: ranged(d, k, f"modes.{name}") for k in keys})
+    pv = sec["provenance"]
+    if not isinstance(pv, dict):
+        raise ModelFileError(f"modes.provenance must be a mapping, got {type(pv).__name__}")
+    _check_keys(pv, _PROVENANCE_KEYS, "modes.provenance")
+    metrics = pv["metrics"]
+    if not isinstance(metrics, dict):
+        raise ModelFileError(f"modes.provenance.metrics = {metrics!r} must be a mapping of name -> number")
+    return ModeParameters(
+        pass_driver=drivers["pass"],
+        yield_driver=drivers["yield"],
+        obstacle_s=ranged(sec, "obstacle_s", "modes"),
+        release_headway_s=ranged(sec, "release_headway_s", "modes"),
+        max_decel=ranged(sec, "max_decel", "modes"),
+        provenance=Provenance(data=str(pv["data"]), date=str(pv["date"]), command=str(pv["command"]),
+                                  metrics={str(k): _number(metrics, k, "modes.provenance.metrics") for k in metrics}),
+    )
+
+
+def mode_parameters(model: ModelFile) -> ModeParameters:
+    """The mode forecast's parameters of ``model``: its ``modes`` section, or the shipped fit without one."""
+    return model.modes if model.modes is not None else DEFAULT_MODES
+
+
+def modes_to_dict(modes: ModeParameters) -> dict[str, Any]:
+    """The ``modes`` section of a parameter file (the inverse of the loader's)."""
+    pv = modes.provenance
+    return {
+        "pass": {k: float(getattr(modes.pass_driver, k)) for k in PASS_KEYS},
+        "yield": {k: float(getattr(modes.yield_driver, k)) for k in YIELD_KEYS},
+        "obstacle_s": float(modes.obstacle_s),
+        "release_headway_s": float(modes.release_headway_s),
+        "max_decel": float(modes.max_decel),
+        "provenance": {"data": pv.data, "date": pv.date, "command": pv.command,
+                       "metrics": {k: float(v) for k, v in pv.metrics.items()}},
+    }
 
 
 def _interaction(sec: Any) -> InteractionParameters:
@@ -336,6 +410,8 @@ def model_to_dict(model: ModelFile) -> dict[str, Any]:
             "wait_headway_s": float(i.wait_headway_s),
             "belief": {k: float(getattr(i, f"belief_{k}")) for k in _BELIEF_KEYS},
         }
+    if model.modes is not None:
+        doc["modes"] = modes_to_dict(model.modes)
     doc["provenance"] = {
         "data": pv.data,
         "date": pv.date,
