@@ -45,8 +45,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="several files: no progress bar")
     parser.add_argument("--trajectories", metavar="FILE",
                         help="one track file: also write each pair-frame's two modes (T's passing and yielding "
-                        "trajectories, s along its path every model dt) to this CSV: file, timestamp_ms, target_id, "
-                        "interacting_id, decision, probability, k, t_s, s (the --out CSV is unchanged)")
+                        "forecasts, as the node publishes them) to this CSV: file, timestamp_ms, target_id, "
+                        "interacting_id, decision, probability, k, t_s, s, x, y (the --out CSV is unchanged)")
+    from cpt_predictor.online.modes import ModeOutput
+
+    out = ModeOutput()
+    parser.add_argument("--mode-horizon", type=float, default=out.horizon_s, metavar="S",
+                        help=f"--trajectories: the modes' horizon (s, at most 30; default {out.horizon_s:g}, the "
+                        "node's mode_horizon_s)")
+    parser.add_argument("--mode-step", type=float, default=out.step_s, metavar="S",
+                        help=f"--trajectories: the modes' step (s; the horizon a whole number of them; default "
+                        f"{out.step_s:g}, the node's mode_step_s)")
     from cpt_predictor.online.predictor import PredictorConfig
 
     defaults = PredictorConfig()
@@ -72,6 +81,9 @@ def run(args: argparse.Namespace) -> int:
         if args.trajectories:
             raise ValueError("--trajectories takes one --tracks file (and --out a CSV file)")
         return run_many(args)
+    from cpt_predictor.online.modes import ModeOutput
+
+    output = ModeOutput(args.mode_horizon, args.mode_step)  # a bad horizon or step: refused before any work
     from cpt_predictor.data.tracks import read_tracks
     from cpt_predictor.model.model_file import default_model_path, load_model
     from cpt_predictor.online.offline import predict_tracks, track_file_name, write_predictions_csv
@@ -103,11 +115,17 @@ def run(args: argparse.Namespace) -> int:
         executor.shutdown()
     n = write_predictions_csv(tables, args.out, args.ego_id)
     if args.trajectories:
+        from cpt_predictor.online.modes import forecast_paths
         from cpt_predictor.online.offline import write_trajectories_csv
-        from cpt_predictor.pair.pair_model import mode_dt
 
-        m = write_trajectories_csv(tables, args.trajectories, mode_dt(model))
-        print(f"wrote {m} trajectory rows (two modes per pair-frame) to {args.trajectories}", file=sys.stderr)
+        t_modes = time.perf_counter()
+        positions = {(i, t): (x, y) for i, t, x, y in zip(tracks.track_id.astype(str).tolist(),
+                                                            tracks.timestamp_ms.tolist(), tracks.x.tolist(),
+                                                            tracks.y.tolist(), strict=True)}
+        m = write_trajectories_csv(tables, args.trajectories, model, output,
+                                   forecast_paths(scene.zones, scene.lanelet_map), positions)
+        print(f"wrote {m} trajectory rows (two modes of {output.steps} steps of {output.step_s:g} s per pair-frame) "
+              f"to {args.trajectories} in {time.perf_counter() - t_modes:.2f} s", file=sys.stderr)
     total = time.perf_counter() - t0
     print(f"wrote {n} rows to {args.out}; {recorded_s:.0f} s of traffic in {total:.2f} s "
           f"({recorded_s / total if total > 0 else float('inf'):.0f}x real time, reading included)")

@@ -525,7 +525,7 @@ def evaluate_model_trajectories(
     x0, y0, _, _ = frame_positions(frames, data.positions, 0.0, 1)  # the present (step 0)
     from cpt_predictor.online.modes import lateral_offsets
 
-    d_now = lateral_offsets(data.paths, frames.zone_id, np.column_stack([x0[:, 0], y0[:, 0]]))
+    d_now = lateral_offsets(data.paths, frames.zone_id, np.column_stack([x0[:, 0], y0[:, 0]]), frames.s_T[:, -1])
     outcomes = None
     if np.shape(pred.s_pass)[1] and math.isclose(float(model.utility.dt), dt):
         outcomes = (np.asarray(pred.s_pass, dtype=float), np.asarray(pred.s_yield, dtype=float))

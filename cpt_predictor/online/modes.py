@@ -14,12 +14,13 @@ and each mode gets its decision's probability (``p_pass`` / ``p_yield``).  No RO
 from __future__ import annotations
 
 import math
+import weakref
 from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
 
-from cpt_predictor.scene.reference_path import ReferencePath
+from cpt_predictor.scene.reference_path import ReferencePath, wrap_angle
 
 #: How far (m) past a zone's conflict point :func:`forecast_paths` extends its merging path: 15 s at 15 m/s.
 FORECAST_PATH_LENGTH_M = 225.0
@@ -89,17 +90,36 @@ class Mode:
 POSITION_DECIMALS, HEADING_DECIMALS = 3, 4
 
 
-def lateral_offsets(paths: dict[str, ReferencePath], zone_ids: list[str] | np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """(P,) each target's signed lateral offset d (m, left positive) from its zone's path at its present
-    position ``xy`` (P, 2); NaN for a zone without a path or a position that is not finite."""
+_HEADING_TABLES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def path_heading(path: ReferencePath, s: np.ndarray) -> np.ndarray:
+    """:meth:`ReferencePath.heading_at` with the path's unwrapped segment headings computed once per path."""
+    table = _HEADING_TABLES.get(path)
+    if table is None:
+        mids = path.arclength[:-1] + 0.5 * np.diff(path.arclength)
+        seg = np.diff(path.xy, axis=0)
+        table = _HEADING_TABLES[path] = (mids, np.unwrap(np.arctan2(seg[:, 1], seg[:, 0])))
+    a = np.asarray(s, dtype=float) + path.s_origin
+    return wrap_angle(np.interp(a, table[0], table[1]))
+
+
+def lateral_offsets(paths: dict[str, ReferencePath], zone_ids: list[str] | np.ndarray, xy: np.ndarray,
+                    s_now: np.ndarray) -> np.ndarray:
+    """(P,) each target's signed lateral offset d (m, left positive) from its zone's path: its present position
+    ``xy`` (P, 2) against the path's point and heading at its present arc length ``s_now`` (P,) (the foot of
+    its projection, so no search); NaN for a zone without a path or a position that is not finite."""
     xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    s_now = np.asarray(s_now, dtype=float).reshape(-1)
     out = np.full(len(xy), np.nan)
     zones = np.asarray(zone_ids, dtype=str)
     for zone in np.unique(zones):
         path = paths.get(str(zone))
         if path is not None:
             rows = np.flatnonzero(zones == zone)
-            out[rows] = path.frenet(xy[rows])[1]
+            foot = path.point_at(s_now[rows])
+            h = path_heading(path, s_now[rows])
+            out[rows] = -(xy[rows, 0] - foot[:, 0]) * np.sin(h) + (xy[rows, 1] - foot[:, 1]) * np.cos(h)
     return out
 
 
@@ -140,8 +160,7 @@ def frame_modes(paths: dict[str, ReferencePath], zone_ids: list[str], s_pass: np
         ok = np.isfinite(s).all(axis=1)
         d = None if d_now is None else np.concatenate([np.asarray(d_now, dtype=float)[idx]] * 2)
         xy = np.round(mode_points(path, s, d, dt), POSITION_DECIMALS)
-        heading = np.round(np.asarray(path.heading_at(np.where(np.isfinite(s), s, 0.0)), dtype=float),
-                           HEADING_DECIMALS)
+        heading = np.round(path_heading(path, np.where(np.isfinite(s), s, 0.0)), HEADING_DECIMALS)
         s_r = np.round(s, POSITION_DECIMALS)
         n = len(idx)
         for j, i in enumerate(idx):

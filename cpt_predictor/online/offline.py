@@ -28,10 +28,12 @@ import numpy as np
 from cpt_predictor.data.tracks import TrackTable
 from cpt_predictor.formats.prediction_document import EGO_FIELDS, FLOAT_FIELDS, prediction_rows
 from cpt_predictor.model.model_file import ModelFile
+from cpt_predictor.online.modes import ModeOutput
 from cpt_predictor.online.predictor import FrameResult, ObjectState, PairKey, Predictor, PredictorConfig
 from cpt_predictor.online.scene_predictor import predictor_for_zones, track_assignments
 from cpt_predictor.pair.pair_model import PairInputs, PairPrediction, PairWindows, pair_inputs, predict_from_inputs
 from cpt_predictor.scene.conflicts import ConflictZone
+from cpt_predictor.scene.reference_path import ReferencePath
 
 #: The columns of ``cpt-predictor predict`` (the evaluation issue's CSV contract): the keys, then the
 #: prediction's values (:data:`~cpt_predictor.formats.prediction_document.FLOAT_FIELDS`, as in the node's document).
@@ -43,10 +45,11 @@ EGO_COLUMNS = EGO_FIELDS
 #: DR_USA_Roundabout_FT 000 with 2 workers, 64: 3.1 s, 128: 2.4 s, 256: 2.6 s, 512: 3.1 s (noisy).
 BATCH = 256
 #: The columns of ``predict --trajectories``: per pair-frame, its two modes (``decision`` ``pass`` then
-#: ``yield``, with the model's probability of that decision), one row per step k = 1..N at ``t_s`` = k dt
-#: after ``timestamp_ms``; ``s`` is T's arc length along its path (m, relative to the conflict point).
+#: ``yield``, with the model's probability of that decision), one row per step k = 1..n at ``t_s`` = k step
+#: after ``timestamp_ms`` (:class:`~cpt_predictor.online.modes.ModeOutput`); ``s`` is T's arc length along
+#: its path (m, relative to the conflict point), ``x``, ``y`` its position on the map, as the node publishes.
 TRAJECTORY_COLUMNS = ("file", "timestamp_ms", "target_id", "interacting_id", "decision", "probability", "k", "t_s",
-                      "s")
+                      "s", "x", "y")
 
 
 @dataclass
@@ -58,6 +61,8 @@ class PredictionTable:
     prediction: PairPrediction | None
     frames: int = 0
     rejected: Counter[str] = field(default_factory=Counter)
+    #: the rows' history windows (the modes are forecast from them; None: not kept)
+    windows: PairWindows | None = None
 
     def __len__(self) -> int:
         """Number of rows."""
@@ -146,6 +151,7 @@ def predict_tracks(
     keys: list[PairKey] = []
     results: list[Future[PairInputs] | PairInputs] = []
     task: list[PairWindows] = []
+    kept: list[PairWindows] = []
     size = n_frames = 0
     predictor = predictor_for_zones(zones, config)
 
@@ -164,10 +170,12 @@ def predict_tracks(
             flush()
         keys.extend(frame_keys)
         task.append(windows)
+        kept.append(windows)
         size += len(windows)
     flush()
     rejected = Counter(predictor.rejected)
     prediction = None
+    all_windows = PairWindows.concat(kept) if kept else None
     if results:
         inputs = PairInputs.concat([r.result() if isinstance(r, Future) else r for r in results])
         prediction = predict_from_inputs(inputs, model.cpt, model.interaction)
@@ -177,7 +185,9 @@ def predict_tracks(
             keep = np.flatnonzero(ok)
             keys = [keys[i] for i in keep]
             prediction = prediction.subset(keep)
-    return PredictionTable(file=file, keys=keys, prediction=prediction, frames=n_frames, rejected=rejected)
+            all_windows = all_windows.subset(keep) if all_windows is not None else None
+    return PredictionTable(file=file, keys=keys, prediction=prediction, frames=n_frames, rejected=rejected,
+                           windows=all_windows)
 
 
 def _frames_inputs(frames: list[PairWindows], utility: ModelFile | object) -> PairInputs:
@@ -289,34 +299,57 @@ def write_predictions(tables: Sequence[PredictionTable], f: TextIO, ego_id: str 
     return n
 
 
-def write_trajectories_csv(tables: Sequence[PredictionTable], path: str | os.PathLike[str], dt: float) -> int:
-    """Write the modes of ``tables`` (:data:`TRAJECTORY_COLUMNS`; ``dt``: the model's mode step,
-    :func:`~cpt_predictor.pair.pair_model.mode_dt`); returns the rows.
+def write_trajectories_csv(tables: Sequence[PredictionTable], path: str | os.PathLike[str], model: ModelFile,
+                           output: ModeOutput, paths: dict[str, ReferencePath],
+                           positions: dict[tuple[str, int], tuple[float, float]] | None = None) -> int:
+    """Write the modes of ``tables`` (:data:`TRAJECTORY_COLUMNS`); returns the rows.
 
-    The pair-frames are those of the predictions CSV, in its order; per pair-frame the pass mode's N
-    rows, then the yield mode's.  Floats as in the predictions CSV (:func:`format_float`).
+    The modes are the forecasts the node publishes (:func:`cpt_predictor.forecast.driver_model.window_modes`
+    with ``model``'s mode parameters, every ``output.step_s`` for ``output.horizon_s``), ``s`` along each
+    pair's merging path and (x, y) on ``paths`` (the zones' forecast paths, :func:`.modes.forecast_paths`)
+    with the target's present lateral offset from its position in ``positions`` ((target id, timestamp_ms)
+    -> (x, y); none: on the path).  The pair-frames are those of the predictions CSV, in its order; per
+    pair-frame the pass mode's rows, then the yield mode's.  Floats as in the predictions CSV
+    (:func:`format_float`).
     """
+    from cpt_predictor.forecast.driver_model import window_modes
+    from cpt_predictor.model.model_file import mode_parameters
+    from cpt_predictor.online.modes import lateral_offsets, mode_points
+
+    params, n, step = mode_parameters(model), output.steps, float(output.step_s)
+    ks = [str(k) for k in range(1, n + 1)]
+    ts = format_floats(np.arange(1, n + 1) * step)
     n_rows = 0
     with open(path, "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(TRAJECTORY_COLUMNS)
         for table in tables:
-            pred = table.prediction
-            if pred is None or not table.keys:
+            pred, win = table.prediction, table.windows
+            if pred is None or win is None or not table.keys:
                 continue
-            P, n = len(table.keys), int(np.shape(pred.s_pass)[1])
-            if n == 0:
-                continue
-            ks = [str(k) for k in range(1, n + 1)]
-            ts = format_floats(np.arange(1, n + 1) * float(dt))
+            P = len(table.keys)
+            s_pass, s_yield = window_modes(win.s_T[:P], win.v_T[:P], win.s_I[:P], win.v_I[:P],
+                                           float(model.utility.dt), params, step, n)
+            zones = [k.zone_id for k in table.keys]
+            xy_now = np.array([(positions or {}).get((str(k.target_id), int(k.t_ms)), (np.nan, np.nan))
+                               for k in table.keys], dtype=float).reshape(P, 2)
+            d_now = lateral_offsets(paths, zones, xy_now, win.s_T[:P, -1])
             probs = {"pass": format_floats(pred.p_pass[:P]), "yield": format_floats(pred.p_yield[:P])}
-            modes = {"pass": np.asarray(pred.s_pass)[:P], "yield": np.asarray(pred.s_yield)[:P]}
-            s_text = {d: format_floats(m) for d, m in modes.items()}  # row-major: pair i, step k at i * n + k
+            text: dict[str, tuple[list[str], list[str], list[str]]] = {}
+            for d, s in (("pass", s_pass), ("yield", s_yield)):
+                xy = np.full((P, n, 2), np.nan)
+                for zone in set(zones):
+                    rows = np.array([i for i, z in enumerate(zones) if z == zone])
+                    if zone in paths:
+                        xy[rows] = mode_points(paths[zone], s[rows], d_now[rows], step)
+                # row-major: pair i, step k at i * n + k
+                text[d] = (format_floats(s), format_floats(xy[..., 0]), format_floats(xy[..., 1]))
             for i, key in enumerate(table.keys):
                 head = [table.file, _format_cell(key.t_ms), _format_cell(key.target_id),
                         _format_cell(key.interacting_id)]
                 for d in ("pass", "yield"):
-                    p, s = probs[d][i], s_text[d]
-                    w.writerows([*head, d, p, ks[k], ts[k], s[i * n + k]] for k in range(n))
+                    p, (s_t, x_t, y_t) = probs[d][i], text[d]
+                    w.writerows([*head, d, p, ks[k], ts[k], s_t[i * n + k], x_t[i * n + k], y_t[i * n + k]]
+                                for k in range(n))
             n_rows += 2 * n * P
     return n_rows
