@@ -15,6 +15,8 @@ cpt_predictor:
     ego_reliability: reliable
     predict_ego_decision: false          # the ego as target: report p_Iy and TTCs, not its own decision
     publish_modes: true                  # the two predicted trajectories per pair (document, typed, markers)
+    mode_horizon_s: 15.0                 # how far ahead the modes go (Autoware's predictor: 15 s at 0.5 s)
+    mode_step_s: 0.5                     # their step; the horizon a whole number of steps
     predicted_objects_topic: ~/predicted_objects   # autoware_perception_msgs/PredictedObjects; "" = off
     publish_typed: true                  # cpt_predictor_msgs/PairPredictionArray on ~/pair_predictions
     pose_topic_regex: ^/tracked_objects/(?:track_)?([A-Za-z0-9_]+)/pose$   # group 1: the object id

@@ -9,8 +9,8 @@ import pytest
 
 from cpt_predictor.forecast.driver_model import clear_time, driver_positions, integration_step, mode_positions
 from cpt_predictor.forecast.fit import ModeFitData, cross_validated_modes, file_folds, fit_modes, mode_loss
+from cpt_predictor.formats.modes import ModeOutput
 from cpt_predictor.model.mode_parameters import DEFAULT_MODES, DriverParameters, ModeParameters
-from cpt_predictor.online.modes import ModeOutput
 
 FREE = DriverParameters(desired_speed=8.0, max_accel=1.5, relax_time_s=1.0)
 YIELD = DriverParameters(desired_speed=6.0, max_accel=1.5, relax_time_s=0.5, comfort_decel=1.5, time_headway_s=1.0,

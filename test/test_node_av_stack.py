@@ -180,7 +180,8 @@ def test_autoware_tracked_objects_in_give_the_predictions_of_predict_and_the_typ
             assert set(modes) == {"pass", "yield"}, p
             assert modes["pass"]["probability"] == pytest.approx(p["p_pass"], abs=1e-12)
             assert modes["yield"]["probability"] == pytest.approx(p["p_yield"], abs=1e-12)
-            assert all(len(m["x"]) == len(m["y"]) == len(m["s"]) == 30 and m["dt"] == pytest.approx(0.1)
+            # the default mode output: Autoware's 15 s at 0.5 s
+            assert all(len(m["x"]) == len(m["y"]) == len(m["s"]) == 30 and m["dt"] == pytest.approx(0.5)
                        for m in modes.values())
             assert all(b >= a - 1e-2 for m in modes.values() for a, b in zip(m["s"], m["s"][1:], strict=False))
             # (forwards: the optimum never reverses by more than a centimetre)
@@ -196,7 +197,8 @@ def test_autoware_tracked_objects_in_give_the_predictions_of_predict_and_the_typ
         for o in objs:
             assert len(o.kinematics.predicted_paths) == 2
             assert sum(pp.confidence for pp in o.kinematics.predicted_paths) == pytest.approx(1.0, abs=1e-6)
-            assert all(len(pp.path) == 30 for pp in o.kinematics.predicted_paths)
+            assert all(len(pp.path) == 30 and (pp.time_step.sec, pp.time_step.nanosec) == (0, 500_000_000)
+                       for pp in o.kinematics.predicted_paths)
     strips = [m for arr in run.markers for m in arr.markers if m.ns == "modes"]
     assert strips and all(m.type == m.LINE_STRIP and len(m.points) == 30 for m in strips)
     assert int(diag["skipped.not_a_vehicle"]) == len(frames)

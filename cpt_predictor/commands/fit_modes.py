@@ -49,12 +49,8 @@ def run(args: argparse.Namespace) -> int:
     )
     from cpt_predictor.forecast.fit import cross_validated_modes, fit_modes
     from cpt_predictor.model.mode_parameters import Provenance
-    from cpt_predictor.model.model_file import (
-        default_model_path,
-        load_model,
-        portable_command,
-        save_model,
-    )
+    from cpt_predictor.model.model_file import default_model_path, load_model, save_model
+    from cpt_predictor.model.portable_command import portable_command
 
     if args.folds == 1 or args.folds < 0:
         raise ValueError(f"--folds {args.folds}: 0 (no cross-validation) or at least 2")

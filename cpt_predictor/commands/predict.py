@@ -47,7 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="one track file: also write each pair-frame's two modes (T's passing and yielding "
                         "forecasts, as the node publishes them) to this CSV: file, timestamp_ms, target_id, "
                         "interacting_id, decision, probability, k, t_s, s, x, y (the --out CSV is unchanged)")
-    from cpt_predictor.online.modes import ModeOutput
+    from cpt_predictor.formats.modes import ModeOutput
 
     out = ModeOutput()
     parser.add_argument("--mode-horizon", type=float, default=out.horizon_s, metavar="S",
@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
         if args.trajectories:
             raise ValueError("--trajectories takes one --tracks file (and --out a CSV file)")
         return run_many(args)
-    from cpt_predictor.online.modes import ModeOutput
+    from cpt_predictor.formats.modes import ModeOutput
 
     output = ModeOutput(args.mode_horizon, args.mode_step)  # a bad horizon or step: refused before any work
     from cpt_predictor.data.tracks import read_tracks
@@ -115,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
         executor.shutdown()
     n = write_predictions_csv(tables, args.out, args.ego_id)
     if args.trajectories:
-        from cpt_predictor.online.modes import forecast_paths
+        from cpt_predictor.formats.modes import forecast_paths
         from cpt_predictor.online.offline import write_trajectories_csv
 
         t_modes = time.perf_counter()

@@ -14,7 +14,7 @@ truths:
   |s_pred - s_true| (m); times :data:`TIMES_S`.
 * **on the map**: T's recorded position (x, y) at those times, as long as its track goes on; the
   prediction is the point at s_pred on the zone's merging path extended along the map's lanes
-  (:func:`cpt_predictor.online.modes.forecast_paths`, what the node publishes).  Errors are Euclidean (m)
+  (:func:`cpt_predictor.formats.modes.forecast_paths`, what the node publishes).  Errors are Euclidean (m)
   and include T's lateral offset from the path and its turning off the ring; times :data:`MAP_TIMES_S`.
   The **miss rate** at :data:`MISS_TIME_S` follows the INTERACTION prediction challenge (INTERPRET,
   github.com/interaction-dataset/INTERPRET_challenge_single-agent, README, "MR"): the error at the final
@@ -146,7 +146,7 @@ class TrajectoryData(NamedTuple):
     frames: FrameSet
     tracks: dict[FutureKey, PathTrack]  # each target's samples on its merging path
     positions: dict[TrackKey, TrackPositions]  # each target's recorded map positions
-    paths: dict[str, Any]  # zone id -> the merging path extended along the map (online.modes.forecast_paths)
+    paths: dict[str, Any]  # zone id -> the merging path extended along the map (formats.modes.forecast_paths)
 
 
 def frames_and_futures(map_path: str, track_paths: Sequence[str], progress: bool = True) -> TrajectoryData:
@@ -162,7 +162,7 @@ def frames_and_futures(map_path: str, track_paths: Sequence[str], progress: bool
     from cpt_predictor.data import read_tracks
     from cpt_predictor.data.cases import extract_cases, zone_path_tracks
     from cpt_predictor.data.frames import frames_from_cases
-    from cpt_predictor.online.modes import forecast_paths
+    from cpt_predictor.formats.modes import forecast_paths
     from cpt_predictor.scene import Scene
 
     scene = Scene.from_map(map_path)
@@ -383,8 +383,8 @@ def _split_rows(metric: str, t: float, errors: dict[str, tuple[np.ndarray, np.nd
 def _map_points(s: np.ndarray, zone_ids: np.ndarray, paths: dict[str, Any], d_now: np.ndarray | None, dt: float
                 ) -> tuple[np.ndarray, np.ndarray]:
     """(x, y) (F, n) of arc lengths ``s`` on each frame's zone path, as the node maps its modes
-    (:func:`cpt_predictor.online.modes.mode_points`; NaN for a zone without a path)."""
-    from cpt_predictor.online.modes import mode_points
+    (:func:`cpt_predictor.formats.modes.mode_points`; NaN for a zone without a path)."""
+    from cpt_predictor.formats.modes import mode_points
 
     x, y = np.full(s.shape, np.nan), np.full(s.shape, np.nan)
     for zone in np.unique(zone_ids):
@@ -523,7 +523,7 @@ def evaluate_model_trajectories(
                                          mode_parameters(model), dt, n)
     x, y, psi, speed = frame_positions(frames, data.positions, dt, n)
     x0, y0, _, _ = frame_positions(frames, data.positions, 0.0, 1)  # the present (step 0)
-    from cpt_predictor.online.modes import lateral_offsets
+    from cpt_predictor.formats.modes import lateral_offsets
 
     d_now = lateral_offsets(data.paths, frames.zone_id, np.column_stack([x0[:, 0], y0[:, 0]]), frames.s_T[:, -1])
     outcomes = None

@@ -24,7 +24,7 @@ Kanagaraj, *Comparing numerical integration schemes for time-continuous car-foll
 419, 2015: s += v h + a h^2 / 2, v += a h, a vehicle that would reverse stops where v reaches 0) at steps of
 at most :data:`H_MAX_S`; a mode step of ``step_s`` is a whole number of them, so modes of any step agree
 where their times meet.  The horizon is free: past the utility's 3 s the drivers carry on (the yield mode
-waits, then sets off), along the path beyond the conflict point (:mod:`cpt_predictor.online.modes` maps
+waits, then sets off), along the path beyond the conflict point (:mod:`cpt_predictor.formats.modes` maps
 them on the zone's path extended by the map's lanes).
 
 Compiled with numba (``cache=True``); a frame of 50 pairs and 15 s costs ~0.1 ms.

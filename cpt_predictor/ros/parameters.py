@@ -1,19 +1,30 @@
-"""The node's parameters: one declaration table (name, default, range, description, settable at run time).
+"""The node's parameters: one declaration table (name, default, range, description, settable at run time),
+and what their values mean for the core (:func:`node_settings`).
 
 Defaults come from the core's configuration classes (:class:`~cpt_predictor.online.predictor.PredictorConfig`,
 :class:`~cpt_predictor.online.frame_assembler.AssemblerConfig`), so the node, ``predict`` and
 ``config/params.yaml`` (checked by ``test/test_node_parameters.py``) cannot drift apart.  Ranges go
-into the descriptors, where rclpy enforces them on every set (at start and at run time).
+into the descriptors, where rclpy enforces them on every set (at start and at run time).  The
+values become the core's configurations in one place, :func:`node_settings` (the units, and the ego
+only with its topic); no rclpy here, so that is tested without a node.
 """
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 from cpt_predictor.formats.autoware import LABEL_NAMES, TRACKED_OBJECTS_TOPIC, VEHICLE_LABELS
+from cpt_predictor.formats.modes import MAX_MODE_HORIZON_S, ModeOutput, forecast_paths
+from cpt_predictor.formats.prediction_rows import RowOptions
 from cpt_predictor.formats.track_messages import MAP_FRAME, ODOMETRY_TOPIC
+from cpt_predictor.model.model_file import default_model_path
 from cpt_predictor.online.frame_assembler import AssemblerConfig
 from cpt_predictor.online.predictor import PredictorConfig
+from cpt_predictor.scene.conflicts import ConflictZone
 
 #: Per-object topics; group 1 is the object id (``/tracked_objects/track_12/pose`` -> ``12``, the
 #: naming of :func:`cpt_predictor.formats.track_messages.pose_topic`; ``/tracked_objects/car7/pose`` -> ``car7``).
@@ -35,7 +46,7 @@ class ParameterSpec:
     choices: tuple[str, ...] = ()
 
 
-_P, _A = PredictorConfig(), AssemblerConfig()
+_P, _A, _M = PredictorConfig(), AssemblerConfig(), ModeOutput()
 
 PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("map_file", "", "Lanelet2 map (.osm); conflict zones from its RightOfWay rules"),
@@ -59,6 +70,11 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   "no; the pair still reports p_Iy and the TTCs)"),
     ParameterSpec("publish_modes", True, "publish each pair's two predicted trajectories (modes) in the document, "
                   "the typed message, PredictedObjects and the markers"),
+    ParameterSpec("mode_horizon_s", _M.horizon_s, "how far ahead the modes go (s; Autoware's predictor: 15 s); "
+                  "past the model's 3 s the drivers carry on along the merging path extended by the map's lanes",
+                  range=(0.1, MAX_MODE_HORIZON_S)),
+    ParameterSpec("mode_step_s", _M.step_s, "the modes' step (s; Autoware's predictor: 0.5 s); mode_horizon_s "
+                  "must be a whole number of steps", range=(0.05, MAX_MODE_HORIZON_S)),
     ParameterSpec("predicted_objects_topic", "~/predicted_objects", "autoware_perception_msgs/PredictedObjects "
                   "output (one object per predicted target, its two modes as paths; empty: off)"),
     ParameterSpec("publish_typed", True, "also publish cpt_predictor_msgs/PairPredictionArray on ~/pair_predictions "
@@ -129,3 +145,98 @@ def markdown_table() -> str:
         lines.append(f"| `{p.name}` | `{default}` | {limits} | {'settable' if p.dynamic else 'read-only'} | "
                      f"{p.description.replace('|', '/')} |")
     return "\n".join(lines) + "\n"
+
+
+#: String parameters whose value must be one of their choices (checked at start; rclpy has no enum ranges).
+_CHOICE_PARAMETERS = ("input_style", "input_reliability", "ego_reliability", "autoware_classes")
+
+
+def resolve_existing(path: str) -> str:
+    """``path`` as given if it exists, else relative to the package's source tree (for config files)."""
+    p = Path(path).expanduser()
+    if p.is_absolute() or p.exists():
+        return str(p)
+    here = Path(__file__).resolve().parents[2] / p
+    return str(here) if here.exists() else str(p)
+
+
+def model_path(value: str) -> str:
+    """The model file a ``model_file`` value names: the shipped one when empty."""
+    return value or str(default_model_path())
+
+
+@dataclass(frozen=True)
+class NodeSettings:
+    """What the node's parameter values mean for the core, worked out once."""
+
+    #: ``odometry``, ``pose`` or ``autoware``.
+    input_style: str
+    #: The Lanelet2 map and the optional reference-path YAML, resolved (:func:`resolve_existing`; "" if not given).
+    map_file: str
+    paths_file: str
+    #: The model file as the node reports it (:func:`model_path`).
+    model_path: str
+    #: The ego vehicle's object id, "" without an ego (no ``ego_odometry_topic``).
+    ego_id: str
+    predictor: PredictorConfig
+    #: The assembler's thresholds; its ``map_box`` is the scene's (:meth:`assembler_config`).
+    assembler: AssemblerConfig
+    #: Margin (m) of the map box around the scene's reference paths.
+    off_map_margin_m: float
+    predict_ego_decision: bool
+    publish_modes: bool
+    #: The modes' horizon and step.
+    mode_output: ModeOutput
+
+    def assembler_config(self, map_box: tuple[float, float, float, float] | None) -> AssemblerConfig:
+        """The assembler's configuration with the scene's map box."""
+        return dataclasses.replace(self.assembler, map_box=map_box)
+
+    def row_options(self, zones: Sequence[ConflictZone], lanelet_map: Any = None) -> RowOptions:
+        """The rows the node publishes: its ego's view, and, if published, the modes on each zone's merging
+        path extended along ``lanelet_map``'s lanes (:func:`~cpt_predictor.formats.modes.forecast_paths`)."""
+        return RowOptions(ego_id=self.ego_id, predict_ego_decision=self.predict_ego_decision,
+                          mode_paths=forecast_paths(zones, lanelet_map) if self.publish_modes else None,
+                          mode_output=self.mode_output)
+
+
+def node_settings(values: Mapping[str, Any]) -> NodeSettings:
+    """The settings of the parameter ``values`` (name -> value, every parameter of :data:`PARAMETERS`).
+
+    ValueError names a string outside its choices, an empty ``map_file`` (without ``paths_file``) and a mode
+    horizon that is not a whole number of mode steps.
+    """
+    for name in _CHOICE_PARAMETERS:
+        problem = choice_problem(name, values[name])
+        if problem:
+            raise ValueError(problem)
+    map_file, paths_file = (resolve_existing(values[k]) if values[k] else "" for k in ("map_file", "paths_file"))
+    if not map_file and not paths_file:
+        raise ValueError("parameter map_file is empty: give the Lanelet2 map (--ros-args -p map_file:=MAP.osm)")
+    style = values["input_style"]
+    ego_id = values["ego_id"] if values["ego_odometry_topic"] else ""
+    predictor = PredictorConfig(
+        window=int(round(values["history_s"] / values["dt_s"])),
+        dt_ms=int(round(values["dt_s"] * 1000)),
+        max_target_dist_m=values["max_target_dist_m"],
+        max_interacting_dist_m=values["max_interacting_dist_m"],
+        stale_ms=int(values["stale_timeout_s"] * 1000),
+    )
+    assembler = AssemblerConfig(frame_id=values["frame_id"], single_stream=style != "pose",
+                                frame_quiet_ms=int(values["frame_quiet_ms"]), ego_id=ego_id,
+                                time_jump_ms=int(values["time_jump_ms"]),
+                                jump_confirm_ms=int(values["jump_confirm_ms"]),
+                                max_stamp_ahead_ms=int(values["max_stamp_ahead_ms"]))
+    return NodeSettings(input_style=style, map_file=map_file, paths_file=paths_file,
+                        model_path=model_path(values["model_file"]), ego_id=ego_id, predictor=predictor,
+                        assembler=assembler, off_map_margin_m=float(values["off_map_margin_m"]),
+                        predict_ego_decision=bool(values["predict_ego_decision"]),
+                        publish_modes=bool(values["publish_modes"]), mode_output=_mode_output(values))
+
+
+def _mode_output(values: Mapping[str, Any]) -> ModeOutput:
+    """The modes' horizon and step of the parameter values; ValueError names the two parameters."""
+    try:
+        return ModeOutput(float(values["mode_horizon_s"]), float(values["mode_step_s"]))
+    except ValueError as exc:
+        raise ValueError(f"parameters mode_horizon_s / mode_step_s: {exc}") from None

@@ -28,12 +28,15 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from cpt_predictor.data.cases import MIN_APPROACH_M, CaseParams, PathTrack, approaches
+from cpt_predictor.pair.window import DT_MS
+from cpt_predictor.scene.assignment import assign_along_track
 from cpt_predictor.scene.conflicts import ROLES
 from cpt_predictor.scene.lanelet_paths import LaneletTopology, chain_xy
+from cpt_predictor.scene.map_zones import conflicts_from_map
 
-#: Speed (m/s) and sample period (ms) of the synthetic vehicles.
+#: Speed (m/s) of the synthetic vehicles (sampled every :data:`~cpt_predictor.pair.window.DT_MS`).
 SYNTHETIC_SPEED = 8.0
-SYNTHETIC_DT_MS = 100
 #: Bounds of the route enumeration.
 MAX_ROUTE_LANELETS = 40
 MAX_ROUTES = 20000
@@ -110,7 +113,7 @@ def lanelet_routes(topo: LaneletTopology, max_lanelets: int = MAX_ROUTE_LANELETS
 
 
 def drive(xy: NDArray, speed: float = SYNTHETIC_SPEED,
-          dt_ms: int = SYNTHETIC_DT_MS) -> tuple[NDArray, NDArray, NDArray]:
+          dt_ms: int = DT_MS) -> tuple[NDArray, NDArray, NDArray]:
     """(t_ms, xy, heading) of a vehicle driving the polyline ``xy`` at constant ``speed``."""
     seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
     keep = np.concatenate([[True], seg > 1e-9])
@@ -145,9 +148,6 @@ def route_xy(topo: LaneletTopology, route: tuple[int, ...], lead_in: float = 0.0
 
 def approaches_of(path, t: NDArray, xy: NDArray, heading: NDArray, role: str, params=None) -> list[float]:
     """Start s of each approach of one synthetic vehicle to ``path``'s conflict point (the data module's rules)."""
-    from cpt_predictor.data.cases import CaseParams, PathTrack, approaches
-    from cpt_predictor.scene.assignment import assign_along_track
-
     params = params or CaseParams()
     on, s, d = assign_along_track(path, xy, heading, params.assignment(role))
     if not on.any():
@@ -171,9 +171,6 @@ def check_map(lanelet_map, zones=None, source: str = "", params=None, lead_in: f
 
     ``params``: :class:`cpt_predictor.data.cases.CaseParams` (tolerances); ``lead_in``: see :func:`route_xy`.
     """
-    from cpt_predictor.data.cases import MIN_APPROACH_M
-    from cpt_predictor.scene.conflicts import conflicts_from_map
-
     topo = LaneletTopology(lanelet_map)
     if zones is None:
         zones = conflicts_from_map(lanelet_map)

@@ -17,10 +17,15 @@ import math
 import weakref
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from cpt_predictor.scene.reference_path import ReferencePath, wrap_angle
+
+if TYPE_CHECKING:
+    from cpt_predictor.model.model_file import ModelFile
+    from cpt_predictor.pair.pair_model import PairWindows
 
 #: How far (m) past a zone's conflict point :func:`forecast_paths` extends its merging path: 15 s at 15 m/s.
 FORECAST_PATH_LENGTH_M = 225.0
@@ -88,6 +93,31 @@ class Mode:
 #: Decimals of the published positions and arc lengths (1 mm) and headings (1e-4 rad): far below what a
 #: trajectory forecast resolves, and a third of the JSON text of full precision.
 POSITION_DECIMALS, HEADING_DECIMALS = 3, 4
+
+
+@dataclass(frozen=True)
+class FrameModes:
+    """A batch's two modes along each pair's merging path: ``s_pass`` / ``s_yield`` (P, n) at k * ``step_s``,
+    k = 1..n, and each target's present lateral offset from its path (``d_now`` (P,); None: on the path)."""
+
+    s_pass: np.ndarray
+    s_yield: np.ndarray
+    step_s: float
+    d_now: np.ndarray | None = None
+
+
+def forecast_modes(windows: PairWindows, model: ModelFile, output: ModeOutput, paths: dict[str, ReferencePath],
+                   zone_ids: list[str], xy_now: np.ndarray | None = None) -> FrameModes:
+    """The modes the node publishes for a batch of pairs: the forecasts of ``model``'s mode drivers
+    (:func:`cpt_predictor.forecast.driver_model.window_modes`) from the pairs' windows, at ``output``'s step and
+    horizon, and each target's lateral offset at its present position ``xy_now`` (P, 2) from its path."""
+    from cpt_predictor.forecast.driver_model import window_modes
+    from cpt_predictor.model.model_file import mode_parameters
+
+    s_pass, s_yield = window_modes(windows.s_T, windows.v_T, windows.s_I, windows.v_I, float(model.utility.dt),
+                                   mode_parameters(model), float(output.step_s), output.steps)
+    d_now = None if xy_now is None else lateral_offsets(paths, zone_ids, xy_now, windows.s_T[:, -1])
+    return FrameModes(s_pass, s_yield, float(output.step_s), d_now)
 
 
 _HEADING_TABLES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
