@@ -191,14 +191,15 @@ def frame_modes(paths: dict[str, ReferencePath], zone_ids: list[str], s_pass: np
         d = None if d_now is None else np.concatenate([np.asarray(d_now, dtype=float)[idx]] * 2)
         xy = np.round(mode_points(path, s, d, dt), POSITION_DECIMALS)
         heading = np.round(path_heading(path, np.where(np.isfinite(s), s, 0.0)), HEADING_DECIMALS)
-        s_r = np.round(s, POSITION_DECIMALS)
+        # to Python floats a zone at a time (one conversion per array, not per mode)
+        s_l, x_l, y_l, h_l = (a.tolist() for a in (np.round(s, POSITION_DECIMALS), xy[..., 0], xy[..., 1], heading))
+        ok_l = ok.tolist()
         n = len(idx)
         for j, i in enumerate(idx):
-            for decision, row, p in (("pass", j, p_pass[i]), ("yield", n + j, p_yield[i])):
-                if ok[row] and np.isfinite(p):
-                    out[i].append(Mode(decision, float(p), float(dt), tuple(s_r[row].tolist()),
-                                       tuple(xy[row, :, 0].tolist()), tuple(xy[row, :, 1].tolist()),
-                                       tuple(heading[row].tolist())))
+            for decision, row, p in (("pass", j, float(p_pass[i])), ("yield", n + j, float(p_yield[i]))):
+                if ok_l[row] and math.isfinite(p):
+                    out[i].append(Mode(decision, p, float(dt), tuple(s_l[row]), tuple(x_l[row]), tuple(y_l[row]),
+                                       tuple(h_l[row])))
     return out
 
 
