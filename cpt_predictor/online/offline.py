@@ -280,7 +280,7 @@ def write_trajectories_csv(tables: Sequence[PredictionTable], path: str | os.Pat
 
     n, step = output.steps, float(output.step_s)
     ks = [str(k) for k in range(1, n + 1)]
-    ts = format_floats(np.arange(1, n + 1) * step)
+    ts = format_floats(np.round(np.arange(1, n + 1) * step, 9))  # k step to the ns: 0.3, not 0.30000000000000004
     n_rows = 0
     with open(path, "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
