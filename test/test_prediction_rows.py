@@ -65,9 +65,9 @@ def _node_documents(files, tracks, ego: str) -> list[str]:
     node = None
     try:
         node = CptPredictorNode(context=context, parameter_overrides=[
-            Parameter("map_file", value=str(files["map"])), Parameter("ego_odometry_topic", value="/ego/odometry"),
+            Parameter("map_file", value=str(files["map"])), Parameter("use_ego_odometry", value=True),
             Parameter("ego_id", value=ego), Parameter("publish_modes", value=True),
-            Parameter("publish_typed", value=False), Parameter("predicted_objects_topic", value="")])
+            Parameter("publish_typed", value=False), Parameter("publish_predicted_objects", value=False)])
         docs: list[str] = []
         node.pub_predictions.publish = lambda msg: docs.append(msg.data)
         subs = {s.topic_name: s for s in node.subscriptions}
@@ -81,10 +81,10 @@ def _node_documents(files, tracks, ego: str) -> list[str]:
             if is_ego[i]:
                 held.append(msg)
             else:
-                subs["/tracked_objects/odometry"].callback(serialize_message(msg))
+                subs["/cpt_predictor/input/odometry"].callback(serialize_message(msg))  # private names, unremapped
             if i + 1 == len(ns) or ns[i + 1] != ns[i]:
                 for m in held:
-                    subs["/ego/odometry"].callback(serialize_message(m))
+                    subs["/cpt_predictor/input/ego_odometry"].callback(serialize_message(m))
                 held = []
         executor = rclpy.executors.SingleThreadedExecutor(context=context)
         executor.add_node(node)
@@ -102,7 +102,8 @@ def test_the_node_publishes_predicts_rows_with_the_ego_and_the_modes(scenario):
     files, tracks, offline, ego = scenario
     docs = _node_documents(files, tracks, ego)
     zones = Scene.from_map(files["map"]).zones
-    options = RowOptions(ego_id=ego, predict_ego_decision=False, mode_paths={z.id: z.path("merging") for z in zones})
+    options = RowOptions(ego_id=ego, predict_ego_decision=False, mode_paths={z.id: z.path("merging") for z in zones},
+                         explanations=True)
     rows = prediction_rows(offline.keys, offline.prediction, options, mode_dt(load_model(default_model_path())))
     by_stamp: dict[int, list[dict]] = defaultdict(list)
     for row in rows:
