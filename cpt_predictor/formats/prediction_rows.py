@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from cpt_predictor.formats.modes import FrameModes, ModeOutput, frame_modes
-from cpt_predictor.formats.prediction_document import EGO_FIELDS, NO_DECISION, decision_of
+from cpt_predictor.formats.prediction_document import EGO_FIELDS, NO_DECISION, decision_of, explanation
 from cpt_predictor.pair.pair_model import value_fields
 
 if TYPE_CHECKING:
@@ -54,6 +54,8 @@ class RowOptions:
     #: The modes' horizon and step (:class:`~cpt_predictor.formats.modes.ModeOutput`: the node's
     #: ``mode_horizon_s`` / ``mode_step_s``).
     mode_output: ModeOutput = ModeOutput()
+    #: Each row's one-line ``explanation`` (:func:`~cpt_predictor.formats.prediction_document.explanation`).
+    explanations: bool = False
 
 
 def prediction_rows(keys: Sequence[PairKey], prediction: PairPrediction | None,
@@ -81,6 +83,8 @@ def prediction_rows(keys: Sequence[PairKey], prediction: PairPrediction | None,
         row = dict(zip(names, values, strict=True))
         row.update(zone_id=key.zone_id, target_id=key.target_id, interacting_id=key.interacting_id,
                    timestamp_ms=key.t_ms, decision=decision_of(row["p_pass"]))
+        if options.explanations:  # (with the conditional P(pass), which only the ego's pairs keep)
+            row["explanation"] = explanation(row)
         if not ego_id or key.interacting_id != ego_id:
             for k in EGO_FIELDS:
                 row.pop(k, None)
@@ -97,4 +101,6 @@ def prediction_rows(keys: Sequence[PairKey], prediction: PairPrediction | None,
                 row.update(p_pass=math.nan, p_yield=math.nan, v_pass=math.nan, v_yield=math.nan,
                            decision=NO_DECISION)
                 row.pop("modes", None)
+                if options.explanations:
+                    row["explanation"] = explanation(row)
     return rows

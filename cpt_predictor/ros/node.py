@@ -1,12 +1,15 @@
 """``cpt_predictor_node``: the ROS 2 adapter over the predictor core.
 
 Thin by design: a message becomes an :class:`~cpt_predictor.formats.track_messages.ObjectState`
-(:mod:`cpt_predictor.ros.node_inputs`, per ``input_style``: ``odometry``, ``pose``, ``autoware``), the
+(:mod:`cpt_predictor.ros.node_inputs`, per ``input_style``: ``odometry``, ``pose``, ``autoware``,
+``autoware_predicted``), the
 :class:`~cpt_predictor.online.frame_assembler.FrameAssembler` turns states into complete frames (every rule
 about stamps, frames and time jumps lives there), :func:`~cpt_predictor.pair.pair_model.predict_windows`
 predicts and :func:`~cpt_predictor.formats.prediction_rows.prediction_rows` makes the rows (the code path
 of ``cpt-predictor predict``), and the rows go out as JSON, the typed message, Autoware's
-PredictedObjects, RViz markers (:mod:`cpt_predictor.ros.markers`) and diagnostics.  This module
+PredictedObjects (every object of the frame, :mod:`cpt_predictor.ros.autoware_output`), RViz markers
+(:mod:`cpt_predictor.ros.markers`) and diagnostics.  Topics are private names (``~/input/...``,
+``~/output/...``, ``~/debug/...``: :mod:`cpt_predictor.formats.topics`), remapped by the launch files.  This module
 declares and applies the parameters (what they mean: :mod:`cpt_predictor.ros.parameters`), creates
 the subscriptions, publishers and timers, and times each frame.
 
@@ -43,12 +46,13 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import ReliabilityPolicy, qos_profile_sensor_data
-from std_msgs.msg import String
+from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from cpt_predictor.forecast.driver_model import warm_up as warm_up_modes
 from cpt_predictor.formats.modes import forecast_modes
+from cpt_predictor.formats.predicted_objects_cdr import ObjectRecord, PredictedObjectsRecord
 from cpt_predictor.formats.prediction_document import predictions_document
 from cpt_predictor.formats.prediction_rows import prediction_rows
 from cpt_predictor.formats.track_messages import ObjectState
@@ -56,7 +60,15 @@ from cpt_predictor.model.model_file import ModelFile, ModelFileError, load_model
 from cpt_predictor.online.frame_assembler import AssembledFrame, FrameAssembler
 from cpt_predictor.online.scene_predictor import predictor_for_zones
 from cpt_predictor.pair.pair_model import predict_windows, warm_up_prediction
-from cpt_predictor.ros.autoware_output import AutowarePredictedObjects
+from cpt_predictor.ros.autoware_output import (
+    AutowarePredictedObjects,
+    companion_message,
+    record_of_state,
+    record_of_tracked,
+    stamp_parts,
+    state_of_record,
+    with_paths,
+)
 from cpt_predictor.ros.markers import prediction_markers
 from cpt_predictor.ros.node_inputs import NodeInputs
 from cpt_predictor.ros.parameters import (
@@ -67,6 +79,7 @@ from cpt_predictor.ros.parameters import (
     node_settings,
     resolve_existing,
 )
+from cpt_predictor.ros.processing_time import ProcessingTime
 from cpt_predictor.ros.typed_predictions import TypedPredictions
 from cpt_predictor.scene.scene import Scene
 
@@ -77,6 +90,10 @@ WARN_THROTTLE_S = 5.0
 FLUSH_PERIOD_S = 0.002
 #: At most this many queued messages are taken in one subscription callback.
 DRAIN_MAX = 5000
+#: Frames' input messages kept for PredictedObjects at most (frames not yet published).
+MAX_FRAME_INPUTS = 200
+#: Off-map observations without any on the map after which the node warns that the map's frame is wrong.
+OFF_MAP_ALONE = 20
 
 
 def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
@@ -105,8 +122,10 @@ class CptPredictorNode(Node):
         prm = {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS}
         settings = node_settings(prm)
         self.frame_id, self.style = prm["frame_id"], settings.input_style
-        self.scene = (Scene.from_yaml(settings.paths_file, map_path=settings.map_file or None) if settings.paths_file
-                      else Scene.from_map(settings.map_file))
+        self.scene = (Scene.from_yaml(settings.paths_file, map_path=settings.map_file or None,
+                                      origin=settings.map_origin, projector=settings.map_projector)
+                      if settings.paths_file
+                      else Scene.from_map(settings.map_file, settings.map_origin, projector=settings.map_projector))
         self.model_path = settings.model_path
         self.model: ModelFile = load_model(resolve_existing(self.model_path))
         warm_up_prediction(self.model)  # every compiled kernel now, not at the first pair (~0.3 s; s uncached)
@@ -131,14 +150,25 @@ class CptPredictorNode(Node):
         self.cycle_ms: deque[float] = deque(maxlen=1000)
         self.latency_ms: deque[float] = deque(maxlen=1000)
         self.frames_processed = 0
+        #: Observations taken into frames (on the map); none while many were off it: the map's frame is wrong.
+        self.objects_on_map = 0
+        self.processing_time = ProcessingTime(float(prm["processing_time_tolerance_ms"]),
+                                              float(prm["processing_time_consecutive_excess_tolerance_ms"]))
         self.pairs_last = 0
         self.predictions_published = 0
 
-        self.pub_predictions = self.create_publisher(String, "~/predictions", 100)
-        self.pub_markers = self.create_publisher(MarkerArray, "~/markers", 10)
+        self.pub_predictions = self.create_publisher(String, "~/output/predictions", 100)
+        self.pub_markers = self.create_publisher(MarkerArray, "~/debug/markers", 10)
+        self.pub_processing_time = self.create_publisher(Float64, "~/debug/processing_time_ms", 10)
         self.typed = TypedPredictions.create(self) if prm["publish_typed"] else None
-        self.predicted_objects = (AutowarePredictedObjects.create(self, prm["predicted_objects_topic"])
-                                  if prm["predicted_objects_topic"] else None)
+        self.predicted_objects = (AutowarePredictedObjects.create(self, "~/output/objects")
+                                  if prm["publish_predicted_objects"] or self.style == "autoware_predicted"
+                                  else None)
+        #: Per stamp (ms): the input message of the frame, for PredictedObjects (style autoware: the
+        #: TrackedObjects; autoware_predicted: the upstream PredictedObjectsRecord).
+        self._frame_inputs: dict[int, Any] = {}
+        #: The map's reference paths, along which objects in no pair get their constant-speed path.
+        self._object_paths = list(self.scene.paths.values())
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_service(Trigger, "~/reload_model", self._on_reload)
         self.add_on_set_parameters_callback(self._check_parameters)
@@ -152,11 +182,17 @@ class CptPredictorNode(Node):
         if prm["input_reliability"] == "reliable":
             self.qos.reliability = ReliabilityPolicy.RELIABLE
         self.inputs = NodeInputs(self, self.assembler, self.qos, self._reject, self._publish_frames)
-        self.odometry_topic = prm["odometry_topic"]
+        if self.predicted_objects is not None:
+            self.inputs.keep_frame_input = self._keep_frame_input
+            self.inputs.republish = self._republish
+        self.odometry_topic = self.resolve_topic_name("~/input/odometry")
         if self.style == "odometry":
             self.inputs.subscribe(Odometry, self.odometry_topic, None)
         elif self.style == "autoware":
-            self.inputs.subscribe_tracked_objects(prm["tracked_objects_topic"], prm["autoware_classes"])
+            self.inputs.subscribe_tracked_objects(self.resolve_topic_name("~/input/objects"), prm["autoware_classes"])
+        elif self.style == "autoware_predicted":
+            self.inputs.subscribe_predicted_objects(self.resolve_topic_name("~/input/predicted_objects"),
+                                                    prm["autoware_classes"])
         else:
             pose_topics = self.inputs.discover_pose_topics(
                 prm["pose_topic_regex"], release_s=max(self.config.stale_ms / 1000.0, 2.0) * 5)
@@ -165,7 +201,7 @@ class CptPredictorNode(Node):
             ego_qos = copy.copy(self.qos)
             ego_qos.reliability = (ReliabilityPolicy.RELIABLE if prm["ego_reliability"] == "reliable"
                                    else ReliabilityPolicy.BEST_EFFORT)
-            self.inputs.subscribe(Odometry, prm["ego_odometry_topic"], self.ego_id, qos=ego_qos, ego=True)
+            self.inputs.subscribe(Odometry, "~/input/ego_odometry", self.ego_id, qos=ego_qos, ego=True)
         # armed only while frames are pending (:meth:`_arm_flush_timer`): idle, a 500 Hz timer would cost
         # the executor a wait-set rebuild per tick
         self._flush_timer = self.create_timer(FLUSH_PERIOD_S, self._flush_quiet_frames, clock=self._steady)
@@ -175,8 +211,9 @@ class CptPredictorNode(Node):
         # Everything built so far (map, scene, model, compiled kernels) lives as long as the node: out of
         # the collector's sight, a full collection no longer walks it (60-90 ms pauses at 200 objects).
         gc.freeze()
+        placed = f" ({self.scene.coordinates.describe()})" if self.scene.coordinates is not None else ""
         self.get_logger().info(
-            f"{len(self.scene.zones)} conflict zones from {self.scene.source}; model {self.model_path} "
+            f"{len(self.scene.zones)} conflict zones from {self.scene.source}{placed}; model {self.model_path} "
             f"({self.model.kind}, alpha={self.model.cpt.alpha:.4g}, gamma={self.model.cpt.gamma:.4g}); "
             f"input {self.style}")
 
@@ -241,7 +278,10 @@ class CptPredictorNode(Node):
             except Exception as exc:  # noqa: BLE001 - a bug must cost one frame, not the node
                 self._reject("internal_error", f"frame {frame.stamp_ms} ms: {type(exc).__name__}: {exc}")
             self.frames_processed += 1
+            self.objects_on_map += len(frame.states)
             self.cycle_ms.append(frame.step_ms + (time.perf_counter() - t0) * 1000.0)
+            self.processing_time.add(frame.stamp_ms, self.cycle_ms[-1])
+            self.pub_processing_time.publish(Float64(data=self.cycle_ms[-1]))
         if frames:
             self.assembler.processing_ended()
         if bool(self.assembler.pending) != self._flush_armed:
@@ -267,13 +307,68 @@ class CptPredictorNode(Node):
         if self.typed is not None:
             self.typed.publish(stamp, pairs, self.frame_id)
         if self.predicted_objects is not None:
-            self.predicted_objects.publish(stamp, pairs, states, self.frame_id)
+            upstream = self._frame_input(stamp)
+            if self.predicted_objects.wanted():
+                self.predicted_objects.publish(companion_message(upstream, pairs) if self.style == "autoware_predicted"
+                                               and upstream is not None else
+                                               self._objects_message(stamp, pairs, states, upstream))
         self.predictions_published += 1
         self.pairs_last = len(pairs)
         if self.publish_markers and self.pub_markers.get_subscription_count() > 0:
             # building a MarkerArray costs ~0.1 ms per pair: only for a listener (RViz)
             self.pub_markers.publish(prediction_markers(stamp, pairs, states, self.scene.zones, self.frame_id,
                                                         self.marker_lifetime))
+
+    def _keep_frame_input(self, stamp: int, msg: Any) -> None:
+        """Keep a frame's input message until its frame is published (bounded: the oldest go first)."""
+        self._frame_inputs[stamp] = msg
+        while len(self._frame_inputs) > MAX_FRAME_INPUTS:
+            self._republish(self._frame_inputs.pop(next(iter(self._frame_inputs))))
+
+    def _republish(self, msg: Any) -> None:
+        """Companion: an upstream message of no published frame goes out as it came (no object is ever lost)."""
+        if self.style == "autoware_predicted" and self.predicted_objects is not None:
+            self.predicted_objects.publish(msg)
+
+    def _frame_input(self, stamp: int) -> Any:
+        """The input message of the frame at ``stamp`` (None if none); older ones (frames that never came) go."""
+        for old in [s for s in self._frame_inputs if s < stamp]:
+            self._republish(self._frame_inputs.pop(old))
+        return self._frame_inputs.pop(stamp, None)
+
+    def _objects_message(self, stamp: int, pairs: list[dict[str, Any]], states: dict[str, ObjectState],
+                         tracked: Any) -> PredictedObjectsRecord:
+        """Every object of the frame with its paths (:mod:`~cpt_predictor.ros.autoware_output`): the TrackedObjects
+        as they came (style autoware), else the frame's observations; the ego is not an object."""
+        if tracked is not None:
+            records: list[ObjectRecord] = []
+            for obj in tracked.objects:
+                rec = record_of_tracked(obj)
+                if len(rec.uuid) == 16:  # (an object without a UUID was rejected, bad_object_id)
+                    records.append(rec)
+            objs = [states.get(r.uuid.hex()) or state_of_record(r, stamp) for r in records]
+        else:
+            objs = [s for k, s in states.items() if k != self.ego_id]
+            records = [record_of_state(s) for s in objs]
+        out = self.row_options.mode_output  # every object's path at the modes' times
+        objects = with_paths(records, objs, pairs, self._object_paths, np.arange(1, out.steps + 1) * out.step_s,
+                             out.step_s)
+        return PredictedObjectsRecord(*stamp_parts(stamp), self.frame_id, objects)
+
+    def _check_map_frame(self) -> None:
+        """Warn (throttled) while no tracked object has ever been inside the map's bounds but some were off it."""
+        off = self.assembler.rejected.get("off_map", 0)
+        if self.objects_on_map == 0 and off >= OFF_MAP_ALONE:
+            now = time.monotonic()
+            if now - self._warned.get("no_object_on_map", -math.inf) < WARN_THROTTLE_S:
+                return
+            self._warned["no_object_on_map"] = now
+            x0, y0, x1, y1 = self.scene.bounds()
+            placed = self.scene.coordinates.describe() if self.scene.coordinates is not None else "paths file"
+            self.get_logger().warning(f"no tracked object has been inside the map's bounds yet "
+                                      f"(x {x0:.0f}..{x1:.0f}, y {y0:.0f}..{y1:.0f} m, map coordinates from {placed}) "
+                                      f"and {off} were off it: is the map in the tracker's frame? (Autoware maps: "
+                                      "local_x / local_y; others: map_projector, map_origin_lat / map_origin_lon)")
 
     def _publish_diagnostics(self) -> None:
         try:
@@ -282,6 +377,7 @@ class CptPredictorNode(Node):
         except Exception:  # noqa: BLE001 - graph queries are best effort
             pass
         a = self.assembler
+        self._check_map_frame()
         st = DiagnosticStatus(name=f"{NODE_NAME}: predictor", hardware_id=NODE_NAME)
         cyc = np.array(self.cycle_ms) if self.cycle_ms else np.array([0.0])
         lat = np.array(self.latency_ms) if self.latency_ms else np.array([0.0])
@@ -292,6 +388,10 @@ class CptPredictorNode(Node):
         st.level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
         st.message = f"{a.tracked_objects} objects, {self.pairs_last} active pairs" + (
             f", {bad} inputs rejected" if bad else "")
+        timing = self.processing_time
+        if timing.level > 0:  # Autoware's predictor: WARN over the tolerance, ERROR for long
+            st.level = max(st.level, bytes([timing.level]))
+            st.message = f"{timing.message()}; {st.message}"
         values = {
             "tracked_objects": a.tracked_objects,
             "active_pairs": self.pairs_last,
@@ -311,6 +411,7 @@ class CptPredictorNode(Node):
             "model_file": self.model_path,
             "input_topics": len(self.inputs.pose_topics.subscriptions) if self.inputs.pose_topics is not None else 1,
         }
+        values.update(timing.values())
         values.update({f"rejected.{k}": v for k, v in sorted(rejected.items())})
         values.update({f"events.{k}": v for k, v in sorted(a.events.items())})
         values.update({f"skipped.{k}": v for k, v in sorted(self.inputs.skipped.items())})
