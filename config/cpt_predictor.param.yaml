@@ -18,6 +18,8 @@
     ego_reliability: "reliable"
     predict_ego_decision: false
     publish_modes: true
+    mode_horizon_s: 15.0
+    mode_step_s: 0.5
     publish_explanations: true
     publish_predicted_objects: true
     publish_typed: true

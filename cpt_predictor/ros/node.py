@@ -50,6 +50,8 @@ from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
+from cpt_predictor.forecast.driver_model import warm_up as warm_up_modes
+from cpt_predictor.formats.modes import forecast_modes
 from cpt_predictor.formats.predicted_objects_cdr import ObjectRecord, PredictedObjectsRecord
 from cpt_predictor.formats.prediction_document import predictions_document
 from cpt_predictor.formats.prediction_rows import prediction_rows
@@ -57,7 +59,7 @@ from cpt_predictor.formats.track_messages import ObjectState
 from cpt_predictor.model.model_file import ModelFile, ModelFileError, load_model
 from cpt_predictor.online.frame_assembler import AssembledFrame, FrameAssembler
 from cpt_predictor.online.scene_predictor import predictor_for_zones
-from cpt_predictor.pair.pair_model import mode_dt, mode_times, predict_windows, warm_up_prediction
+from cpt_predictor.pair.pair_model import predict_windows, warm_up_prediction
 from cpt_predictor.ros.autoware_output import (
     AutowarePredictedObjects,
     companion_message,
@@ -127,6 +129,7 @@ class CptPredictorNode(Node):
         self.model_path = settings.model_path
         self.model: ModelFile = load_model(resolve_existing(self.model_path))
         warm_up_prediction(self.model)  # every compiled kernel now, not at the first pair (~0.3 s; s uncached)
+        warm_up_modes()  # the mode forecast's kernel too
         self.config = settings.predictor
         #: Input the node itself rejects (undecodable bytes, wrong types, a model file that does not load);
         #: the assembler counts the observations it rejects.
@@ -136,7 +139,7 @@ class CptPredictorNode(Node):
             settings.assembler_config(self.scene.bounds(settings.off_map_margin_m)),
             report=self._warn_rejected, report_event=self._log_event)
         self.ego_id = settings.ego_id
-        self.row_options = settings.row_options(self.scene.zones)
+        self.row_options = settings.row_options(self.scene.zones, self.scene.lanelet_map)
         self.marker_lifetime = float(prm["marker_lifetime_s"])
         self.publish_markers = bool(prm["publish_markers"])
         #: Models loaded by the on-set callback, taken by the post-set callback.
@@ -289,8 +292,14 @@ class CptPredictorNode(Node):
         res = frame.result
         if res is None or res.windows is None:
             return []
-        return prediction_rows(res.keys, predict_windows(res.windows, self.model), self.row_options,
-                               mode_dt(self.model))
+        options = self.row_options
+        modes = None
+        if options.mode_paths is not None:  # the forecasts from the target's present state and position
+            xy = [(s.x, s.y) if (s := frame.states.get(k.target_id)) is not None else (math.nan, math.nan)
+                  for k in res.keys]
+            modes = forecast_modes(res.windows, self.model, options.mode_output, options.mode_paths,
+                                   [k.zone_id for k in res.keys], np.array(xy, dtype=float).reshape(-1, 2))
+        return prediction_rows(res.keys, predict_windows(res.windows, self.model), options, modes)
 
     def _publish(self, stamp: int, pairs: list[dict[str, Any]], states: dict[str, ObjectState]) -> None:
         text = predictions_document(stamp / 1000.0, pairs, self.frame_id)
@@ -341,7 +350,9 @@ class CptPredictorNode(Node):
         else:
             objs = [s for k, s in states.items() if k != self.ego_id]
             records = [record_of_state(s) for s in objs]
-        objects = with_paths(records, objs, pairs, self._object_paths, mode_times(self.model), mode_dt(self.model))
+        out = self.row_options.mode_output  # every object's path at the modes' times
+        objects = with_paths(records, objs, pairs, self._object_paths, np.arange(1, out.steps + 1) * out.step_s,
+                             out.step_s)
         return PredictedObjectsRecord(*stamp_parts(stamp), self.frame_id, objects)
 
     def _check_map_frame(self) -> None:

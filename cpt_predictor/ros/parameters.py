@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from cpt_predictor.formats.autoware import LABEL_NAMES, VEHICLE_LABELS
+from cpt_predictor.formats.modes import MAX_MODE_HORIZON_S, ModeOutput, forecast_paths
 from cpt_predictor.formats.prediction_rows import RowOptions
 from cpt_predictor.formats.track_messages import MAP_FRAME
 from cpt_predictor.model.model_file import default_model_path
@@ -48,7 +49,7 @@ class ParameterSpec:
     choices: tuple[str, ...] = ()
 
 
-_P, _A = PredictorConfig(), AssemblerConfig()
+_P, _A, _M = PredictorConfig(), AssemblerConfig(), ModeOutput()
 
 PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("map_file", "", "Lanelet2 map (.osm or .bin), required (the launch files' map_file argument); "
@@ -80,6 +81,11 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   "no; the pair still reports p_Iy and the TTCs)"),
     ParameterSpec("publish_modes", True, "publish each pair's two predicted trajectories (modes) in the document, "
                   "the typed message, PredictedObjects and the markers"),
+    ParameterSpec("mode_horizon_s", _M.horizon_s, "how far ahead the modes go (s; Autoware's predictor: 15 s); "
+                  "past the model's 3 s the drivers carry on along the merging path extended by the map's lanes",
+                  range=(0.1, MAX_MODE_HORIZON_S)),
+    ParameterSpec("mode_step_s", _M.step_s, "the modes' step (s; Autoware's predictor: 0.5 s); mode_horizon_s "
+                  "must be a whole number of steps", range=(0.05, MAX_MODE_HORIZON_S)),
     ParameterSpec("publish_explanations", True, "a short explanation per pair in the predictions document "
                   "(the two prospects, p_Iy, what decided)"),
     ParameterSpec("publish_predicted_objects", True, "publish autoware_perception_msgs/PredictedObjects on "
@@ -198,6 +204,8 @@ class NodeSettings:
     off_map_margin_m: float
     predict_ego_decision: bool
     publish_modes: bool
+    #: The modes' horizon and step.
+    mode_output: ModeOutput = ModeOutput()
     #: How the map's coordinates are made (:func:`~cpt_predictor.scene.map_loading.load_map_with_coordinates`).
     map_projector: str = "auto"
     map_origin: tuple[float, float] = (0.0, 0.0)
@@ -207,17 +215,19 @@ class NodeSettings:
         """The assembler's configuration with the scene's map box."""
         return dataclasses.replace(self.assembler, map_box=map_box)
 
-    def row_options(self, zones: Sequence[ConflictZone]) -> RowOptions:
-        """The rows the node publishes: its ego's view, and the modes on each zone's merging path if published."""
+    def row_options(self, zones: Sequence[ConflictZone], lanelet_map: Any = None) -> RowOptions:
+        """The rows the node publishes: its ego's view, and, if published, the modes on each zone's merging
+        path extended along ``lanelet_map``'s lanes (:func:`~cpt_predictor.formats.modes.forecast_paths`)."""
         return RowOptions(ego_id=self.ego_id, predict_ego_decision=self.predict_ego_decision,
-                          mode_paths={z.id: z.path("merging") for z in zones} if self.publish_modes else None,
-                          explanations=self.publish_explanations)
+                          mode_paths=forecast_paths(zones, lanelet_map) if self.publish_modes else None,
+                          mode_output=self.mode_output, explanations=self.publish_explanations)
 
 
 def node_settings(values: Mapping[str, Any]) -> NodeSettings:
     """The settings of the parameter ``values`` (name -> value, every parameter of :data:`PARAMETERS`).
 
-    ValueError names a string outside its choices and an empty ``map_file`` (without ``paths_file``).
+    ValueError names a string outside its choices, an empty ``map_file`` (without ``paths_file``) and a mode
+    horizon that is not a whole number of mode steps.
     """
     for name in _CHOICE_PARAMETERS:
         problem = choice_problem(name, values[name])
@@ -248,7 +258,15 @@ def node_settings(values: Mapping[str, Any]) -> NodeSettings:
                         predict_ego_decision=bool(values["predict_ego_decision"]),
                         publish_modes=bool(values["publish_modes"]), map_projector=values["map_projector"],
                         map_origin=(float(values["map_origin_lat"]), float(values["map_origin_lon"])),
-                        publish_explanations=bool(values["publish_explanations"]))
+                        publish_explanations=bool(values["publish_explanations"]), mode_output=_mode_output(values))
+
+
+def _mode_output(values: Mapping[str, Any]) -> ModeOutput:
+    """The modes' horizon and step of the parameter values; ValueError names the two parameters."""
+    try:
+        return ModeOutput(float(values["mode_horizon_s"]), float(values["mode_step_s"]))
+    except ValueError as exc:
+        raise ValueError(f"parameters mode_horizon_s / mode_step_s: {exc}") from None
 
 
 #: The node's name in the parameter file and the schema.
