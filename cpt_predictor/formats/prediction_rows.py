@@ -16,8 +16,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from cpt_predictor.formats.modes import frame_modes
-from cpt_predictor.formats.prediction_document import EGO_FIELDS, NO_DECISION, decision_of
+from cpt_predictor.formats.modes import FrameModes, ModeOutput, frame_modes
+from cpt_predictor.formats.prediction_document import EGO_FIELDS, NO_DECISION, decision_of, explanation
 from cpt_predictor.pair.pair_model import value_fields
 
 if TYPE_CHECKING:
@@ -47,18 +47,25 @@ class RowOptions:
     #: keep p_Iy and the TTCs, but their probabilities and values are NaN, the decision
     #: ``"none"`` (:data:`~cpt_predictor.formats.prediction_document.NO_DECISION`) and they have no modes.
     predict_ego_decision: bool = True
-    #: Per zone id, the merging path the target's modes lie on (:func:`~cpt_predictor.formats.modes.frame_modes`);
+    #: Per zone id, the path the target's modes lie on (the merging path extended along the map,
+    #: :func:`~cpt_predictor.formats.modes.forecast_paths`; :func:`~cpt_predictor.formats.modes.frame_modes`);
     #: None: rows without modes.
     mode_paths: Mapping[str, ReferencePath] | None = None
+    #: The modes' horizon and step (:class:`~cpt_predictor.formats.modes.ModeOutput`: the node's
+    #: ``mode_horizon_s`` / ``mode_step_s``).
+    mode_output: ModeOutput = ModeOutput()
+    #: Each row's one-line ``explanation`` (:func:`~cpt_predictor.formats.prediction_document.explanation`).
+    explanations: bool = False
 
 
 def prediction_rows(keys: Sequence[PairKey], prediction: PairPrediction | None,
-                    options: RowOptions | None = None, mode_dt: float = 0.0) -> list[dict[str, Any]]:
+                    options: RowOptions | None = None, modes: FrameModes | None = None) -> list[dict[str, Any]]:
     """One row (dict) per pair of a batch: every :class:`~cpt_predictor.pair.pair_model.PairPrediction` value
-    field (not the modes ``s_pass`` / ``s_yield``), then ``zone_id``, ``target_id``, ``interacting_id``,
-    ``timestamp_ms`` of its key and the ``decision``; with ``options.mode_paths``, ``modes`` (a list of
-    :class:`~cpt_predictor.formats.modes.Mode`, on the rows that have any; ``mode_dt``: their step,
-    :func:`~cpt_predictor.pair.pair_model.mode_dt` of the model); the ego's view of ``options``.
+    field (not the utility's outcome trajectories ``s_pass`` / ``s_yield``), then ``zone_id``, ``target_id``,
+    ``interacting_id``, ``timestamp_ms`` of its key and the ``decision``; with ``options.mode_paths`` and the
+    batch's forecast ``modes`` (:func:`~cpt_predictor.formats.modes.forecast_modes`), ``modes`` (a list of
+    :class:`~cpt_predictor.formats.modes.Mode` with the decisions' probabilities, on the rows that have any);
+    the ego's view of ``options``.
 
     Values are plain Python numbers (``float`` fields, ``int`` stamp), ids as the keys hold them;
     a row has every :data:`~cpt_predictor.formats.prediction_document.PAIR_FIELDS` key, so a cycle's rows
@@ -76,15 +83,17 @@ def prediction_rows(keys: Sequence[PairKey], prediction: PairPrediction | None,
         row = dict(zip(names, values, strict=True))
         row.update(zone_id=key.zone_id, target_id=key.target_id, interacting_id=key.interacting_id,
                    timestamp_ms=key.t_ms, decision=decision_of(row["p_pass"]))
+        if options.explanations:  # (with the conditional P(pass), which only the ego's pairs keep)
+            row["explanation"] = explanation(row)
         if not ego_id or key.interacting_id != ego_id:
             for k in EGO_FIELDS:
                 row.pop(k, None)
         rows.append(row)
-    if options.mode_paths is not None:
-        modes = frame_modes(options.mode_paths, [r["zone_id"] for r in rows], prediction.s_pass, prediction.s_yield,
-                            prediction.p_pass, prediction.p_yield, mode_dt)
-        for row, m in zip(rows, modes, strict=True):
-            if m:  # none for modes of no steps (shape (P, 0)) or a failed solve
+    if options.mode_paths is not None and modes is not None:
+        mapped = frame_modes(dict(options.mode_paths), [r["zone_id"] for r in rows], modes.s_pass, modes.s_yield,
+                             prediction.p_pass, prediction.p_yield, modes.step_s, modes.d_now)
+        for row, m in zip(rows, mapped, strict=True):
+            if m:  # none for modes of no steps or a state that is not finite
                 row["modes"] = m
     if ego_id and not options.predict_ego_decision:
         for row in rows:
@@ -92,4 +101,6 @@ def prediction_rows(keys: Sequence[PairKey], prediction: PairPrediction | None,
                 row.update(p_pass=math.nan, p_yield=math.nan, v_pass=math.nan, v_yield=math.nan,
                            decision=NO_DECISION)
                 row.pop("modes", None)
+                if options.explanations:
+                    row["explanation"] = explanation(row)
     return rows

@@ -7,6 +7,8 @@ Per input style (parameter ``input_style``):
   (:mod:`cpt_predictor.ros.pose_topics`);
 * ``autoware``: ``autoware_perception_msgs/TrackedObjects``, one message a whole frame
   (:mod:`cpt_predictor.formats.autoware`);
+* ``autoware_predicted`` (companion): an upstream predictor's ``PredictedObjects``, one message a
+  whole frame, its vehicles the observations (:mod:`cpt_predictor.formats.predicted_objects_cdr`);
 
 plus the ego vehicle's own odometry.  A message becomes an
 :class:`~cpt_predictor.formats.track_messages.ObjectState`
@@ -19,18 +21,27 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 from nav_msgs.msg import Odometry
 from rosbags.typesys import Stores, get_typestore
 
-from cpt_predictor.formats.autoware import LABEL_NAMES, TRACKED_OBJECTS_TYPE, tracked_object_states
+from cpt_predictor.formats.autoware import (
+    LABEL_NAMES,
+    SKIP_NOT_A_VEHICLE,
+    TRACKED_OBJECTS_TYPE,
+    highest_probability_label,
+    tracked_object_states,
+)
+from cpt_predictor.formats.predicted_objects_cdr import decode as decode_predicted_objects
 from cpt_predictor.formats.track_messages import (
     STAMP_EPOCH_NS,
     InputError,
+    OdometryFields,
     observed_state,
     odometry_fields_of,
     pose_fields_of,
+    stamp_ms,
 )
 from cpt_predictor.online.frame_assembler import AssembledFrame, FrameAssembler
 from cpt_predictor.ros import custom_types
@@ -39,6 +50,13 @@ from cpt_predictor.ros.pose_topics import PoseTopics
 
 #: At most this many queued messages are taken in one subscription callback.
 DRAIN_MAX = 5000
+
+
+class _Classification(NamedTuple):
+    """An ObjectClassification's two fields (for :func:`~cpt_predictor.formats.autoware.highest_probability_label`)."""
+
+    label: int
+    probability: float
 
 
 class NodeInputs:
@@ -55,6 +73,11 @@ class NodeInputs:
         #: Style ``pose``: the per-object topics (:meth:`discover_pose_topics`).
         self.pose_topics: PoseTopics | None = None
         self._foreign_publishers: set[str] = set()
+        #: ``keep_frame_input(stamp_ms, message)``: styles autoware / autoware_predicted keep each message for
+        #: its frame's PredictedObjects (None: not kept); ``republish(message)``: the companion's message of
+        #: no frame (no vehicle in it) goes out as it came.
+        self.keep_frame_input: Callable[[int, Any], None] | None = None
+        self.republish: Callable[[Any], None] | None = None
 
     def _clock_ms(self) -> int | None:
         """The node's clock (sim time once /clock came, else wall) on the stamps' time base; None if unset."""
@@ -133,13 +156,16 @@ class NodeInputs:
 
         def on_raw(raw: bytes, clock_ms: int | None) -> list[AssembledFrame]:
             try:
-                res = tracked_object_states(deserialize(raw, TRACKED_OBJECTS_TYPE), classes)
+                msg = deserialize(raw, TRACKED_OBJECTS_TYPE)
+                res = tracked_object_states(msg, classes)
             except Exception as exc:  # noqa: BLE001 - bad bytes must never stop the node
                 self._reject("malformed_message", f"{topic}: {type(exc).__name__}: {exc}")
                 return []
             self.skipped.update(res.skipped)
             for err in res.errors:
                 self._reject(err.reason, str(err))
+            if self.keep_frame_input is not None and msg.objects:
+                self.keep_frame_input(stamp_ms(int(msg.header.stamp.sec), int(msg.header.stamp.nanosec)), msg)
             frames: list[AssembledFrame] = []
             for state in res.states:
                 frames += self.assembler.add(state, clock_ms=clock_ms)
@@ -148,6 +174,48 @@ class NodeInputs:
             return frames
 
         return self._draining_subscription(TrackedObjects, topic, self.qos, on_raw)
+
+    def subscribe_predicted_objects(self, topic: str, class_names: list[str]) -> Any:
+        """Style ``autoware_predicted`` (companion): an upstream predictor's PredictedObjects, one frame each.
+
+        Its vehicles (``autoware_classes``) are observations like a TrackedObjects' (pose, body-frame
+        twist, UUID); the message is kept for its frame (:attr:`keep_frame_input`), and one that holds no
+        vehicle (no frame comes of it) is republished as it came at once (:attr:`republish`).
+        """
+        from autoware_perception_msgs.msg import PredictedObjects  # the vendored package
+
+        classes = {label for label, name in LABEL_NAMES.items() if name in class_names}
+
+        def on_raw(raw: bytes, clock_ms: int | None) -> list[AssembledFrame]:
+            try:
+                msg = decode_predicted_objects(raw)
+            except Exception as exc:  # noqa: BLE001 - bad bytes must never stop the node
+                self._reject("malformed_message", f"{topic}: {type(exc).__name__}: {exc}")
+                return []
+            states = []
+            for rec in msg.objects:
+                if highest_probability_label(_Classification(lb, p) for lb, p in rec.classification) not in classes:
+                    self.skipped[SKIP_NOT_A_VEHICLE] += 1
+                    continue
+                x, y, _, qx, qy, qz, qw = (float(v) for v in rec.pose)
+                fields = OdometryFields(msg.sec, msg.nanosec, msg.frame_id, rec.uuid.hex(), x, y, qx, qy, qz, qw,
+                                        float(rec.twist[0]), float(rec.twist[1]))
+                try:
+                    states.append(observed_state(fields, rec.uuid.hex()))
+                except InputError as exc:
+                    self._reject(exc.reason, str(exc))
+            if not states:
+                if self.republish is not None:
+                    self.republish(msg)
+                return []
+            if self.keep_frame_input is not None:
+                self.keep_frame_input(stamp_ms(msg.sec, msg.nanosec), msg)
+            frames: list[AssembledFrame] = []
+            for state in states:
+                frames += self.assembler.add(state, clock_ms=clock_ms)
+            return frames + self.assembler.complete_through(max(st.t_ms for st in states))
+
+        return self._draining_subscription(PredictedObjects, topic, self.qos, on_raw)
 
     def discover_pose_topics(self, regex: str, release_s: float) -> PoseTopics:
         """Style ``pose``: the per-object topics, subscribed as :meth:`PoseTopics.discover` finds them."""
