@@ -168,7 +168,7 @@ class CptPredictorNode(Node):
         #: TrackedObjects; autoware_predicted: the upstream PredictedObjectsRecord).
         self._frame_inputs: dict[int, Any] = {}
         #: The map's reference paths, along which objects in no pair get their constant-speed path.
-        self._object_paths = list(self.scene.paths.values())
+        self._object_paths = self.scene.distinct_paths
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_service(Trigger, "~/reload_model", self._on_reload)
         self.add_on_set_parameters_callback(self._check_parameters)

@@ -139,6 +139,18 @@ class Scene:
         """Every path by key ``"<zone id>/<role>"``, zone order, merging first."""
         return {path_key(z.id, role): z.path(role) for z in self.zones for role in ROLES}
 
+    @functools.cached_property
+    def distinct_paths(self) -> list[ReferencePath]:
+        """One path per distinct polyline (the zones of a junction route share it), in zone order."""
+        seen: set[bytes] = set()
+        out = []
+        for p in self.paths.values():
+            key = p.xy.tobytes()
+            if key not in seen:
+                seen.add(key)
+                out.append(p)
+        return out
+
     def bounds(self, margin: float = 0.0) -> tuple[float, float, float, float]:
         """(xmin, ymin, xmax, ymax) of all paths, widened by ``margin``."""
         xy = np.concatenate([p.xy for p in self.paths.values()])
