@@ -19,6 +19,9 @@ from __future__ import annotations
 import csv
 import math
 import os
+import signal
+import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -76,12 +79,39 @@ def scenario(tmp_path_factory):
     return {"dir": d, "offline": offline}
 
 
+def _stop_group(proc: subprocess.Popen, grace_s: float = 20.0) -> None:
+    """SIGINT the launch service's process group (it shuts its node down), SIGKILL what is left after ``grace_s``.
+
+    The launch service's children are not ours: killing the service alone (as ``Processes.kill_all`` does
+    after 5 s) left its node running, orphaned, for the rest of the suite.
+    """
+    try:
+        os.killpg(proc.pid, signal.SIGINT)
+    except ProcessLookupError:
+        return
+    deadline = time.monotonic() + grace_s
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.2)
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+
+
 def test_the_node_started_by_the_xml_launch_file_predicts_like_predict(tmp_path, scenario):
     probe, env = claim_domain()
     procs = Processes(tmp_path, env)
+    out, err = open(tmp_path / "launch.out", "w"), open(tmp_path / "launch.err", "w")
+    argv = [*CLI_EXE, "launch", "cpt_predictor.launch.xml", f"map_file:={scenario['dir'] / 'map.osm'}"]
+    launch = subprocess.Popen(argv, stdout=out, stderr=err, text=True, env=env, cwd=ROOT, start_new_session=True)
+    out.close()
+    err.close()
+    procs.procs["launch"] = launch
     try:
-        procs.start("launch", [*CLI_EXE, "launch", "cpt_predictor.launch.xml",
-                               f"map_file:={scenario['dir'] / 'map.osm'}"])
         probe.subscribe_predictions()
         probe.spin_until(lambda: probe.diag_int("predictions_subscribers") >= 1, 60,
                          "the launched node on /diagnostics, matched to our subscriber", lambda: procs.alive("launch"))
@@ -93,6 +123,7 @@ def test_the_node_started_by_the_xml_launch_file_predicts_like_predict(tmp_path,
         probe.spin_until(lambda: any(round(d["stamp"] * 1000) >= last for d in probe.docs), 30,
                          "the document of the last pair-frame", lambda: procs.alive("launch"))
     finally:
+        _stop_group(launch)
         procs.kill_all()
         probe.close()
     online = {(p["timestamp_ms"], str(p["target_id"]), str(p["interacting_id"])): p
