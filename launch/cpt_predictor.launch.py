@@ -40,7 +40,9 @@ def generate_launch_description() -> LaunchDescription:
             [FindPackageShare("cpt_predictor"), "config", "cpt_predictor.param.yaml"]),
             description="the node's parameter file (schema/cpt_predictor.schema.json)"),
         DeclareLaunchArgument("model_file", default_value="",
-                              description="CPT parameter file (empty: the shipped config/cpt_params.yaml)"),
+                              description="CPT parameter file (empty: the shipped one for the map's kind, "
+                                          "config/cpt_params.yaml at roundabouts, config/cpt_params_junction.yaml "
+                                          "at junctions)"),
         DeclareLaunchArgument("use_sim_time", default_value="false",
                               description="take the node's clock from /clock (bag replay)"),
         DeclareLaunchArgument("node_name", default_value="cpt_predictor"),

@@ -10,7 +10,7 @@
 <launch>
   <arg name="map_file" description="Lanelet2 map (.osm, or .bin): the conflict zones come from its RightOfWay rules (required)"/>
   <arg name="param_path" default="$(find-pkg-share cpt_predictor)/config/cpt_predictor.param.yaml" description="the node's parameter file (schema/cpt_predictor.schema.json)"/>
-  <arg name="model_file" default="" description="CPT parameter file (empty: the shipped config/cpt_params.yaml)"/>
+  <arg name="model_file" default="" description="CPT parameter file (empty: the shipped one for the map's kind, config/cpt_params.yaml at roundabouts, config/cpt_params_junction.yaml at junctions)"/>
   <arg name="use_sim_time" default="false" description="take the node's clock from /clock (bag replay)"/>
   <arg name="node_name" default="cpt_predictor"/>
   <!-- inputs -->

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -169,3 +170,45 @@ def test_conflict_labels_from_the_map_alone(junction):
     np.testing.assert_allclose(lab.time_to_first_s, (7860 - lab.t_ms) / 1000.0, atol=0.06)
     # distances along the routes (on the route's 0.5 m samples): T starts 60 m before the crossing at (1.75, 0)
     np.testing.assert_allclose(lab.dist_target_m, 60.0 - 6.0 * lab.t_ms / 1000.0, atol=0.6)  # 0.5 m samples
+
+
+def test_the_map_kind_picks_the_shipped_model(junction, tmp_path):
+    from scene_test_maps import ring_map
+
+    from cpt_predictor.model.model_file import default_model_path, load_model
+    from cpt_predictor.ros.parameters import model_path
+    from cpt_predictor.scene.junction_zones import map_kind
+
+    scene, _, _ = junction
+    assert scene.kind == "junction" and {z.kind for z in scene.zones} == {"junction"}
+    assert map_kind(scene.lanelet_map) == "junction"
+    ring = Scene.from_map(ring_map(tmp_path / "ring.osm")[0])
+    assert ring.kind == "roundabout" and map_kind(ring.lanelet_map) == "roundabout"
+    assert default_model_path("junction").name == "cpt_params_junction.yaml"
+    assert default_model_path(ring.kind) == default_model_path() and default_model_path("mixed") == default_model_path()
+    assert load_model(default_model_path("junction")).kind == load_model(default_model_path()).kind
+    assert model_path("", scene.kind) == str(default_model_path("junction"))
+    assert model_path("x.yaml", "junction") == "x.yaml"
+    with pytest.raises(ValueError, match="kind must be one of"):
+        replace(scene.zones[0], kind="ring")
+
+
+def test_predict_without_a_model_takes_the_junction_preset(junction, tmp_path):
+    import argparse
+
+    from cpt_predictor.commands.predict import _map_kind
+
+    scene, _, _ = junction
+    assert _map_kind(argparse.Namespace(paths=None, map=scene.source)) == "junction"
+
+
+def test_the_model_holds_a_yielding_target_at_the_conflict_lane_not_the_stop_line(junction):
+    from cpt_predictor.online.scene_predictor import zone_paths
+
+    scene, ids, _ = junction
+    # the map's stop line is found (check_map, plots) but a junction's yielding target waits at the
+    # edge of the conflicting lane: the cases and the predictor give the model no stop line there
+    assert all(z.stop_line_s is not None and z.yield_line_s is None for z in scene.zones)
+    assert all(np.isnan(zp.stop_line_s) for zp in zone_paths(scene.zones))
+    (c,) = extract_cases(scene, crossing_traffic(scene, ids), "crossing.csv", CaseParams())
+    assert np.isnan(c.stop_line_s)

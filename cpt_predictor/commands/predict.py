@@ -24,7 +24,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.epilog = " ".join(__doc__.split("\n", 2)[2].replace("``", "").split())  # one or many files
     parser.add_argument("--map", required=True, help="Lanelet2 map (.osm); conflict zones from its RightOfWay rules")
     parser.add_argument("--tracks", required=True, nargs="+", help="INTERACTION-format track files")
-    parser.add_argument("--model", help="CPT parameter file (default: the shipped config/cpt_params.yaml)")
+    parser.add_argument("--model", help="CPT parameter file (default: the shipped one for the map's kind: "
+                        "config/cpt_params.yaml at roundabouts, config/cpt_params_junction.yaml at junctions)")
     parser.add_argument("--paths", help="reference-path YAML file (lanelet sequences or polylines) instead of the "
                         "map's RightOfWay rules")
     parser.add_argument("--out", required=True, help="one track file: the predictions CSV to write; several (or "
@@ -90,8 +91,8 @@ def run(args: argparse.Namespace) -> int:
     from cpt_predictor.online.predictor import PredictorConfig
     from cpt_predictor.scene.scene import Scene
 
-    model = load_model(args.model or default_model_path())
     scene = Scene.from_yaml(args.paths, map_path=args.map) if args.paths else Scene.from_map(args.map)
+    model = load_model(args.model or default_model_path(scene.kind))  # the map's kind picks the shipped model
     config = PredictorConfig(max_target_dist_m=args.max_target_dist, max_interacting_dist_m=args.max_interacting_dist)
     executor = None  # --workers 1: in this process (no need to import the trainer's executors)
     if args.workers != 1 or args.scheduler:
@@ -132,6 +133,18 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _map_kind(args: argparse.Namespace) -> str:
+    """The kind of scene of ``--map`` (or ``--paths``): which shipped model predicts it without ``--model``."""
+    if args.paths:
+        from cpt_predictor.scene.scene import Scene
+
+        return Scene.from_yaml(args.paths, map_path=args.map).kind
+    from cpt_predictor.scene.junction_zones import map_kind
+    from cpt_predictor.scene.map_loading import load_lanelet_map
+
+    return map_kind(load_lanelet_map(args.map))
+
+
 def run_many(args: argparse.Namespace) -> int:
     """One task per track file on the trainer's executor, one CSV each in ``--out``; 1 if any file failed."""
     from tqdm import tqdm
@@ -141,7 +154,7 @@ def run_many(args: argparse.Namespace) -> int:
     from cpt_predictor.online.predictor import PredictorConfig
 
     output_paths(args.out, args.tracks)  # two inputs of the same name: refused before any work
-    model = load_model(args.model or default_model_path())
+    model = load_model(args.model or default_model_path(_map_kind(args)))
     config = PredictorConfig(max_target_dist_m=args.max_target_dist, max_interacting_dist_m=args.max_interacting_dist)
     job = FleetJob(map_path=str(args.map), model=model, config=config, paths=args.paths, ego_id=args.ego_id)
     executor = None  # --workers 1: every file in this process, in order

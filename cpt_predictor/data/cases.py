@@ -149,7 +149,9 @@ class InteractionCase:
 
     ``s_*`` (m, negative before the CP) and ``d_*`` (m, left positive) on the vehicle's own path,
     ``v_*`` speed hypot(vx, vy) (m/s).  ``t_arrive_*_ms`` are interpolated arrival times at the
-    CP (float ms).  ``stop_line_s`` is the merging path's stop line (nan if none).
+    CP (float ms).  ``stop_line_s`` is where the model holds a yielding target, the zone's
+    :attr:`~cpt_predictor.scene.conflicts.ConflictZone.yield_line_s` (its stop line at a roundabout; nan if
+    none, and at a junction).
     """
 
     file: str
@@ -487,7 +489,7 @@ def extract_cases(
     """Interaction cases of every conflict zone of ``scene`` in one track file.
 
     ``scene.zones`` are :class:`cpt_predictor.scene.ConflictZone` (``id``, ``merging``,
-    ``circulating``, ``stop_line_s``).  ``file_name`` labels the cases (e.g. the CSV's name).
+    ``circulating``, ``yield_line_s``).  ``file_name`` labels the cases (e.g. the CSV's name).
     Drops are added to ``counts`` by reason (:data:`DROP_REASONS`).  ``path_tracks_by_zone``
     (zone id -> :func:`zone_path_tracks`) reuses path assignments computed before.
     """
@@ -498,7 +500,7 @@ def extract_cases(
             m, c = path_tracks_by_zone[str(zone.id)]
         else:
             m, c = zone_path_tracks(zone, tracks, params)
-        out.extend(cases_from_path_tracks(m, c, str(zone.id), file_name, zone.stop_line_s, params, counts))
+        out.extend(cases_from_path_tracks(m, c, str(zone.id), file_name, zone.yield_line_s, params, counts))
     return drop_duplicate_pairs(out, counts)
 
 

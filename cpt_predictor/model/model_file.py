@@ -425,9 +425,16 @@ def save_model(model: ModelFile, path: str | Path) -> None:
     Path(path).write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
 
 
-def default_model_path() -> Path:
-    """The shipped parameter file: ``config/cpt_params.yaml`` (source tree or installed share/)."""
-    return _shipped("cpt_params.yaml")
+#: The shipped parameter file of each kind of scene (``ConflictZone.kind``; a map of both kinds: the roundabouts').
+SHIPPED_BY_KIND = {"roundabout": "cpt_params.yaml", "junction": "cpt_params_junction.yaml", "mixed": "cpt_params.yaml"}
+
+
+def default_model_path(kind: str = "roundabout") -> Path:
+    """The shipped parameter file for a scene of ``kind``: ``config/cpt_params.yaml`` for roundabouts (and a map of
+    both kinds), ``config/cpt_params_junction.yaml`` for junctions (source tree or installed share/)."""
+    if kind not in SHIPPED_BY_KIND:
+        raise ModelFileError(f"no shipped model for scenes of kind {kind!r} (kinds: {', '.join(SHIPPED_BY_KIND)})")
+    return _shipped(SHIPPED_BY_KIND[kind])
 
 
 def paper_model_path() -> Path:

@@ -203,7 +203,7 @@ def zone_paths(zones: Sequence[ConflictZone], shared: Sequence[SharedPath] | Non
             zone_id=z.id,
             merging_key=mk,
             circulating_key=ck,
-            stop_line_s=float("nan") if z.stop_line_s is None else float(z.stop_line_s),
+            stop_line_s=float("nan") if z.yield_line_s is None else float(z.yield_line_s),
             merging_offset=mo,
             circulating_offset=co,
         ))

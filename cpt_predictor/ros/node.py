@@ -126,7 +126,7 @@ class CptPredictorNode(Node):
                                       origin=settings.map_origin, projector=settings.map_projector)
                       if settings.paths_file
                       else Scene.from_map(settings.map_file, settings.map_origin, projector=settings.map_projector))
-        self.model_path = settings.model_path
+        self.model_path = model_path(prm["model_file"], self.scene.kind)  # the map's kind picks the shipped one
         self.model: ModelFile = load_model(resolve_existing(self.model_path))
         warm_up_prediction(self.model)  # every compiled kernel now, not at the first pair (~0.3 s; s uncached)
         warm_up_modes()  # the mode forecast's kernel too
@@ -426,7 +426,7 @@ class CptPredictorNode(Node):
     def _load_checked(self, path: str) -> tuple[ModelFile | None, str]:
         """(the model file at ``path``, "") or (None, why it does not load); counted as ``bad_model_file``."""
         try:
-            return load_model(resolve_existing(model_path(path))), ""
+            return load_model(resolve_existing(model_path(path, self.scene.kind))), ""
         except Exception as exc:  # noqa: BLE001 - ModelFileError names the problem; anything else must not stop us
             if not isinstance(exc, ModelFileError):
                 exc = ModelFileError(f"{path}: {type(exc).__name__}: {exc}")
@@ -454,7 +454,7 @@ class CptPredictorNode(Node):
         for prm in params:
             if prm.name == "model_file":
                 self.model = self._checked_models.pop(prm.value)
-                self.model_path = model_path(prm.value)
+                self.model_path = model_path(prm.value, self.scene.kind)
                 self.get_logger().info(f"model loaded from {self.model_path}")
             elif prm.name in ("max_target_dist_m", "max_interacting_dist_m"):
                 setattr(self.config, prm.name, float(prm.value))

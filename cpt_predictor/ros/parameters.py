@@ -55,7 +55,8 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("map_file", "", "Lanelet2 map (.osm or .bin), required (the launch files' map_file argument); "
                   "conflict zones from its RightOfWay rules"),
     ParameterSpec("paths_file", "", "optional reference-path YAML instead of the map's rules"),
-    ParameterSpec("model_file", "", "CPT parameter file (empty: the shipped config/cpt_params.yaml); settable at "
+    ParameterSpec("model_file", "", "CPT parameter file (empty: the shipped one for the map's kind, "
+                  "config/cpt_params.yaml at roundabouts, config/cpt_params_junction.yaml at junctions); settable at "
                   "run time: a file that does not load is rejected and the old model kept", dynamic=True),
     ParameterSpec("map_projector", "auto", "how map coordinates are made: 'auto' (a node's local_x / local_y tags "
                   "where every node carries them, as Autoware's maps and its tracker's frame; else 'utm'), 'local' "
@@ -179,9 +180,10 @@ def resolve_existing(path: str) -> str:
     return str(here) if here.exists() else str(p)
 
 
-def model_path(value: str) -> str:
-    """The model file a ``model_file`` value names: the shipped one when empty."""
-    return value or str(default_model_path())
+def model_path(value: str, kind: str = "roundabout") -> str:
+    """The model file a ``model_file`` value names: when empty, the shipped one for a scene of ``kind``
+    (:func:`~cpt_predictor.model.model_file.default_model_path`)."""
+    return value or str(default_model_path(kind))
 
 
 @dataclass(frozen=True)

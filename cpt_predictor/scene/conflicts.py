@@ -46,6 +46,10 @@ DEFAULT_SMOOTHING = 2.0
 DEFAULT_MIN_RADIUS = 8.0
 
 
+#: The kinds of conflict zone (:attr:`ConflictZone.kind`).
+SCENE_KINDS = ("roundabout", "junction")
+
+
 class ConflictError(ValueError):
     """A conflict zone cannot be built (bad YAML, paths that never meet, ...); the message says where."""
 
@@ -67,6 +71,9 @@ class ConflictZone:
         point: (2,) conflict point.
         stop_line_s: signed s (<= 0) of the stop line on the merging path, if known.
         rule_id: id of the RightOfWay regulatory element the zone comes from, if any.
+        kind: ``"roundabout"`` (an entry against the ring, and any zone given explicitly) or
+            ``"junction"`` (:mod:`cpt_predictor.scene.junction_zones`): which shipped model predicts it
+            (:func:`cpt_predictor.model.model_file.default_model_path`).
 
     """
 
@@ -76,8 +83,11 @@ class ConflictZone:
     point: np.ndarray
     stop_line_s: float | None = None
     rule_id: int | None = None
+    kind: str = "roundabout"
 
     def __post_init__(self) -> None:
+        if self.kind not in SCENE_KINDS:
+            raise ConflictError(f"zone {self.id!r}: kind must be one of {SCENE_KINDS}, got {self.kind!r}")
         pt = np.asarray(self.point, dtype=float).reshape(-1)
         if pt.shape != (2,) or not np.all(np.isfinite(pt)):
             raise ConflictError(f"zone {self.id!r}: point must be 2 finite numbers, got {self.point!r}")
@@ -90,6 +100,14 @@ class ConflictZone:
                     f"zone {self.id!r}: stop_line_s must be a finite number <= 0, got {self.stop_line_s!r}"
                 )
             object.__setattr__(self, "stop_line_s", s)
+
+    @property
+    def yield_line_s(self) -> float | None:
+        """Where the model holds a yielding target: the stop line at a roundabout entry (or a zone given
+        explicitly); none at a junction, where the target waits at the edge of the conflicting lane (the
+        conflict point minus the zone's margin; on DR_USA_Intersection_GL that fits the decisions better than
+        the stop line: docs/model.md, section 9).  The cases and the predictor give the model this line."""
+        return None if self.kind == "junction" else self.stop_line_s
 
     def path(self, role: Role) -> ReferencePath:
         """The path of ``role`` (``"merging"`` or ``"circulating"``)."""
@@ -123,6 +141,7 @@ def zone_from_polylines(
     merge_length: float = DEFAULT_MERGE_LENGTH,
     smoothing: float = 0.0,
     min_radius: float = DEFAULT_MIN_RADIUS,
+    kind: str = "roundabout",
 ) -> ConflictZone:
     """A zone from two polylines; the conflict point is computed (:func:`conflict_point`) unless given.
 
@@ -164,6 +183,7 @@ def zone_from_polylines(
         point=pt,
         stop_line_s=stop_line_s,
         rule_id=rule_id,
+        kind=kind,
     )
 
 

@@ -340,7 +340,7 @@ def _zone(chains: RouteChains, zid: str, rule_id: int, rc: RouteConflict, own_st
     if stop_s is None:
         stop_s = _stop_on_path(merging, stop_lines)
     return ConflictZone(id=zid, merging=merging, circulating=circulating, point=rc.point, stop_line_s=stop_s,
-                        rule_id=rule_id)
+                        rule_id=rule_id, kind="junction")
 
 
 def junction_rules(topo: LaneletTopology, rules: Iterable) -> list:
@@ -351,6 +351,15 @@ def junction_rules(topo: LaneletTopology, rules: Iterable) -> list:
         if ids and not any(i in topo.ring for i in ids):
             out.append(rule)
     return out
+
+
+def map_kind(lanelet_map) -> str:
+    """``"junction"`` if no RightOfWay rule of the map touches a ring, ``"roundabout"`` if every one does (or
+    there are none), else ``"mixed"``: which shipped model a map's zones get without one chosen."""
+    topo = LaneletTopology(lanelet_map)
+    rules = [r for r in right_of_way_rules(lanelet_map) if r.yieldLanelets() and r.rightOfWayLanelets()]
+    away = len(junction_rules(topo, rules))
+    return "roundabout" if away == 0 else "junction" if away == len(rules) else "mixed"
 
 
 def shared_geometry(path: ReferencePath) -> str:

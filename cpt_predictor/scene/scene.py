@@ -139,6 +139,13 @@ class Scene:
         """Every path by key ``"<zone id>/<role>"``, zone order, merging first."""
         return {path_key(z.id, role): z.path(role) for z in self.zones for role in ROLES}
 
+    @property
+    def kind(self) -> str:
+        """``"junction"`` or ``"roundabout"`` if every zone is of that kind (:attr:`ConflictZone.kind`), else
+        ``"mixed"``."""
+        kinds = {z.kind for z in self.zones}
+        return kinds.pop() if len(kinds) == 1 else "mixed"
+
     @functools.cached_property
     def distinct_paths(self) -> list[ReferencePath]:
         """One path per distinct polyline (the zones of a junction route share it), in zone order."""

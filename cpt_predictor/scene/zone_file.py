@@ -13,7 +13,14 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from cpt_predictor.scene.conflicts import DEFAULT_SMOOTHING, ROLES, ConflictError, ConflictZone, zone_from_polylines
+from cpt_predictor.scene.conflicts import (
+    DEFAULT_SMOOTHING,
+    ROLES,
+    SCENE_KINDS,
+    ConflictError,
+    ConflictZone,
+    zone_from_polylines,
+)
 from cpt_predictor.scene.lanelet_paths import LaneletPathError, chain_xy, lanelets_by_id
 
 
@@ -30,6 +37,8 @@ def conflicts_from_yaml(path: str | os.PathLike[str], lanelet_map=None) -> list[
             conflict_point: [x, y]       # optional; computed from the paths when absent
             smoothing: 2.0               # optional Gaussian smoothing (m); default 0 for polylines,
                                          # DEFAULT_SMOOTHING when a path comes from lanelets
+            kind: junction               # optional: roundabout (default) or junction, the shipped model
+                                         # that predicts the zone without one chosen
 
     Lanelet sequences need ``lanelet_map`` and must be consecutive (each centerline starts where the
     previous one ends).  Errors name the file and the key (``zones[1].merging.lanelets``).
@@ -64,7 +73,8 @@ def conflicts_from_dict(doc: object, lanelet_map=None, source: str = "<scene>") 
         key = f"zones[{i}]"
         if not isinstance(z, Mapping):
             raise ConflictError(f"{source}: {key} must be a mapping, got {type(z).__name__}")
-        unknown = set(z) - {"id", "merging", "circulating", "stop_line_s", "conflict_point", "rule_id", "smoothing"}
+        unknown = set(z) - {"id", "merging", "circulating", "stop_line_s", "conflict_point", "rule_id", "smoothing",
+                            "kind"}
         if unknown:
             raise ConflictError(f"{source}: {key}: unknown key(s) {sorted(unknown)}")
         for req in ("id", "merging", "circulating"):
@@ -95,12 +105,15 @@ def conflicts_from_dict(doc: object, lanelet_map=None, source: str = "<scene>") 
         rule = z.get("rule_id")
         if rule is not None and (isinstance(rule, bool) or not isinstance(rule, int)):
             raise ConflictError(f"{source}: {key}.rule_id must be an integer, got {rule!r}")
+        kind = z.get("kind", "roundabout")
+        if kind not in SCENE_KINDS:
+            raise ConflictError(f"{source}: {key}.kind must be one of {list(SCENE_KINDS)}, got {kind!r}")
         try:
             zones.append(zone_from_polylines(
                 zid, paths["merging"][0], paths["circulating"][0], conflict_xy=cp,
                 stop_line_s=None if stop is None else float(stop), rule_id=rule,
                 merging_lanelets=paths["merging"][1], circulating_lanelets=paths["circulating"][1],
-                smoothing=float(smoothing),
+                smoothing=float(smoothing), kind=kind,
             ))
         except ValueError as exc:
             raise ConflictError(f"{source}: {key}: {exc}") from exc
