@@ -46,6 +46,7 @@ import math
 from collections import Counter
 from collections.abc import Collection
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 from cpt_predictor.formats.track_messages import InputError, ObjectState, OdometryFields, observed_state
 
@@ -104,54 +105,102 @@ def uuid_hex(uuid: object) -> str:
     return raw.hex()
 
 
+class TrackedObjectFields(NamedTuple):
+    """The fields of one ``TrackedObject`` the predictor reads (:func:`tracked_objects_fields`, or
+    :func:`cpt_predictor.ros.cdr_fast.tracked_objects_fields` straight from CDR bytes)."""
+
+    uuid: object  # object_id.uuid: 16 bytes (bytes, a numpy uint8 array or ints)
+    classification: tuple[tuple[int, float], ...]  # (label, probability) of each ObjectClassification
+    orientation_availability: int
+    x: float  # kinematics.pose_with_covariance.pose.position
+    y: float
+    qx: float  # ... .pose.orientation
+    qy: float
+    qz: float
+    qw: float
+    vx: float  # kinematics.twist_with_covariance.twist.linear (body frame)
+    vy: float
+
+
+class TrackedObjectsFields(NamedTuple):
+    """The fields of a ``TrackedObjects`` message the predictor reads: the header and each object's."""
+
+    sec: int
+    nanosec: int
+    frame_id: str
+    objects: list[TrackedObjectFields]
+
+
+def tracked_object_fields(obj: object) -> TrackedObjectFields:
+    """The :class:`TrackedObjectFields` of a ``TrackedObject`` message object (rclpy's or rosbags')."""
+    kin = obj.kinematics  # type: ignore[attr-defined]
+    pose, lin = kin.pose_with_covariance.pose, kin.twist_with_covariance.twist.linear
+    pos, q = pose.position, pose.orientation
+    return TrackedObjectFields(obj.object_id.uuid,  # type: ignore[attr-defined]
+                               tuple((c.label, c.probability) for c in obj.classification),  # type: ignore[attr-defined]
+                               kin.orientation_availability, pos.x, pos.y, q.x, q.y, q.z, q.w, lin.x, lin.y)
+
+
+def tracked_objects_fields(msg: object) -> TrackedObjectsFields:
+    """The :class:`TrackedObjectsFields` of a ``TrackedObjects`` message object (rclpy's or rosbags')."""
+    h = msg.header  # type: ignore[attr-defined]
+    return TrackedObjectsFields(int(h.stamp.sec), int(h.stamp.nanosec), h.frame_id,
+                                [tracked_object_fields(o) for o in msg.objects])  # type: ignore[attr-defined]
+
+
 def _rank(probability: object) -> float:
     p = float(probability)  # type: ignore[arg-type]
     return -math.inf if math.isnan(p) else p
 
 
 def highest_probability_label(classification: object) -> int:
-    """The label of the most probable entry of an ``ObjectClassification[]`` (first of equals; empty: UNKNOWN)."""
+    """The label of the most probable entry of an ``ObjectClassification[]`` (first of equals; empty: UNKNOWN).
+
+    Entries are message objects (``label``, ``probability``) or (label, probability) pairs.
+    """
     best, best_p = UNKNOWN, -math.inf
     for c in classification:  # type: ignore[attr-defined]
-        p = _rank(c.probability)
+        label, probability = c if isinstance(c, tuple) else (c.label, c.probability)
+        p = _rank(probability)
         if p > best_p:
-            best, best_p = int(c.label), p
+            best, best_p = int(label), p
     return best
 
 
 def tracked_object_state(obj: object, sec: int, nanosec: int, frame_id: str) -> ObjectState:
-    """The observation of one ``TrackedObject`` stamped ``(sec, nanosec)`` in ``frame_id`` (its message's header).
+    """The observation of one ``TrackedObject`` (a message object or its :class:`TrackedObjectFields`) stamped
+    ``(sec, nanosec)`` in ``frame_id`` (its message's header).
 
     Its class and orientation availability are not looked at (:func:`tracked_object_states` does);
     :class:`InputError` as in the module docstring.
     """
-    oid = uuid_hex(obj.object_id.uuid)  # type: ignore[attr-defined]
-    kin = obj.kinematics  # type: ignore[attr-defined]
-    pose, lin = kin.pose_with_covariance.pose, kin.twist_with_covariance.twist.linear
-    pos, q = pose.position, pose.orientation
-    fields = OdometryFields(sec, nanosec, frame_id, oid, pos.x, pos.y, q.x, q.y, q.z, q.w, lin.x, lin.y)
-    state = observed_state(fields, oid)
-    if int(kin.orientation_availability) == ORIENTATION_SIGN_UNKNOWN and float(lin.x) < 0.0:
+    f = obj if isinstance(obj, TrackedObjectFields) else tracked_object_fields(obj)
+    oid = uuid_hex(f.uuid)
+    state = observed_state(OdometryFields(sec, nanosec, frame_id, oid, f.x, f.y, f.qx, f.qy, f.qz, f.qw, f.vx, f.vy),
+                           oid)
+    if int(f.orientation_availability) == ORIENTATION_SIGN_UNKNOWN and float(f.vx) < 0.0:
         heading = state.heading + math.pi if state.heading <= 0.0 else state.heading - math.pi
         state = replace(state, heading=heading)
     return state
 
 
 def tracked_object_states(msg: object, classes: Collection[int] = VEHICLE_LABELS) -> TrackedObjectsResult:
-    """The observations of the objects of class ``classes`` in a ``TrackedObjects`` message (module docstring)."""
-    h = msg.header  # type: ignore[attr-defined]
-    sec, nanosec, frame_id = int(h.stamp.sec), int(h.stamp.nanosec), h.frame_id
+    """The observations of the objects of class ``classes`` in a ``TrackedObjects`` message (module docstring).
+
+    ``msg``: a message object (rclpy's or rosbags') or its :class:`TrackedObjectsFields`.
+    """
+    m = msg if isinstance(msg, TrackedObjectsFields) else tracked_objects_fields(msg)
     out = TrackedObjectsResult()
-    for obj in msg.objects:  # type: ignore[attr-defined]
+    for obj in m.objects:
         label = highest_probability_label(obj.classification)
         if label not in classes:
             out.skipped[SKIP_NOT_A_VEHICLE] += 1
             continue
-        if int(obj.kinematics.orientation_availability) == ORIENTATION_UNAVAILABLE:
+        if int(obj.orientation_availability) == ORIENTATION_UNAVAILABLE:
             out.skipped[SKIP_ORIENTATION_UNAVAILABLE] += 1
             continue
         try:
-            state = tracked_object_state(obj, sec, nanosec, frame_id)
+            state = tracked_object_state(obj, m.sec, m.nanosec, m.frame_id)
         except InputError as exc:
             out.errors.append(exc)
             continue

@@ -5,10 +5,11 @@
 frame (every distinct timestamp is a frame, all objects seen at it are its states) and writes the
 rows.  Path assignment is precomputed per track with the time-series trackers
 (:func:`~cpt_predictor.online.scene_predictor.track_assignments`), which give the same results as the
-node's online trackers; the utilities are computed in tasks of about :data:`BATCH` pair-frames
-(whole frames), handed to a pool of processes while the replay goes on, which gives the same numbers
-as computing them frame by frame: the solver treats every problem on its own, cold-started from a
-deterministic initial guess (see the tests).
+node's online trackers; the utilities are computed per run of a pair (its consecutive frames, each
+warm-started from the one before, :mod:`~cpt_predictor.online.warm_starts`), in tasks of about
+:data:`BATCH` pair-frames handed to a pool of processes while the replay goes on, which gives the same
+numbers as the node's frame by frame: the solver treats every problem on its own, and a pair's warm
+start is its own previous frame (see the tests).
 """
 
 from __future__ import annotations
@@ -27,9 +28,10 @@ import numpy as np
 
 from cpt_predictor.data.tracks import TrackTable
 from cpt_predictor.formats.prediction_document import EGO_FIELDS, FLOAT_FIELDS, prediction_rows
-from cpt_predictor.model.model_file import ModelFile
+from cpt_predictor.model.model_file import ModelFile, UtilityModel
 from cpt_predictor.online.predictor import FrameResult, ObjectState, PairKey, Predictor, PredictorConfig
 from cpt_predictor.online.scene_predictor import predictor_for_zones, track_assignments
+from cpt_predictor.online.warm_starts import PairId, SolverMemory, SolverStats, pair_id
 from cpt_predictor.pair.pair_model import PairInputs, PairPrediction, PairWindows, pair_inputs, predict_from_inputs
 from cpt_predictor.scene.conflicts import ConflictZone
 
@@ -38,10 +40,10 @@ from cpt_predictor.scene.conflicts import ConflictZone
 CSV_COLUMNS = ("file", "timestamp_ms", "target_id", "interacting_id", *FLOAT_FIELDS)
 #: The columns ``predict --ego-id`` adds (after the contract's).
 EGO_COLUMNS = EGO_FIELDS
-#: Pair-frames per utility task (whole frames).  Small enough that the workers start while the replay
-#: goes on and share the load evenly, large enough that per-call overhead does not matter: on
-#: DR_USA_Roundabout_FT 000 with 2 workers, 64: 3.1 s, 128: 2.4 s, 256: 2.6 s, 512: 3.1 s (noisy).
-BATCH = 256
+#: Pair-frames per utility task (whole runs of pairs, :func:`predict_tracks`) on an executor.  A task
+#: calls the solver once per step of its longest run, so larger tasks make fewer, wider calls; smaller
+#: ones start while the replay goes on.
+BATCH = 4096
 #: The columns of ``predict --trajectories``: per pair-frame, its two modes (``decision`` ``pass`` then
 #: ``yield``, with the model's probability of that decision), one row per step k = 1..N at ``t_s`` = k dt
 #: after ``timestamp_ms``; ``s`` is T's arc length along its path (m, relative to the conflict point).
@@ -131,45 +133,81 @@ def predict_tracks(
     config: PredictorConfig | None = None,
     executor: Executor | None = None,
     batch: int = BATCH,
+    stats: SolverStats | None = None,
 ) -> PredictionTable:
     """Predictions for every active pair and frame of one track table, the numbers the node publishes.
 
-    The replay runs in this process; whole frames are grouped into tasks of about ``batch`` pairs,
-    each solved as one batch, and handed to ``executor`` as soon as they fill, so the solving
-    overlaps the replay.  The utility solver treats every problem on its own, so a pair's numbers do
-    not depend on its batch (``test_offline_batches`` and the node equivalence tests check it bit for
-    bit).  Pairs whose utilities could not be computed are dropped and counted
-    (``rejected["utility_failed"]``), as in the node.
+    The replay runs in this process.  A pair's frames depend on each other through the warm start
+    (:mod:`cpt_predictor.online.warm_starts`: each frame's problems start from the pair's previous
+    frame), so the utilities are computed per *run* of a pair (its consecutive frames): runs are grouped
+    into tasks of about ``batch`` pair-frames as they end and handed to ``executor`` (without one: one
+    task, here, at the end), each task solving its runs step by step (the first frames of all its runs,
+    then the second, ...; :func:`_runs_inputs`).  Every problem is solved on its own and a pair's warm
+    start depends only on its own previous frame, so the numbers do not depend on the grouping, nor on
+    the executor, and equal the node's frame-by-frame ones (``test_offline_batches``, the node
+    equivalence tests).  Pairs whose utilities could not be computed are dropped and counted
+    (``rejected["utility_failed"]``), as in the node.  ``stats``: the solver's counts are added to it.
     """
     if batch < 1:
         raise ValueError(f"batch = {batch!r} must be >= 1")
     keys: list[PairKey] = []
-    results: list[Future[PairInputs] | PairInputs] = []
-    task: list[PairWindows] = []
-    size = n_frames = 0
+    frame_windows: list[PairWindows | None] = []
+    frame_start: list[int] = []  # per frame: the index of its first pair-frame in ``keys``
+    times: list[int] = []
+    open_runs: dict[PairId, list[tuple[int, int]]] = {}
+    pending: list[list[tuple[int, int]]] = []
+    results: list[tuple[np.ndarray, Future[tuple[PairInputs, SolverStats]] | tuple[PairInputs, SolverStats]]] = []
+    pending_size = n_frames = 0
     predictor = predictor_for_zones(zones, config)
+    limit = batch if executor is not None else None  # in this process: one task, the fewest solver calls
 
-    def flush() -> None:
-        nonlocal task, size
-        if task:
-            results.append(_frames_inputs(task, model.utility) if executor is None
-                           else executor.submit(_frames_inputs, task, model.utility))
-        task, size = [], 0
+    def submit() -> None:
+        nonlocal pending, pending_size
+        if pending:
+            task, order = _runs_task(pending, frame_windows, frame_start, times, keys)
+            results.append((order, _runs_inputs(task, model.utility) if executor is None
+                            else executor.submit(_runs_inputs, task, model.utility)))
+        pending, pending_size = [], 0
 
-    for _, frame_keys, windows in replayed_frames(predictor, zones, tracks):
+    def close(run: list[tuple[int, int]]) -> None:
+        nonlocal pending_size
+        pending.append(run)
+        pending_size += len(run)
+
+    for f, (t_ms, frame_keys, windows) in enumerate(replayed_frames(predictor, zones, tracks)):
         n_frames += 1
-        if windows is None:
-            continue
-        if size and size + len(windows) > batch:
-            flush()
-        keys.extend(frame_keys)
-        task.append(windows)
-        size += len(windows)
-    flush()
+        times.append(t_ms)
+        frame_start.append(len(keys))
+        frame_windows.append(windows)
+        present = set()
+        for i, key in enumerate(frame_keys if windows is not None else []):
+            pid = pair_id(key)
+            present.add(pid)
+            run = open_runs.get(pid)
+            if run is not None and run[-1][0] == f - 1:
+                run.append((f, i))
+            else:
+                if run is not None:
+                    close(run)
+                open_runs[pid] = [(f, i)]
+        if windows is not None:
+            keys.extend(frame_keys)
+        for pid in [p for p in open_runs if p not in present]:
+            close(open_runs.pop(pid))
+        if limit is not None and pending_size >= limit:
+            submit()
+    for run in open_runs.values():
+        close(run)
+    submit()
     rejected = Counter(predictor.rejected)
     prediction = None
     if results:
-        inputs = PairInputs.concat([r.result() if isinstance(r, Future) else r for r in results])
+        done = [(order, r.result() if isinstance(r, Future) else r) for order, r in results]
+        for _, (_, task_stats) in done:
+            if stats is not None:
+                stats.merge(task_stats)
+        order = np.concatenate([o for o, _ in done])
+        inputs = PairInputs.concat([inp for _, (inp, _) in done]).subset(np.argsort(order, kind="stable"))
         prediction = predict_from_inputs(inputs, model.cpt, model.interaction)
         ok = np.isfinite(prediction.p_pass)
         if not ok.all():
@@ -180,9 +218,42 @@ def predict_tracks(
     return PredictionTable(file=file, keys=keys, prediction=prediction, frames=n_frames, rejected=rejected)
 
 
-def _frames_inputs(frames: list[PairWindows], utility: ModelFile | object) -> PairInputs:
-    """One task: the inputs of several frames, solved as one batch (the solver is batch-independent)."""
-    return pair_inputs(PairWindows.concat(frames), utility)  # type: ignore[arg-type]
+@dataclass
+class _RunsTask:
+    """The pair-frames of some runs of pairs, step by step: the runs' first frames, then their second, ..."""
+
+    windows: PairWindows
+    keys: list[PairKey]
+    previous_t_ms: np.ndarray  # per pair-frame: the stream's previous frame (-1: the first of its run)
+    steps: list[int]  # pair-frames per step
+    runs: list[int]  # per pair-frame: its run (the warm-start slot: a pair's two runs never share one)
+
+
+def _runs_task(runs: list[list[tuple[int, int]]], frame_windows: Sequence[PairWindows | None],
+               frame_start: Sequence[int], times: Sequence[int], keys: Sequence[PairKey]
+               ) -> tuple[_RunsTask, np.ndarray]:
+    """The task of ``runs`` (each a list of (frame, row)), and each of its pair-frames' index in ``keys``."""
+    longest = max(len(r) for r in runs)
+    elements = [(run[k], k, r) for k in range(longest) for r, run in enumerate(runs) if len(run) > k]
+    steps = np.bincount([k for _, k, _ in elements], minlength=longest).tolist()
+    cols = {name: np.array([getattr(frame_windows[f], name)[i] for (f, i), _, _ in elements])
+            for name in ("s_T", "v_T", "s_I", "v_I", "stop_line_s")}
+    order = np.array([frame_start[f] + i for (f, i), _, _ in elements], dtype=np.int64)
+    previous = np.array([times[f - 1] if k > 0 else -1 for (f, _), k, _ in elements], dtype=np.int64)
+    return _RunsTask(PairWindows(**cols), [keys[g] for g in order.tolist()], previous, steps,
+                     [r for _, _, r in elements]), order
+
+
+def _runs_inputs(task: _RunsTask, utility: UtilityModel) -> tuple[PairInputs, SolverStats]:
+    """One task: its pair-frames' inputs (in task order), each run warm-started from its previous frame."""
+    memory = SolverMemory()
+    parts, a = [], 0
+    for size in task.steps:
+        sl = slice(a, a + size)
+        parts.append(memory.inputs(task.keys[sl], task.windows.subset(sl), utility, task.previous_t_ms[sl],
+                                   replace=False, ids=task.runs[sl]))
+        a += size
+    return PairInputs.concat(parts), memory.stats
 
 
 def window_batches(windows: PairWindows, batch: int = BATCH) -> Iterator[PairWindows]:

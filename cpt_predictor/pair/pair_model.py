@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
-from typing import TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 from scipy.special import expit
@@ -35,6 +35,9 @@ from cpt_predictor.model.decision import (
 )
 from cpt_predictor.model.model_file import ModelFile, UtilityModel
 from cpt_predictor.model.prospect import FloatArray
+
+if TYPE_CHECKING:  # the solver (numba) is imported where a pair is solved, not with this module
+    from cpt_predictor.utility.trajectories import ProblemSolutions, WarmStart
 
 _Batch = TypeVar("_Batch", bound="PairBatch")
 
@@ -262,13 +265,24 @@ def positions_from_speed(s: np.ndarray, v: np.ndarray, dt: float) -> np.ndarray:
 
 
 def pair_inputs(windows: PairWindows, utility: UtilityModel) -> PairInputs:
-    """Utilities (Assumption 2), TTCs (eq. TTC_cal) and p_Iy (eq. probability_approximation).
+    """Utilities (Assumption 2), TTCs (eq. TTC_cal) and p_Iy (eq. probability_approximation), every pair cold.
 
     TTCs use each vehicle's last position and speed; the utilities start from the target's
     history (positions rebuilt from its speeds, :func:`positions_from_speed`) and the
     interacting vehicle's last position and speed (its non-yielding trajectory keeps that
     speed, as in the paper's Fig. 6c).
     """
+    return pair_inputs_warm(windows, utility)[0]
+
+
+def pair_inputs_warm(windows: PairWindows, utility: UtilityModel, warm: WarmStart | None = None
+                     ) -> tuple[PairInputs, ProblemSolutions]:
+    """:func:`pair_inputs`, the optimisations started from ``warm`` (each pair's previous frame, see
+    :func:`cpt_predictor.utility.trajectories.pair_utilities`), and their solutions (the next frame's warm start).
+
+    A pair whose utilities fail has NaN inputs and NaN solutions (its next frame starts cold).
+    """
+    from cpt_predictor.utility.trajectories import ProblemSolutions
     s_T_now, s_I_now = windows.s_T[:, -1], windows.s_I[:, -1]
     ttc_T = time_to_conflict(s_T_now, windows.v_T[:, -1])
     ttc_I = time_to_conflict(s_I_now, windows.v_I[:, -1])
@@ -278,22 +292,28 @@ def pair_inputs(windows: PairWindows, utility: UtilityModel) -> PairInputs:
     names = _INTERACTIVE_COLUMNS if interactive else _PAPER_COLUMNS
     solve = _outcome_columns if interactive else _paper_columns
     try:
-        cols = solve(s_hist, s_I_now, v_I_now, windows.stop_line_s, utility)
+        cols, solutions = solve(s_hist, s_I_now, v_I_now, windows.stop_line_s, utility, warm)
     except (ValueError, np.linalg.LinAlgError, FloatingPointError):
         # One bad pair must not cost the others: solve pair by pair, NaN where a pair fails
         # (callers drop non-finite rows and count them).
         cols = {k: np.full(len(windows), np.nan) for k in names}
         cols.update({k: np.full((len(windows), int(utility.horizon)), np.nan) for k in MODE_FIELDS})
+        parts = []
         for i in range(len(windows)):
             try:
-                one = solve(s_hist[i:i + 1], s_I_now[i:i + 1], v_I_now[i:i + 1], windows.stop_line_s[i:i + 1], utility)
+                one, sol = solve(s_hist[i:i + 1], s_I_now[i:i + 1], v_I_now[i:i + 1], windows.stop_line_s[i:i + 1],
+                                 utility, None if warm is None else warm.subset(slice(i, i + 1)))
             except (ValueError, np.linalg.LinAlgError, FloatingPointError):
+                parts.append(ProblemSolutions.missing(1, int(utility.horizon)))
                 continue
+            parts.append(sol)
             for k in names:
                 cols[k][i] = float(one[k][0])
             for k in MODE_FIELDS:
                 cols[k][i] = one[k][0]
-    return PairInputs(
+        solutions = (ProblemSolutions.concat(parts) if parts
+                     else ProblemSolutions.missing(0, int(utility.horizon)))
+    inputs = PairInputs(
         ttc_target=ttc_T,
         ttc_interacting=ttc_I,
         p_interacting_yields=prob_interacting_yields(ttc_T, ttc_I),
@@ -303,6 +323,7 @@ def pair_inputs(windows: PairWindows, utility: UtilityModel) -> PairInputs:
         v_interacting=v_I_now.copy(),
         **cols,
     )
+    return inputs, solutions
 
 
 _PAPER_COLUMNS = ("u_pass_yield", "u_pass_noyield", "u_yield")
@@ -310,13 +331,15 @@ _INTERACTIVE_COLUMNS = (*_PAPER_COLUMNS, "t_target", "t_interacting", *_ZONE_TIM
 
 
 def _paper_columns(s_hist: FloatArray, s_I: FloatArray, v_I: FloatArray, stop_line_s: FloatArray,
-                   utility: UtilityModel) -> dict[str, FloatArray]:
+                   utility: UtilityModel, warm: WarmStart | None = None
+                   ) -> tuple[dict[str, FloatArray], ProblemSolutions]:
     """The paper's three Assumption-2 utilities (:func:`cpt_predictor.utility.pair_utilities`)."""
     from cpt_predictor.utility import pair_utilities
 
-    u = pair_utilities(s_hist, s_I, v_I, stop_line_s, utility, return_trajectories=True)
+    u = pair_utilities(s_hist, s_I, v_I, stop_line_s, utility, return_trajectories=True, warm=warm)
+    assert u.solutions is not None
     return {**{k: np.asarray(getattr(u, k), dtype=float) for k in _PAPER_COLUMNS},
-            **_modes(u.pass_trajectory, u.yield_trajectory, len(u.u_yield), utility)}
+            **_modes(u.pass_trajectory, u.yield_trajectory, len(u.u_yield), utility)}, u.solutions
 
 
 def _modes(x_pass: FloatArray | None, x_yield: FloatArray | None, n: int, utility: UtilityModel
@@ -328,18 +351,20 @@ def _modes(x_pass: FloatArray | None, x_yield: FloatArray | None, n: int, utilit
 
 
 def _outcome_columns(s_hist: FloatArray, s_I: FloatArray, v_I: FloatArray, stop_line_s: FloatArray,
-                     utility: UtilityModel) -> dict[str, FloatArray]:
+                     utility: UtilityModel, warm: WarmStart | None = None
+                     ) -> tuple[dict[str, FloatArray], ProblemSolutions]:
     """The interactive model's outcome components (:func:`cpt_predictor.utility.outcomes.pair_outcomes`)."""
     from cpt_predictor.utility.outcomes import pair_outcomes
 
-    o = pair_outcomes(s_hist, s_I, v_I, stop_line_s, utility)
+    o = pair_outcomes(s_hist, s_I, v_I, stop_line_s, utility, warm=warm)
+    assert o.solutions is not None
     return {
         "u_pass_yield": o.u_pass, "u_pass_noyield": o.u_brake_path, "u_yield": o.u_yield_path,
         **{k: getattr(o, k) for k in ("t_target", "t_interacting", *_ZONE_TIMES)},
         "lookahead_s": np.full(len(o.u_pass), o.lookahead_s),
         "bound_s": o.bound_s,
         **_modes(o.pass_trajectory, o.yield_trajectory, len(o.u_pass), utility),
-    }
+    }, o.solutions
 
 
 def predict_from_inputs(

@@ -1,8 +1,9 @@
 """The node's fast path for its input messages: the few fields it needs, straight from CDR bytes.
 
-A little-endian (the usual) ``nav_msgs/msg/Odometry`` or ``geometry_msgs/msg/PoseStamped`` in
-XCDR1 is parsed with precompiled :mod:`struct` formats into plain tuples, ~5x faster than building
-the whole message (rosbags' deserializer, ~13 us per Odometry).  Anything unusual (big-endian data,
+A little-endian (the usual) ``nav_msgs/msg/Odometry``, ``geometry_msgs/msg/PoseStamped`` or
+``autoware_perception_msgs/msg/TrackedObjects`` in XCDR1 is parsed with precompiled :mod:`struct`
+formats into plain tuples, ~5x faster than building the whole message (rosbags' deserializer, ~13 us
+per Odometry; a TrackedObjects of 200 objects: see docs/performance.md).  Anything unusual (big-endian data,
 a string without its terminator or not UTF-8, a truncated or over-long buffer) returns ``None``,
 and the caller falls back to the full deserializer, which accepts or rejects it with its own
 error: these functions never accept what rosbags rejects, nor read a value differently (see
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import struct
 
+from cpt_predictor.formats.autoware import TrackedObjectFields, TrackedObjectsFields
 from cpt_predictor.formats.track_messages import OdometryFields, PoseFields
 
 #: ``header.stamp.sec``, ``header.stamp.nanosec``, the length of ``header.frame_id`` (from byte 4).
@@ -95,3 +97,69 @@ def pose_stamped_fields(raw: bytes) -> PoseFields | None:
         return None
     x, y, _, qx, qy, qz, qw = _POSE.unpack_from(raw, pose)
     return PoseFields(sec, nanosec, frame_id, x, y, qx, qy, qz, qw)
+
+
+#: ``TrackedObjectKinematics`` up to ``orientation_availability``: pose, twist and acceleration with their
+#: covariances, 3 x (6 or 7 + 36) float64.
+_KINEMATICS_BYTES = 8 * (7 + 36 + 6 + 36 + 6 + 36)
+_F32 = struct.Struct("<f")
+#: position (x, y), z skipped, orientation (x, y, z, w)
+_POSE_XY_Q = struct.Struct("<2d8x4d")
+#: The least a TrackedObject can take: uuid, existence probability, an empty classification, the
+#: kinematics and its two bytes, the shape's type, an empty footprint, the dimensions (alignment aside).
+_MIN_OBJECT_BYTES = 16 + 4 + 4 + _KINEMATICS_BYTES + 2 + 1 + 4 + 24
+
+
+def tracked_objects_fields(raw: bytes) -> TrackedObjectsFields | None:
+    """The :class:`~cpt_predictor.formats.autoware.TrackedObjectsFields` of a TrackedObjects's CDR bytes, or None.
+
+    Per object: ``object_id.uuid``, every ``classification`` (label, probability), the pose's position and
+    orientation, the twist's linear x/y and ``orientation_availability``; the rest (existence probability,
+    covariances, acceleration, ``is_stationary``, the shape) is skipped over, as rosbags reads it.
+    """
+    head = _header(raw)
+    if head is None:
+        return None
+    sec, nanosec, frame_id, at = head
+    size = len(raw)
+    at = _aligned(at, 4)
+    if at + 4 > size:
+        return None
+    (count,) = _U32.unpack_from(raw, at)
+    at += 4
+    if count * _MIN_OBJECT_BYTES > size - at:
+        return None
+    u32, f32 = _U32.unpack_from, _F32.unpack_from
+    objects = []
+    try:
+        for _ in range(count):
+            uuid = raw[at:at + 16]
+            at = _aligned(at + 16, 4) + 4  # existence_probability
+            (n_cls,) = u32(raw, at)
+            at += 4
+            if n_cls * 8 > size - at:
+                return None
+            cls = []
+            for _ in range(n_cls):
+                label = raw[at]
+                at = _aligned(at + 1, 4)
+                cls.append((label, f32(raw, at)[0]))
+                at += 4
+            kin = _aligned(at, 8)
+            x, y, qx, qy, qz, qw = _POSE_XY_Q.unpack_from(raw, kin)
+            vx, vy = _XY.unpack_from(raw, kin + _TWIST_OFFSET)
+            at = kin + _KINEMATICS_BYTES
+            availability = raw[at]
+            at += 3  # orientation_availability, is_stationary, shape.type
+            at = _aligned(at, 4)
+            (n_points,) = u32(raw, at)
+            at += 4 + 12 * n_points  # footprint: Point32[]
+            at = _aligned(at, 8) + 24  # dimensions: Vector3
+            if at > size:
+                return None
+            objects.append(TrackedObjectFields(uuid, tuple(cls), availability, x, y, qx, qy, qz, qw, vx, vy))
+    except (IndexError, struct.error):  # ran past the end
+        return None
+    if at > size or at + _MAX_PADDING < size:
+        return None
+    return TrackedObjectsFields(sec, nanosec, frame_id, objects)

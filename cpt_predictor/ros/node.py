@@ -75,7 +75,7 @@ from cpt_predictor.online.scene_predictor import predictor_for_zones
 from cpt_predictor.pair.pair_model import predict_windows, warm_up_prediction
 from cpt_predictor.ros import custom_types
 from cpt_predictor.ros.autoware_output import AutowarePredictedObjects
-from cpt_predictor.ros.cdr_fast import odometry_fields, pose_stamped_fields
+from cpt_predictor.ros.cdr_fast import odometry_fields, pose_stamped_fields, tracked_objects_fields
 from cpt_predictor.ros.parameters import PARAMETERS, ParameterSpec, choice_problem
 from cpt_predictor.ros.typed_predictions import TypedPredictions
 from cpt_predictor.scene.scene import Scene
@@ -316,7 +316,9 @@ class CptPredictorNode(Node):
 
         def on_raw(raw: bytes, clock_ms: int | None) -> list[AssembledFrame]:
             try:
-                res = tracked_object_states(deserialize(raw, TRACKED_OBJECTS_TYPE), classes)
+                fields = tracked_objects_fields(raw)  # the fast path; None: anything unusual, for rosbags to judge
+                res = tracked_object_states(deserialize(raw, TRACKED_OBJECTS_TYPE) if fields is None else fields,
+                                            classes)
             except Exception as exc:  # noqa: BLE001 - bad bytes must never stop the node
                 self._reject("malformed_message", f"{topic}: {type(exc).__name__}: {exc}")
                 return []

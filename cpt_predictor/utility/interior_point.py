@@ -12,10 +12,18 @@ f - mu sum log(slack).  The rows of ``[D; C]`` are given sparse (each has at mos
 row spans 4 positions), so the gradient, the banded Newton matrix and the step's effect on z and on the
 slacks cost O(rows), and the N x N banded system is factorised by a banded Cholesky in O(N bw^2).
 
-Negative-curvature Gaussian terms are clipped from the Newton matrix (they are small next to the jerk
-and acceleration curvature 1/dt^6, 1/dt^4, which keeps it positive definite); a block that is still not
-numerically positive definite gets a growing ridge on its diagonal.  Optimality is judged on the exact
-conditions: complementarity at the final barrier level and the Newton decrement.
+The Newton matrix has the exact curvature of every Gaussian term wherever that matrix is positive
+definite (then the step is Newton's own and converges quadratically: a warm start near the optimum
+takes 2-3 iterations).  Where it is not (a Gaussian far in its convex tail, e.g. a slow car's speed term),
+the negative-curvature terms are clipped to zero (they are small next to the jerk and acceleration
+curvature 1/dt^6, 1/dt^4, which keeps it positive definite); a block that is still not numerically
+positive definite gets a growing ridge on its diagonal.  Clipping alone converges linearly (a factor of
+about 10 per iteration near the optimum, positions to ~1e-5 m at the tolerance; issue 20).  Optimality
+is judged on the exact conditions: complementarity at the final barrier level and the Newton decrement.
+
+A problem starts from its ``x`` (strictly feasible) at barrier level ``mu_init``; its multipliers start
+at ``mu / slack`` (cold) or at ``max(lam_init, mu / slack)`` where ``lam_init`` is given (a warm start
+from a neighbouring problem's solution: :func:`.solver.shifted_start`).
 
 Every problem is solved independently of the others (no shared sums), so a result never depends on
 the batch it was solved in.  Compiled once per machine (``cache=True``: numba's cache under
@@ -157,9 +165,11 @@ def solve_problems(
     rows: tuple[np.ndarray, np.ndarray, np.ndarray],
     cols: tuple[np.ndarray, np.ndarray, np.ndarray],
     band_map: tuple[np.ndarray, np.ndarray, np.ndarray],
+    band_rows: tuple[np.ndarray, np.ndarray, np.ndarray],
     bandwidth: int,
     mu_init: np.ndarray,
     max_iter: int,
+    lam_init: np.ndarray,
     lam_out: np.ndarray,
     kkt_out: np.ndarray,
     converged: np.ndarray,
@@ -172,7 +182,9 @@ def solve_problems(
     C x <= d with C = [-A; A; I] (acceleration at least -decel, at most accel, position at most the
     bound); ``theta_rows`` (P, R) each row's weight.  Sparse maps, each CSR ``(ptr, idx, val)``:
     ``rows`` the R + N rows of [D; A], ``cols`` their transpose, ``band_map`` the lower band storage
-    (flattened ``band[j, k]``) of [D; A]^T diag(w) [D; A] as a linear map of the row weights w.  The
+    (flattened ``band[j, k]``) of [D; A]^T diag(w) [D; A] as a linear map of the row weights w, and
+    ``band_rows`` its transpose (the band entries each row weight adds to).  ``lam_init`` (P, 3N): each
+    problem's initial multipliers, or NaN in column 0 for a cold start (P may be 1 for all cold).  The
     sign structure of C is used directly: C x = (-A x, A x, x), C^T q = A^T (q_hi - q_lo) + q_bound,
     C^T diag(s) C = A^T diag(s_lo + s_hi) A + diag(s_bound).
     Outputs per problem: multipliers, KKT error at the last check, converged, iterations, status.
@@ -192,6 +204,9 @@ def solve_problems(
     phi = np.empty(R)
     phit = np.empty(R)
     q = np.empty(R + n)  # row weights of a gradient
+    curv = np.empty(R)  # exact curvature of f along each Gaussian row (may be < 0)
+    band_ex = np.empty((n, w))
+    band_ex_flat = band_ex.reshape(n * w)
     wts = np.empty(R + n)  # row weights of the Newton matrix: clipped curvature, lambda / slack
     slack = np.empty(G)
     st = np.empty(G)
@@ -221,8 +236,9 @@ def solve_problems(
             slack[n + k] = d[p, n + k] - zs[R + k]
             slack[2 * n + k] = d[p, 2 * n + k] - xp[k]
         logs_now, prod = 0.0, 1.0
+        warm = not math.isnan(lam_init[p, 0])
         for k in range(G):
-            lam[k] = mu / slack[k]
+            lam[k] = max(lam_init[p, k], mu / slack[k]) if warm else mu / slack[k]
             prod *= slack[k]
             if k % LOG_BLOCK == LOG_BLOCK - 1:
                 logs_now += math.log(prod)
@@ -235,9 +251,14 @@ def solve_problems(
             it += 1
             # gradient of f and of the Lagrangian f + lambda^T (C x - d); the Newton matrix's row weights
             cmax = 0.0
+            concave = True  # every Gaussian row has curvature >= 0 (f = -u): the clipped matrix is the exact one
             for r in range(R):
                 q[r] = phi[r] * z[r] * two_ic2[r]
-                wts[r] = max(phi[r] * (two_ic2[r] - four_ic4[r] * z[r] * z[r]), 0.0)
+                c = phi[r] * (two_ic2[r] - four_ic4[r] * z[r] * z[r])
+                curv[r] = c
+                if c < 0.0:
+                    concave = False
+                wts[r] = max(c, 0.0)
             for k in range(G):
                 cmax = max(cmax, slack[k] * lam[k])
             for k in range(n):
@@ -265,8 +286,18 @@ def solve_problems(
             sparse_product(cols[0], cols[1], cols[2], q, grad)
             for k in range(n):
                 grad[k] += mu / slack[2 * n + k]
-            # Newton step: (D^T diag(curv) D + C^T diag(lambda / slack) C) dx = -grad
-            factored = band_cholesky(band, factor)
+            # Newton step: (D^T diag(curv) D + C^T diag(lambda / slack) C) dx = -grad, with the exact curvature
+            # where that matrix is positive definite (quadratic convergence), else the clipped one
+            factored = False
+            if not concave:
+                band_ex_flat[:] = band_flat
+                for r in range(R):
+                    if curv[r] < 0.0:  # the clipped rows' own (negative) share of the band
+                        for k in range(band_rows[0][r], band_rows[0][r + 1]):
+                            band_ex_flat[band_rows[1][k]] += band_rows[2][k] * curv[r]
+                factored = band_cholesky(band_ex, factor)
+            if not factored:
+                factored = band_cholesky(band, factor)
             if not factored:
                 diag[:] = band[:, 0]
                 for ridge in RIDGES:

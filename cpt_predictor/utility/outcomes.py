@@ -38,7 +38,14 @@ from cpt_predictor.model.decision import ZoneTimes
 from cpt_predictor.model.model_file import UtilityModel
 from cpt_predictor.utility.features import HISTORY
 from cpt_predictor.utility.solver import objective
-from cpt_predictor.utility.trajectories import CLEARANCE_M, CONFLICT_MARGIN_M, braking_positions, pair_utilities
+from cpt_predictor.utility.trajectories import (
+    CLEARANCE_M,
+    CONFLICT_MARGIN_M,
+    ProblemSolutions,
+    WarmStart,
+    braking_positions,
+    pair_utilities,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -71,6 +78,8 @@ class PairOutcomes:
     #: free-driving optimum (pass) and the let-I-go-first optimum (yield); computed anyway, kept here
     pass_trajectory: FloatArray | None = None
     yield_trajectory: FloatArray | None = None
+    #: the three optimisations' solutions (:class:`~.trajectories.ProblemSolutions`: the next frame's warm start)
+    solutions: ProblemSolutions | None = None
 
     def zone_times(self) -> ZoneTimes:
         """The zone entry and exit times, as the interactive decision takes them."""
@@ -143,8 +152,10 @@ def pair_outcomes(
     *,
     margin: float = CONFLICT_MARGIN_M,
     clearance: float = CLEARANCE_M,
+    warm: WarmStart | None = None,
 ) -> PairOutcomes:
-    """The outcome components of B pair-frames (see the module docstring); inputs as :func:`.pair_utilities`."""
+    """The outcome components of B pair-frames (see the module docstring); inputs (and ``warm``) as
+    :func:`.pair_utilities`."""
     hist = np.atleast_2d(np.asarray(s_hist_T, dtype=float))[:, -HISTORY:]
     s_I = np.asarray(s_I, dtype=float).reshape(-1)
     v_I = np.asarray(v_I, dtype=float).reshape(-1)
@@ -158,7 +169,7 @@ def pair_outcomes(
     t_I = constant_speed_times(s_I, v_I, 0.0, look)
     t_I_out = constant_speed_times(s_I, v_I, float(clearance), look)
     u = pair_utilities(hist, s_I, v_I, line, model, return_trajectories=True, margin=margin,
-                       clearance=clearance, yield_until_s=np.minimum(t_I_out, look), noyield=False)
+                       clearance=clearance, yield_until_s=np.minimum(t_I_out, look), noyield=False, warm=warm)
     s0 = hist[:, -1]
     assert u.pass_trajectory is not None and u.interacting_trajectory is not None
     x_ext = extended_pass(u.pass_trajectory, s0, m, dt)
@@ -188,4 +199,5 @@ def pair_outcomes(
         bound_s=np.asarray(bound, dtype=float),
         pass_trajectory=u.pass_trajectory,
         yield_trajectory=u.yield_trajectory,
+        solutions=u.solutions,
     )

@@ -40,13 +40,24 @@ from numpy.typing import ArrayLike, NDArray
 
 from cpt_predictor.model.model_file import UtilityModel
 from cpt_predictor.utility.features import HISTORY, feature_arguments, kinematics, trajectory
-from cpt_predictor.utility.interior_point import OK, affine_rows, gaussian_utilities, solve_problems, sparse_product
+from cpt_predictor.utility.interior_point import (
+    MU_MIN,
+    OK,
+    affine_rows,
+    gaussian_utilities,
+    solve_problems,
+    sparse_product,
+)
 
 FloatArray = NDArray[np.float64]
 Csr = tuple[NDArray[np.int64], NDArray[np.int64], FloatArray]  # (indptr, indices, data) of a CSR matrix
 
 #: A position bound at or above this (m) is no constraint.
 NO_BOUND = 1e6
+#: Initial barrier level of a cold start, and of a warm start (:func:`shifted_start`: the previous frame's
+#: solution, near this one's optimum, at the final barrier level already).
+MU_COLD = 0.1
+MU_WARM = MU_MIN
 
 @dataclass(frozen=True)
 class SolveResult:
@@ -58,6 +69,8 @@ class SolveResult:
     converged: NDArray[np.bool_]  # (P,) KKT error below tolerance
     kkt_error: FloatArray  # (P,) max of complementarity and Newton decrement at the last check
     multipliers: FloatArray  # (P, 3, N) lambda of acc >= -decel, acc <= accel, x <= bound
+    iteration_counts: NDArray[np.int64] | None = None  # (P,) Newton iterations per problem (a failed warm start's too)
+    warm: NDArray[np.bool_] | None = None  # (P,) solved from the warm start given (not from the cold one)
 
 
 @dataclass(frozen=True, eq=False)  # hashed by identity (cached per problem class)
@@ -80,6 +93,7 @@ class _Structure:
     rows: Csr  # the R + N rows of [D; A]
     cols: Csr  # their transpose
     band_map: Csr  # (N (bw + 1), R + N): band_map @ [w, w_a] = lower band storage, flattened band[j, k]
+    band_rows: Csr  # band_map's transpose: the band entries each row weight adds to
     affine: Csr  # (R, N + 3 + N): z = affine @ [x, h, sI] + ec
     offset: Csr  # (R, 3 + N): z at x = 0 is offset @ [h, sI] + ec
 
@@ -123,6 +137,7 @@ def _structure(features: tuple[str, ...], scales: tuple[float, ...], v_traffic: 
         rows=_csr(rows),
         cols=_csr(rows.T),
         band_map=_csr(band.reshape(n * (bw + 1), -1)),
+        band_rows=_csr(band.reshape(n * (bw + 1), -1).T),
         affine=_csr(np.concatenate([D, (zh - zc).T, (zi - zc).T], axis=1)),
         offset=_csr(np.concatenate([(zh - zc).T, (zi - zc).T], axis=1)),
     )
@@ -208,7 +223,9 @@ def solve_batch(
     decel_max: float,
     accel_max: float,
     max_iter: int = 100,
-    mu_init: ArrayLike | float = 0.1,
+    mu_init: ArrayLike | float = MU_COLD,
+    lam_init: FloatArray | None = None,
+    cold_x0: FloatArray | None = None,
 ) -> SolveResult:
     """Maximise ``theta^T sum_k phi_k`` for P problems (see the module docstring).
 
@@ -217,6 +234,13 @@ def solve_batch(
     vehicle's positions at steps 1..N (finite; ignored where its weight is 0); ``bound`` (P,) upper
     bound on every s_k, or (P, N) one bound per step (``>= NO_BOUND``: none); ``x0`` (P, N) a strictly
     feasible start.
+
+    Warm starts: ``lam_init`` (P, 3, N) initial multipliers (a row of NaN: none, the cold start's
+    ``mu / slack``), with a small ``mu_init`` on those rows (:data:`MU_WARM`; see :func:`shifted_start`).
+    With ``cold_x0`` (P, N), a row whose ``x0`` is not strictly feasible, or whose warm start (a row with
+    multipliers) does not converge, is solved again from ``cold_x0`` at :data:`MU_COLD` without
+    multipliers (``SolveResult.warm`` False there): a warm start changes how a problem is solved, never
+    whether.  Without ``cold_x0`` an infeasible start raises ``ValueError``.
     """
     x = np.array(x0, dtype=float, order="C")
     P, n = x.shape
@@ -229,35 +253,44 @@ def solve_batch(
     a0 = np.einsum("pi,ik->pk", s_hist, st.AhT)  # accelerations at x = 0
     bound = np.minimum(np.asarray(bound, dtype=float), NO_BOUND)
     bound = np.broadcast_to(bound[:, None] if bound.ndim == 1 else bound, (P, n))
-    d = np.concatenate([a0 + float(decel_max), float(accel_max) - a0, bound], axis=1)
-    slack = d - np.einsum("pi,gi->pg", x, st.C)
-    if np.any(slack <= 0.0):
-        bad = int(np.nonzero((slack <= 0.0).any(axis=1))[0][0])
-        raise ValueError(f"solve_batch: the initial trajectory of problem {bad} is not strictly feasible")
+    d = np.ascontiguousarray(np.concatenate([a0 + float(decel_max), float(accel_max) - a0, bound], axis=1))
+    mu = np.array(np.broadcast_to(np.asarray(mu_init, dtype=float).reshape(-1), (P,)), dtype=float)
+    lam0 = (np.full((P, 1), np.nan) if lam_init is None
+            else np.array(np.asarray(lam_init, dtype=float).reshape(P, 3 * n), dtype=float, order="C"))
+    infeasible = (d - np.einsum("pi,gi->pg", x, st.C) <= 0.0).any(axis=1)
+    if infeasible.any():
+        if cold_x0 is None:
+            bad = int(np.nonzero(infeasible)[0][0])
+            raise ValueError(f"solve_batch: the initial trajectory of problem {bad} is not strictly feasible")
+        cold_x0 = np.asarray(cold_x0, dtype=float)
+        x[infeasible] = cold_x0[infeasible]
+        mu[infeasible] = MU_COLD
+        if lam_init is not None:
+            lam0[infeasible] = np.nan
+        if (d[infeasible] - np.einsum("pi,gi->pg", x[infeasible], st.C) <= 0.0).any():
+            bad = int(np.nonzero(infeasible)[0][0])
+            raise ValueError(f"solve_batch: the cold start of problem {bad} is not strictly feasible")
+    theta_rows = _theta_rows(theta, n)
     lam = np.empty((P, 3 * n))
     kkt = np.full(P, np.inf)
     converged = np.zeros(P, dtype=bool)
     iterations = np.zeros(P, dtype=np.int64)
     status = np.zeros(P, dtype=np.int64)
-    mu = np.ascontiguousarray(np.broadcast_to(np.asarray(mu_init, dtype=float).reshape(-1), (P,)))
-    solve_problems(
-        x,
-        e,
-        np.ascontiguousarray(d),
-        _theta_rows(theta, n),
-        st.inv_scale,
-        st.rows,
-        st.cols,
-        st.band_map,
-        st.bandwidth,
-        mu,
-        int(max_iter),
-        lam,
-        kkt,
-        converged,
-        iterations,
-        status,
-    )
+    _kernel(st, x, e, d, theta_rows, mu, max_iter, lam0, lam, kkt, converged, iterations, status)
+    warm = ~np.isnan(lam0[:, 0]) if lam_init is not None else np.zeros(P, dtype=bool)
+    if cold_x0 is not None and lam_init is not None:
+        again = np.flatnonzero(warm & ((status != OK) | ~converged))
+        if len(again):  # a warm start that failed: the cold start, as if there had been none
+            xa = np.array(np.asarray(cold_x0, dtype=float)[again], order="C")
+            la, ka = np.empty((len(again), 3 * n)), np.full(len(again), np.inf)
+            ca, ia, sa = np.zeros(len(again), dtype=bool), np.zeros(len(again), dtype=np.int64), np.zeros(
+                len(again), dtype=np.int64)
+            _kernel(st, xa, np.ascontiguousarray(e[again]), np.ascontiguousarray(d[again]),
+                    np.ascontiguousarray(theta_rows[again]), np.full(len(again), MU_COLD), max_iter,
+                    np.full((len(again), 1), np.nan), la, ka, ca, ia, sa)
+            x[again], lam[again], kkt[again], converged[again], status[again] = xa, la, ka, ca, sa
+            iterations[again] += ia
+            warm[again] = False
     if np.any(status != OK):
         bad = int(np.nonzero(status != OK)[0][0])
         raise FloatingPointError(f"solve_batch: the Newton matrix of problem {bad} is not positive definite")
@@ -268,7 +301,41 @@ def solve_batch(
         converged=converged,
         kkt_error=kkt,
         multipliers=lam.reshape(P, 3, n),
+        iteration_counts=iterations,
+        warm=warm,
     )
+
+
+def _kernel(st: _Structure, x: FloatArray, e: FloatArray, d: FloatArray, theta_rows: FloatArray, mu: FloatArray,
+            max_iter: int, lam_init: FloatArray, lam: FloatArray, kkt: FloatArray, converged: NDArray[np.bool_],
+            iterations: NDArray[np.int64], status: NDArray[np.int64]) -> None:
+    """:func:`.interior_point.solve_problems` on the structure ``st`` (arguments as there)."""
+    solve_problems(x, e, d, theta_rows, st.inv_scale, st.rows, st.cols, st.band_map, st.band_rows, st.bandwidth,
+                   np.ascontiguousarray(mu), int(max_iter), lam_init, lam, kkt, converged, iterations, status)
+
+
+def shifted_start(
+    s_hist: FloatArray, s_hist_prev: FloatArray, x_prev: FloatArray, lam_prev: FloatArray, steps: ArrayLike, dt: float
+) -> tuple[FloatArray, FloatArray]:
+    """A warm start from the previous frame's solution ``steps`` (per problem, >= 0) frames of ``dt`` later.
+
+    The previous solution's accelerations (backward differences from ``s_hist_prev`` (P, 3), ``x_prev``
+    (P, N)), shifted ``steps`` steps (the last one kept), integrated from the new history ``s_hist``: a
+    trajectory that continues the new present position and speed the way the previous optimum planned,
+    exactly inside the acceleration bounds the previous optimum kept.  The multipliers ``lam_prev``
+    (P, 3, N) shifted the same way.  Returns (x0 (P, N), lam0 (P, 3, N)); the caller checks the position
+    bound (``solve_batch`` falls back to the cold start where it is violated).
+    """
+    s_hist, x_prev = np.asarray(s_hist, dtype=float), np.asarray(x_prev, dtype=float)
+    P, n = x_prev.shape
+    path = np.concatenate([np.asarray(s_hist_prev, dtype=float)[:, -2:], x_prev], axis=1)
+    acc = (path[:, 2:] - 2.0 * path[:, 1:-1] + path[:, :-2]) * (1.0 / (dt * dt))  # (P, N)
+    cols = np.minimum(np.arange(n)[None, :] + np.asarray(steps, dtype=np.int64).reshape(-1, 1), n - 1)
+    acc = np.take_along_axis(acc, cols, axis=1)
+    lam = np.take_along_axis(np.asarray(lam_prev, dtype=float).reshape(P, 3, n), cols[:, None, :], axis=2)
+    v = (s_hist[:, -1] - s_hist[:, -2]) * (1.0 / dt)
+    speed = v[:, None] + np.cumsum(acc, axis=1) * dt
+    return s_hist[:, -1][:, None] + np.cumsum(speed, axis=1) * dt, lam
 
 
 def _newton_band(st: _Structure, curv: FloatArray, sigma: FloatArray) -> FloatArray:

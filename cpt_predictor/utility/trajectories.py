@@ -47,7 +47,16 @@ from numpy.typing import ArrayLike, NDArray
 
 from cpt_predictor.model.model_file import UtilityModel
 from cpt_predictor.utility.features import HISTORY
-from cpt_predictor.utility.solver import NO_BOUND, objective, quadratic_start, solve_batch
+from cpt_predictor.utility.solver import (
+    MU_COLD,
+    MU_WARM,
+    NO_BOUND,
+    SolveResult,
+    objective,
+    quadratic_start,
+    shifted_start,
+    solve_batch,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -59,6 +68,75 @@ CLEARANCE_M = 3.0
 _INIT_BRAKE_FRACTION = 0.9
 #: The start trajectory of the yield problem stops this far (m) behind the bound.
 _INIT_GAP_M = 0.1
+#: The three optimisations of a pair-frame, in this order (:class:`ProblemSolutions`): the passing problem
+#: from the constant-speed start and from the linear-quadratic start, and the yield problem.
+PROBLEMS = ("pass_constant", "pass_lq", "yield")
+#: A warm start is not taken (the pair's inputs jumped) where T's present position or speed is this far
+#: from where the previous frame's solution put it now (m, m/s).
+INPUT_JUMP_M = 1.0
+INPUT_JUMP_MPS = 2.0
+#: The two passing problems' previous solutions this close (m, every step) were one optimum: solved once.
+SAME_OPTIMUM_M = 1e-6
+#: A warm start at most this many model steps after its solution (a later one is cold).
+MAX_WARM_STEPS = 3
+
+
+@dataclass(frozen=True)
+class ProblemSolutions:
+    """The solutions of the three optimisations (:data:`PROBLEMS`) of B pair-frames: the warm start of the next.
+
+    ``s_hist`` (B, 3) T's history the problems started from; ``x`` (B, 3, N) their optimal positions;
+    ``multipliers`` (B, 3, 3, N) their final multipliers (:attr:`.solver.SolveResult.multipliers`);
+    ``warm`` (B, 3) solved from a warm start; ``iterations`` (B, 3) Newton iterations.  A row of NaN
+    ``x``: no solution (a pair whose utilities failed).
+    """
+
+    s_hist: FloatArray
+    x: FloatArray
+    multipliers: FloatArray
+    warm: NDArray[np.bool_]
+    iterations: NDArray[np.int64]
+
+    def __len__(self) -> int:
+        """Number of pair-frames."""
+        return int(self.s_hist.shape[0])
+
+    def subset(self, index: np.ndarray | slice) -> ProblemSolutions:
+        """The pair-frames selected by ``index``."""
+        return ProblemSolutions(self.s_hist[index], self.x[index], self.multipliers[index], self.warm[index],
+                                self.iterations[index])
+
+    @staticmethod
+    def concat(parts: list[ProblemSolutions]) -> ProblemSolutions:
+        """The pair-frames of several, in order (at least one)."""
+        return ProblemSolutions(*(np.concatenate([getattr(p, f) for p in parts]) for f in
+                                  ("s_hist", "x", "multipliers", "warm", "iterations")))
+
+    @staticmethod
+    def missing(batch: int, n: int) -> ProblemSolutions:
+        """``batch`` rows without a solution (NaN)."""
+        nan = np.full((batch, len(PROBLEMS), n), np.nan)
+        return ProblemSolutions(np.full((batch, HISTORY), np.nan), nan, np.full((batch, len(PROBLEMS), 3, n), np.nan),
+                                np.zeros((batch, len(PROBLEMS)), dtype=bool),
+                                np.zeros((batch, len(PROBLEMS)), dtype=np.int64))
+
+
+@dataclass(frozen=True)
+class WarmStart:
+    """Where B pair-frames may start from: their previous frame's :class:`ProblemSolutions` and how many model
+    steps ago it was (``steps`` (B,); -1, or a row of NaN solutions: cold)."""
+
+    previous: ProblemSolutions
+    steps: NDArray[np.int64]
+
+    def subset(self, index: np.ndarray | slice) -> WarmStart:
+        """The pair-frames selected by ``index``."""
+        return WarmStart(self.previous.subset(index), np.asarray(self.steps)[index])
+
+    @staticmethod
+    def cold(batch: int, n: int) -> WarmStart:
+        """No warm start for any of ``batch`` rows."""
+        return WarmStart(ProblemSolutions.missing(batch, n), np.full(batch, -1, dtype=np.int64))
 
 
 @dataclass(frozen=True)
@@ -76,6 +154,8 @@ class PairUtilities:
     noyield_trajectory: FloatArray | None = None
     yield_trajectory: FloatArray | None = None
     interacting_trajectory: FloatArray | None = None
+    #: the three optimisations' solutions (the next frame's warm start)
+    solutions: ProblemSolutions | None = None
 
 
 def _column(name: str, values: ArrayLike, batch: int, allow_nan: bool = False) -> FloatArray:
@@ -163,6 +243,34 @@ def _noyield_trajectory(
     return cand[np.arange(B), best], best
 
 
+def _warm_rows(warm: WarmStart, hist: FloatArray, dt: float) -> NDArray[np.bool_]:
+    """(B,) the rows that start warm: a previous solution at most :data:`MAX_WARM_STEPS` steps old, and T's
+    present position and speed within :data:`INPUT_JUMP_M` / :data:`INPUT_JUMP_MPS` of what it planned for now."""
+    prev, steps = warm.previous, np.asarray(warm.steps, dtype=np.int64)
+    B = hist.shape[0]
+    if len(prev) != B or steps.shape != (B,):
+        raise ValueError(f"warm start for {len(prev)} pair-frames ({steps.shape} steps), expected {B}")
+    ok = (steps >= 0) & (steps <= MAX_WARM_STEPS) & np.isfinite(prev.x).all(axis=(1, 2)) & np.isfinite(
+        prev.multipliers).all(axis=(1, 2, 3)) & np.isfinite(prev.s_hist).all(axis=1)
+    if not ok.any():
+        return ok
+    # the previous frame's plan (its constant-speed passing problem) at now
+    path = np.concatenate([prev.s_hist[:, -2:], np.where(ok[:, None], prev.x[:, 0], 0.0)], axis=1)
+    k = np.clip(steps, 0, MAX_WARM_STEPS) + 1
+    rows = np.arange(B)
+    s_plan, v_plan = path[rows, k], (path[rows, k] - path[rows, k - 1]) / dt
+    v_now = (hist[:, -1] - hist[:, -2]) / dt
+    return ok & (np.abs(hist[:, -1] - s_plan) <= INPUT_JUMP_M) & (np.abs(v_now - v_plan) <= INPUT_JUMP_MPS)
+
+
+def _take(res: SolveResult, index: NDArray[np.int_]) -> SolveResult:
+    """The problems ``index`` of a solve (rows repeated where an index repeats)."""
+    return replace(res, x=res.x[index], utility=res.utility[index], converged=res.converged[index],
+                   kkt_error=res.kkt_error[index], multipliers=res.multipliers[index],
+                   iteration_counts=None if res.iteration_counts is None else res.iteration_counts[index],
+                   warm=None if res.warm is None else res.warm[index])
+
+
 def pair_utilities(
     s_hist_T: ArrayLike,
     s_I: ArrayLike,
@@ -176,6 +284,7 @@ def pair_utilities(
     clearance: float = CLEARANCE_M,
     yield_until_s: ArrayLike | None = None,
     noyield: bool = True,
+    warm: WarmStart | None = None,
 ) -> PairUtilities:
     """The three Assumption-2 utilities of B pair-frames (see the module docstring for the definitions).
 
@@ -186,6 +295,11 @@ def pair_utilities(
     interacting vehicle needs to clear the conflict zone; the interactive model's "let I go first"),
     free afterwards; ``None``: the whole horizon (the paper's Fig. 6 b).  ``noyield`` False skips the paper's
     passing-then-braking trajectory (``u_pass_noyield`` NaN, ``k0`` -1): the interactive model builds its own.
+    ``warm``: each pair-frame's previous solutions (:class:`WarmStart`); its three problems start from them,
+    shifted (see :func:`_warm_rows` for when they do not).  The result is the local maximum reached from
+    that start, the same as the cold start's to the solver's accuracy wherever the objective has one
+    maximum near the start (docs/performance.md, "Warm starts"); ``solutions`` (always returned) are the
+    next frame's warm start.
     """
     hist = np.asarray(s_hist_T, dtype=float)
     if hist.ndim == 1:
@@ -209,7 +323,8 @@ def pair_utilities(
         raise ValueError(f"margin = {margin!r} and clearance = {clearance!r} must be finite and >= 0")
     if B == 0:
         empty = np.zeros(0)
-        return PairUtilities(empty, empty, empty, np.zeros(0, dtype=int), empty, np.zeros(0, dtype=bool))
+        return PairUtilities(empty, empty, empty, np.zeros(0, dtype=int), empty, np.zeros(0, dtype=bool),
+                             solutions=ProblemSolutions.missing(0, n))
 
     s0, v0 = hist[:, -1], (hist[:, -1] - hist[:, -2]) / dt
     s_I_traj = constant_speed_positions(s_I, v_I, n, dt)
@@ -228,16 +343,42 @@ def pair_utilities(
     x_const = constant_speed_positions(s0, v0, n, dt)
     x_lq, lq_ok = quadratic_start(model, hist, theta_pass, s_I_traj, n, decel, accel)
     x_lq = np.where(lq_ok[:, None], x_lq, x_const)
+    cold = [x_const, x_lq, x_yield0]
+    starts, lam0, mu0, same_pass = cold, None, np.full(3 * B, MU_COLD), np.zeros(B, dtype=bool)
+    use = _warm_rows(warm, hist, dt) if warm is not None else np.zeros(B, dtype=bool)
+    if use.any():
+        # Warm: each problem from its own solution of the previous frame, shifted (solver.shifted_start);
+        # where it is not strictly feasible, or does not converge, from its cold start as above.
+        prev = warm.previous
+        starts, lam0 = [c.copy() for c in cold], np.full((3, B, 3, n), np.nan)
+        for j in range(len(PROBLEMS)):
+            starts[j][use], lam0[j][use] = shifted_start(hist[use], prev.s_hist[use], prev.x[use, j],
+                                                         prev.multipliers[use, j], warm.steps[use], dt)
+        mu0 = np.where(np.tile(use, 3), MU_WARM, MU_COLD)
+        # the two passing problems whose previous solutions were one optimum: one problem, from the first's start
+        same_pass = use & (np.abs(prev.x[:, 0] - prev.x[:, 1]).max(axis=1) <= SAME_OPTIMUM_M)
+        lam0 = lam0.reshape(3 * B, 3, n)
+    solve_b = np.flatnonzero(~same_pass)
+    sel = np.concatenate([np.arange(B), B + solve_b, np.arange(2 * B, 3 * B)])
     res = solve_batch(
         model,
-        np.concatenate([hist, hist, hist]),
-        np.concatenate([np.tile(theta_pass, (2 * B, 1)), np.tile(theta, (B, 1))]),
-        np.concatenate([s_I_traj, s_I_traj, s_I_traj]),
-        np.concatenate([np.full((2 * B, n), NO_BOUND), yield_bounds]),
-        np.concatenate([x_const, x_lq, x_yield0]),
+        np.concatenate([hist, hist, hist])[sel],
+        np.concatenate([np.tile(theta_pass, (2 * B, 1)), np.tile(theta, (B, 1))])[sel],
+        np.concatenate([s_I_traj, s_I_traj, s_I_traj])[sel],
+        np.concatenate([np.full((2 * B, n), NO_BOUND), yield_bounds])[sel],
+        np.concatenate(starts)[sel],
         decel,
         accel,
+        mu_init=mu0[sel],
+        lam_init=None if lam0 is None else lam0[sel],
+        cold_x0=None if lam0 is None else np.concatenate(cold)[sel],
     )
+    if len(solve_b) < B:  # the deduplicated passing problems: the same numbers as solving them again
+        full = np.concatenate([np.arange(B), np.where(same_pass, np.arange(B), B + np.cumsum(~same_pass) - 1),
+                               B + len(solve_b) + np.arange(B)])
+        res = _take(res, full)
+        assert res.iteration_counts is not None
+        res.iteration_counts[B + np.flatnonzero(same_pass)] = 0  # not solved again
     u_a, u_b = res.utility[:B], res.utility[B : 2 * B]
     second = u_b > u_a
     x_pass = np.where(second[:, None], res.x[B : 2 * B], res.x[:B])
@@ -268,6 +409,14 @@ def pair_utilities(
         u_noyield = objective(model, hist, np.tile(theta, (B, 1)), s_I_traj, x_noyield)
     else:
         x_noyield, k0, u_noyield = np.full_like(x_pass, np.nan), np.full(B, -1), np.full(B, np.nan)
+    assert res.iteration_counts is not None and res.warm is not None
+    solutions = ProblemSolutions(
+        s_hist=hist,
+        x=res.x.reshape(3, B, n).transpose(1, 0, 2),
+        multipliers=res.multipliers.reshape(3, B, 3, n).transpose(1, 0, 2, 3),
+        warm=res.warm.reshape(3, B).T,
+        iterations=res.iteration_counts.reshape(3, B).T,
+    )
     out = PairUtilities(
         u_pass_yield=u_pass,
         u_pass_noyield=np.asarray(u_noyield, dtype=float),
@@ -275,6 +424,7 @@ def pair_utilities(
         k0=k0,
         yield_bound=yield_bound,
         converged=converged,
+        solutions=solutions,
     )
     if not return_trajectories:
         return out

@@ -1,0 +1,145 @@
+"""The warm-start state of the predictor core: each pair's solutions of its last frame.
+
+Each pair-frame solves three small optimisations (:data:`cpt_predictor.utility.trajectories.PROBLEMS`).
+Consecutive frames of a pair are one model step apart and almost the same problems, so each starts from
+its own solution of the pair's previous frame, shifted one step
+(:func:`cpt_predictor.utility.solver.shifted_start`).  :class:`SolverMemory` keeps those solutions per pair
+(zone, target, interacting vehicle) and decides, per pair-frame, warm or cold by one rule that the node
+and ``cpt-predictor predict`` share, so that the two stay equal:
+
+* **warm** iff the pair was predicted at the previous frame of the stream (``previous_t_ms``: the frame
+  the node processed before this one; offline, the track file's previous timestamp) and that frame is
+  at most :data:`~cpt_predictor.utility.trajectories.MAX_WARM_STEPS` model steps back;
+* **cold** otherwise: a new pair, one that was absent from the previous frame (or whose frame was
+  dropped), after a reset, after the model changed; and, decided per problem by the solver, where the
+  pair's inputs jumped (T more than 1 m / 2 m/s from where its previous solution put it now), where the
+  shifted start is not strictly feasible, or where the warm start does not converge
+  (:func:`cpt_predictor.utility.trajectories.pair_utilities`, :func:`cpt_predictor.utility.solver.solve_batch`).
+
+The state is a pure function of the pair-frames given, in order: feed the same frames and get the same
+numbers, frame by frame (the node) or a pair's frames at a time in any grouping of pairs
+(:mod:`cpt_predictor.online.offline`), because every problem is solved on its own.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Hashable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cpt_predictor.model.model_file import UtilityModel
+from cpt_predictor.online.predictor import PairKey
+from cpt_predictor.pair.pair_model import PairInputs, PairWindows, pair_inputs_warm
+from cpt_predictor.utility.trajectories import PROBLEMS, ProblemSolutions, WarmStart
+
+#: A pair's identity across frames.
+PairId = tuple[str, str, str]
+
+
+def pair_id(key: PairKey) -> PairId:
+    """(zone, target, interacting vehicle) of a prediction row."""
+    return key.zone_id, key.target_id, key.interacting_id
+
+
+@dataclass
+class SolverStats:
+    """Counts of the problems solved through a :class:`SolverMemory` (per problem of :data:`PROBLEMS`)."""
+
+    pair_frames: int = 0
+    warm_pair_frames: int = 0
+    problems: np.ndarray = field(default_factory=lambda: np.zeros(len(PROBLEMS), dtype=np.int64))
+    warm: np.ndarray = field(default_factory=lambda: np.zeros(len(PROBLEMS), dtype=np.int64))
+    iterations: np.ndarray = field(default_factory=lambda: np.zeros(len(PROBLEMS), dtype=np.int64))
+
+    def add(self, solutions: ProblemSolutions, warm_rows: np.ndarray) -> None:
+        """Count one batch's solutions (``warm_rows``: the rows that had a previous solution)."""
+        solved = np.isfinite(solutions.x).all(axis=2)
+        self.pair_frames += len(solutions)
+        self.warm_pair_frames += int(np.count_nonzero(warm_rows))
+        self.problems += solved.sum(axis=0)
+        self.warm += (solutions.warm & solved).sum(axis=0)
+        self.iterations += np.where(solved, solutions.iterations, 0).sum(axis=0)
+
+    def merge(self, other: SolverStats) -> None:
+        """Add another's counts."""
+        self.pair_frames += other.pair_frames
+        self.warm_pair_frames += other.warm_pair_frames
+        self.problems += other.problems
+        self.warm += other.warm
+        self.iterations += other.iterations
+
+    def iterations_per_problem(self) -> float:
+        """Mean Newton iterations per problem solved (a deduplicated passing problem counts 0)."""
+        return float(self.iterations.sum() / max(int(self.problems.sum()), 1))
+
+    def iterations_per_pair_frame(self) -> float:
+        """Mean Newton iterations per pair-frame (its three problems)."""
+        return float(self.iterations.sum() / max(self.pair_frames, 1))
+
+
+class SolverMemory:
+    """Per pair: the solutions of the last frame it was predicted in (see the module docstring)."""
+
+    def __init__(self) -> None:
+        """An empty memory: every pair starts cold."""
+        self._entries: dict[Hashable, tuple[int, ProblemSolutions, int]] = {}
+        self._utility: UtilityModel | None = None
+        self.stats = SolverStats()
+
+    def __len__(self) -> int:
+        """Pairs remembered."""
+        return len(self._entries)
+
+    def clear(self) -> None:
+        """Forget every pair (a reset: the next frame starts cold)."""
+        self._entries.clear()
+
+    def warm_start(self, keys: Sequence[PairKey], previous_t_ms: int | Sequence[int] | np.ndarray,
+                   utility: UtilityModel, ids: Sequence[Hashable] | None = None) -> WarmStart:
+        """The warm start of each row of ``keys`` (``previous_t_ms``: the stream's previous frame, per row or one;
+        ``ids``: each row's slot in the memory, default its :func:`pair_id`)."""
+        n, step_ms = int(utility.horizon), float(utility.dt) * 1000.0
+        B = len(keys)
+        start = WarmStart.cold(B, n)
+        prev_t = np.broadcast_to(np.asarray(previous_t_ms, dtype=np.int64), (B,))
+        groups: dict[int, tuple[ProblemSolutions, list[int], list[int]]] = {}
+        steps = start.steps
+        for i, key in enumerate(keys):
+            entry = self._entries.get(pair_id(key) if ids is None else ids[i])
+            if entry is None or entry[0] != prev_t[i]:
+                continue
+            k = int(round((key.t_ms - entry[0]) / step_ms))
+            if k < 0:
+                continue
+            steps[i] = k
+            group = groups.setdefault(id(entry[1]), (entry[1], [], []))
+            group[1].append(i)
+            group[2].append(entry[2])
+        prev = start.previous
+        for sols, here, there in groups.values():
+            for name in ("s_hist", "x", "multipliers", "warm", "iterations"):
+                getattr(prev, name)[here] = getattr(sols, name)[there]
+        return start
+
+    def inputs(self, keys: Sequence[PairKey], windows: PairWindows, utility: UtilityModel,
+               previous_t_ms: int | Sequence[int] | np.ndarray, replace: bool = True,
+               ids: Sequence[Hashable] | None = None) -> PairInputs:
+        """:func:`~cpt_predictor.pair.pair_model.pair_inputs` of one frame's pairs, warm where the rule says so.
+
+        ``replace``: the memory keeps this frame's pairs only (the node: a pair absent from a frame starts
+        cold when it comes back); False adds them to what it holds (offline, a group of pairs' frames at a
+        time, each pair's previous frame already in it).  ``ids``: each row's slot (default its
+        :func:`pair_id`; offline, a run of a pair: two runs of one pair solved side by side keep apart).
+        """
+        if utility is not self._utility:
+            self._entries.clear()  # solutions of another model are no start
+            self._utility = utility
+        warm = self.warm_start(keys, previous_t_ms, utility, ids)
+        inputs, solutions = pair_inputs_warm(windows, utility, warm)
+        self.stats.add(solutions, warm.steps >= 0)
+        entries = {} if replace else self._entries
+        for i, key in enumerate(keys):
+            entries[pair_id(key) if ids is None else ids[i]] = (int(key.t_ms), solutions, i)
+        self._entries = entries
+        return inputs
