@@ -69,7 +69,8 @@ class SolveResult:
     converged: NDArray[np.bool_]  # (P,) KKT error below tolerance
     kkt_error: FloatArray  # (P,) max of complementarity and Newton decrement at the last check
     multipliers: FloatArray  # (P, 3, N) lambda of acc >= -decel, acc <= accel, x <= bound
-    iteration_counts: NDArray[np.int64] | None = None  # (P,) Newton iterations per problem (a failed warm start's too)
+    #: (P,) Newton iterations per problem (a failed warm start's too; 0: a copy of an identical problem's)
+    iteration_counts: NDArray[np.int64] | None = None
     warm: NDArray[np.bool_] | None = None  # (P,) solved from the warm start given (not from the cold one)
 
 
@@ -271,17 +272,67 @@ def solve_batch(
             bad = int(np.nonzero(infeasible)[0][0])
             raise ValueError(f"solve_batch: the cold start of problem {bad} is not strictly feasible")
     theta_rows = _theta_rows(theta, n)
+    # identical problems (the same target's passing problem in each of its pairs, its yield problem behind the
+    # same bounds) are solved once: a problem's numbers are a function of these arrays alone
+    first, inverse = _distinct_rows(np.where(theta_rows != 0.0, e, 0.0), d, theta_rows, x, lam0, mu[:, None],
+                                    None if cold_x0 is None else np.asarray(cold_x0, dtype=float))
+    if len(first) < P:
+        sub = _solve_rows(st, x[first], e[first], d[first], theta_rows[first], mu[first], max_iter, lam0[first],
+                          None if cold_x0 is None else np.asarray(cold_x0, dtype=float)[first], lam_init is not None)
+        x_s, lam, kkt, converged, iterations, status, warm = (a[inverse] for a in sub)
+        iterations[np.arange(P) != first[inverse]] = 0  # a copy: not solved again
+        utility = objective(model, s_hist[first], theta[first], s_I[first], sub[0])[inverse]
+    else:
+        x_s, lam, kkt, converged, iterations, status, warm = _solve_rows(
+            st, x, e, d, theta_rows, mu, max_iter, lam0, None if cold_x0 is None else np.asarray(cold_x0, dtype=float),
+            lam_init is not None)
+        utility = objective(model, s_hist, theta, s_I, x_s)
+    if np.any(status != OK):
+        bad = int(np.nonzero(status != OK)[0][0])
+        raise FloatingPointError(f"solve_batch: the Newton matrix of problem {bad} is not positive definite")
+    return SolveResult(
+        x=x_s,
+        utility=utility,
+        iterations=int(iterations.max(initial=0)),
+        converged=converged,
+        kkt_error=kkt,
+        multipliers=lam.reshape(P, 3, n),
+        iteration_counts=iterations,
+        warm=warm,
+    )
+
+
+def _distinct_rows(*parts: FloatArray | None) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """(the first row of each distinct row of ``parts`` side by side, every row's distinct row): bit for bit."""
+    rows = np.ascontiguousarray(np.concatenate([p.reshape(p.shape[0], -1) for p in parts if p is not None], axis=1))
+    seen: dict[bytes, int] = {}
+    first: list[int] = []
+    inverse = np.empty(rows.shape[0], dtype=np.intp)
+    for i, key in enumerate(map(bytes, rows)):
+        j = seen.setdefault(key, len(first))
+        if j == len(first):
+            first.append(i)
+        inverse[i] = j
+    return np.asarray(first, dtype=np.intp), inverse
+
+
+def _solve_rows(st: _Structure, x: FloatArray, e: FloatArray, d: FloatArray, theta_rows: FloatArray, mu: FloatArray,
+                max_iter: int, lam0: FloatArray, cold_x0: FloatArray | None, has_warm: bool) -> tuple[np.ndarray, ...]:
+    """The kernel on prepared problems (see :func:`solve_batch`): x, lam, kkt, converged, iterations, status, warm."""
+    P, n = x.shape
+    x = np.array(x, order="C")
     lam = np.empty((P, 3 * n))
     kkt = np.full(P, np.inf)
     converged = np.zeros(P, dtype=bool)
     iterations = np.zeros(P, dtype=np.int64)
     status = np.zeros(P, dtype=np.int64)
+    e, d, theta_rows, lam0 = (np.ascontiguousarray(a) for a in (e, d, theta_rows, lam0))
     _kernel(st, x, e, d, theta_rows, mu, max_iter, lam0, lam, kkt, converged, iterations, status)
-    warm = ~np.isnan(lam0[:, 0]) if lam_init is not None else np.zeros(P, dtype=bool)
-    if cold_x0 is not None and lam_init is not None:
+    warm = ~np.isnan(lam0[:, 0]) if has_warm else np.zeros(P, dtype=bool)
+    if cold_x0 is not None and has_warm:
         again = np.flatnonzero(warm & ((status != OK) | ~converged))
         if len(again):  # a warm start that failed: the cold start, as if there had been none
-            xa = np.array(np.asarray(cold_x0, dtype=float)[again], order="C")
+            xa = np.array(cold_x0[again], order="C")
             la, ka = np.empty((len(again), 3 * n)), np.full(len(again), np.inf)
             ca, ia, sa = np.zeros(len(again), dtype=bool), np.zeros(len(again), dtype=np.int64), np.zeros(
                 len(again), dtype=np.int64)
@@ -291,19 +342,7 @@ def solve_batch(
             x[again], lam[again], kkt[again], converged[again], status[again] = xa, la, ka, ca, sa
             iterations[again] += ia
             warm[again] = False
-    if np.any(status != OK):
-        bad = int(np.nonzero(status != OK)[0][0])
-        raise FloatingPointError(f"solve_batch: the Newton matrix of problem {bad} is not positive definite")
-    return SolveResult(
-        x=x,
-        utility=objective(model, s_hist, theta, s_I, x),
-        iterations=int(iterations.max(initial=0)),
-        converged=converged,
-        kkt_error=kkt,
-        multipliers=lam.reshape(P, 3, n),
-        iteration_counts=iterations,
-        warm=warm,
-    )
+    return x, lam, kkt, converged, iterations, status, warm
 
 
 def _kernel(st: _Structure, x: FloatArray, e: FloatArray, d: FloatArray, theta_rows: FloatArray, mu: FloatArray,

@@ -51,7 +51,6 @@ from cpt_predictor.utility.solver import (
     MU_COLD,
     MU_WARM,
     NO_BOUND,
-    SolveResult,
     objective,
     quadratic_start,
     shifted_start,
@@ -263,14 +262,6 @@ def _warm_rows(warm: WarmStart, hist: FloatArray, dt: float) -> NDArray[np.bool_
     return ok & (np.abs(hist[:, -1] - s_plan) <= INPUT_JUMP_M) & (np.abs(v_now - v_plan) <= INPUT_JUMP_MPS)
 
 
-def _take(res: SolveResult, index: NDArray[np.int_]) -> SolveResult:
-    """The problems ``index`` of a solve (rows repeated where an index repeats)."""
-    return replace(res, x=res.x[index], utility=res.utility[index], converged=res.converged[index],
-                   kkt_error=res.kkt_error[index], multipliers=res.multipliers[index],
-                   iteration_counts=None if res.iteration_counts is None else res.iteration_counts[index],
-                   warm=None if res.warm is None else res.warm[index])
-
-
 def pair_utilities(
     s_hist_T: ArrayLike,
     s_I: ArrayLike,
@@ -343,42 +334,37 @@ def pair_utilities(
     x_const = constant_speed_positions(s0, v0, n, dt)
     x_lq, lq_ok = quadratic_start(model, hist, theta_pass, s_I_traj, n, decel, accel)
     x_lq = np.where(lq_ok[:, None], x_lq, x_const)
-    cold = [x_const, x_lq, x_yield0]
-    starts, lam0, mu0, same_pass = cold, None, np.full(3 * B, MU_COLD), np.zeros(B, dtype=bool)
+    cold = np.concatenate([x_const, x_lq, x_yield0])
+    starts, lam0, mu0 = cold, None, np.full(3 * B, MU_COLD)
     use = _warm_rows(warm, hist, dt) if warm is not None else np.zeros(B, dtype=bool)
     if use.any():
         # Warm: each problem from its own solution of the previous frame, shifted (solver.shifted_start);
         # where it is not strictly feasible, or does not converge, from its cold start as above.
-        prev = warm.previous
-        starts, lam0 = [c.copy() for c in cold], np.full((3, B, 3, n), np.nan)
-        for j in range(len(PROBLEMS)):
-            starts[j][use], lam0[j][use] = shifted_start(hist[use], prev.s_hist[use], prev.x[use, j],
-                                                         prev.multipliers[use, j], warm.steps[use], dt)
-        mu0 = np.where(np.tile(use, 3), MU_WARM, MU_COLD)
-        # the two passing problems whose previous solutions were one optimum: one problem, from the first's start
-        same_pass = use & (np.abs(prev.x[:, 0] - prev.x[:, 1]).max(axis=1) <= SAME_OPTIMUM_M)
-        lam0 = lam0.reshape(3 * B, 3, n)
-    solve_b = np.flatnonzero(~same_pass)
-    sel = np.concatenate([np.arange(B), B + solve_b, np.arange(2 * B, 3 * B)])
+        prev, rows = warm.previous, np.flatnonzero(use)
+        at = np.concatenate([rows, B + rows, 2 * B + rows])  # the warm problems, problem by problem
+        starts, cold, lam0 = cold.copy(), cold.copy(), np.full((3 * B, 3, n), np.nan)
+        starts[at], lam0[at] = shifted_start(np.tile(hist[rows], (3, 1)), np.tile(prev.s_hist[rows], (3, 1)),
+                                             prev.x[rows].transpose(1, 0, 2).reshape(-1, n),
+                                             prev.multipliers[rows].transpose(1, 0, 2, 3).reshape(-1, 3, n),
+                                             np.tile(warm.steps[rows], 3), dt)
+        mu0[at] = MU_WARM
+        # the two passing problems whose previous solutions were one optimum stay one problem (solve_batch
+        # solves identical problems once): the first's start, multipliers and cold start for both
+        same = rows[np.abs(prev.x[rows, 0] - prev.x[rows, 1]).max(axis=1) <= SAME_OPTIMUM_M]
+        starts[B + same], lam0[B + same], cold[B + same] = starts[same], lam0[same], cold[same]
     res = solve_batch(
         model,
-        np.concatenate([hist, hist, hist])[sel],
-        np.concatenate([np.tile(theta_pass, (2 * B, 1)), np.tile(theta, (B, 1))])[sel],
-        np.concatenate([s_I_traj, s_I_traj, s_I_traj])[sel],
-        np.concatenate([np.full((2 * B, n), NO_BOUND), yield_bounds])[sel],
-        np.concatenate(starts)[sel],
+        np.concatenate([hist, hist, hist]),
+        np.concatenate([np.tile(theta_pass, (2 * B, 1)), np.tile(theta, (B, 1))]),
+        np.concatenate([s_I_traj, s_I_traj, s_I_traj]),
+        np.concatenate([np.full((2 * B, n), NO_BOUND), yield_bounds]),
+        starts,
         decel,
         accel,
-        mu_init=mu0[sel],
-        lam_init=None if lam0 is None else lam0[sel],
-        cold_x0=None if lam0 is None else np.concatenate(cold)[sel],
+        mu_init=mu0,
+        lam_init=lam0,
+        cold_x0=None if lam0 is None else cold,
     )
-    if len(solve_b) < B:  # the deduplicated passing problems: the same numbers as solving them again
-        full = np.concatenate([np.arange(B), np.where(same_pass, np.arange(B), B + np.cumsum(~same_pass) - 1),
-                               B + len(solve_b) + np.arange(B)])
-        res = _take(res, full)
-        assert res.iteration_counts is not None
-        res.iteration_counts[B + np.flatnonzero(same_pass)] = 0  # not solved again
     u_a, u_b = res.utility[:B], res.utility[B : 2 * B]
     second = u_b > u_a
     x_pass = np.where(second[:, None], res.x[B : 2 * B], res.x[:B])
