@@ -173,13 +173,13 @@ def pair_outcomes(
     s0 = hist[:, -1]
     assert u.pass_trajectory is not None and u.interacting_trajectory is not None
     x_ext = extended_pass(u.pass_trajectory, s0, m, dt)
-    t_T_bound = crossing_times(s0, x_ext, bound, dt)
-    t_T = crossing_times(s0, x_ext, 0.0, dt)
-    t_T_out = crossing_times(s0, x_ext, float(clearance), dt)
     k_r = int(round(float(model.reaction_time_s) / dt))
     x_brake = commit_then_brake(x_ext, hist, k_r, dt, float(model.decel_max))
-    tb_in = crossing_times(s0, x_brake, bound, dt)
-    tb_out = crossing_times(s0, x_brake, float(clearance), dt)
+    # the five crossings in one call (row by row the same numbers as one call each)
+    far = np.full(B, float(clearance))
+    times = crossing_times(np.tile(s0, 5), np.concatenate([x_ext, x_ext, x_ext, x_brake, x_brake]),
+                           np.concatenate([bound, np.zeros(B), far, bound, far]), dt)
+    t_T_bound, t_T, t_T_out, tb_in, tb_out = times.reshape(5, B)
     theta = np.where(np.asarray(model.features) == "proximity", 0.0, np.asarray(model.theta, dtype=float))
     u_brake = objective(model, hist, np.tile(theta, (B, 1)), u.interacting_trajectory, x_brake[:, :n])
     return PairOutcomes(

@@ -150,9 +150,25 @@ def _csr(a: FloatArray) -> Csr:
     return m.indptr.astype(np.int64), m.indices.astype(np.int64), m.data.astype(float)
 
 
-def structure_for(model: UtilityModel, n: int) -> _Structure:
-    """The cached linear maps for ``model`` and horizon ``n``."""
-    return _structure(tuple(model.features), tuple(float(c) for c in model.scales), float(model.v_traffic), n, model.dt)
+@functools.lru_cache(maxsize=64)
+def structure_for(model: UtilityModel, n: int, active: tuple[bool, ...] | None = None) -> _Structure:
+    """The cached linear maps for ``model`` and horizon ``n`` (``active``: of those features only)."""
+    features, scales = tuple(model.features), tuple(float(c) for c in model.scales)
+    if active is not None:
+        features = tuple(f for f, a in zip(features, active, strict=True) if a)
+        scales = tuple(c for c, a in zip(scales, active, strict=True) if a)
+    return _structure(features, scales, float(model.v_traffic), n, model.dt)
+
+
+def _active_features(theta: FloatArray) -> tuple[bool, ...] | None:
+    """The features some problem of the batch weights (None: all, or none).
+
+    A feature of weight 0 adds exact zeros to every sum of the kernel: leaving its rows out changes no bit
+    of a result, and the kernel runs a quarter faster without the proximity rows the passing problems
+    (and the interactive model, whose proximity weight is 0) never weight.
+    """
+    active = (theta != 0.0).any(axis=0)
+    return None if active.all() or not active.any() else tuple(active.tolist())
 
 
 def objective(model: UtilityModel, s_hist: FloatArray, theta: FloatArray, s_I: FloatArray, x: FloatArray) -> FloatArray:
@@ -161,7 +177,15 @@ def objective(model: UtilityModel, s_hist: FloatArray, theta: FloatArray, s_I: F
     The same value as :func:`.features.utility` (with the proximity term weighted by ``theta``).
     """
     x = np.asarray(x, dtype=float)
-    st = structure_for(model, x.shape[1])
+    theta = np.asarray(theta, dtype=float)
+    active = _active_features(theta)
+    if active is not None:
+        theta = theta[:, np.asarray(active)]
+    return _objective(structure_for(model, x.shape[1], active), s_hist, theta, s_I, x)
+
+
+def _objective(st: _Structure, s_hist: FloatArray, theta: FloatArray, s_I: FloatArray, x: FloatArray) -> FloatArray:
+    """:func:`objective` on a structure (``theta`` of its features)."""
     z = np.empty((x.shape[0], st.D.shape[0]))
     affine_rows(*st.affine, _inputs(x, s_hist, s_I), st.ec, z)
     u = np.empty(x.shape[0])
@@ -245,10 +269,13 @@ def solve_batch(
     """
     x = np.array(x0, dtype=float, order="C")
     P, n = x.shape
-    st = structure_for(model, n)
     s_hist = np.asarray(s_hist, dtype=float)
     s_I = np.asarray(s_I, dtype=float)
     theta = np.asarray(theta, dtype=float)
+    active = _active_features(theta)
+    st = structure_for(model, n, active)
+    if active is not None:
+        theta = np.ascontiguousarray(theta[:, np.asarray(active)])
     e = np.empty((P, st.D.shape[0]))  # z at x = 0
     affine_rows(*st.offset, _inputs(s_hist, s_I), st.ec, e)
     a0 = np.einsum("pi,ik->pk", s_hist, st.AhT)  # accelerations at x = 0
@@ -281,12 +308,12 @@ def solve_batch(
                           None if cold_x0 is None else np.asarray(cold_x0, dtype=float)[first], lam_init is not None)
         x_s, lam, kkt, converged, iterations, status, warm = (a[inverse] for a in sub)
         iterations[np.arange(P) != first[inverse]] = 0  # a copy: not solved again
-        utility = objective(model, s_hist[first], theta[first], s_I[first], sub[0])[inverse]
+        utility = _objective(st, s_hist[first], theta[first], s_I[first], sub[0])[inverse]
     else:
         x_s, lam, kkt, converged, iterations, status, warm = _solve_rows(
             st, x, e, d, theta_rows, mu, max_iter, lam0, None if cold_x0 is None else np.asarray(cold_x0, dtype=float),
             lam_init is not None)
-        utility = objective(model, s_hist, theta, s_I, x_s)
+        utility = _objective(st, s_hist, theta, s_I, x_s)
     if np.any(status != OK):
         bad = int(np.nonzero(status != OK)[0][0])
         raise FloatingPointError(f"solve_batch: the Newton matrix of problem {bad} is not positive definite")
