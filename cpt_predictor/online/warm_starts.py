@@ -28,9 +28,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cpt_predictor.model.model_file import UtilityModel
-from cpt_predictor.online.predictor import PairKey
-from cpt_predictor.pair.pair_model import PairInputs, PairWindows, pair_inputs_warm
+from cpt_predictor.formats.prediction_rows import PairKey
+from cpt_predictor.model.model_file import ModelFile, UtilityModel
+from cpt_predictor.pair.pair_model import (
+    PairInputs,
+    PairPrediction,
+    PairWindows,
+    pair_inputs_warm,
+    predict_from_inputs,
+)
 from cpt_predictor.utility.trajectories import PROBLEMS, ProblemSolutions, WarmStart
 
 #: A pair's identity across frames.
@@ -143,3 +149,32 @@ class SolverMemory:
             entries[pair_id(key) if ids is None else ids[i]] = (int(key.t_ms), solutions, i)
         self._entries = entries
         return inputs
+
+
+class StreamPredictor:
+    """The predictions of one stream's frames, in stamp order, warm-started: the state the node and ``predict`` keep.
+
+    :meth:`predict` is called for every frame of the stream, with or without pairs: a frame is the previous
+    frame of the next (the warm-start rule of the module docstring), and a frame without pairs ends every run.
+    """
+
+    def __init__(self) -> None:
+        """A stream that has not started: its first pairs start cold."""
+        self.memory = SolverMemory()
+        self.previous_t_ms: int | None = None
+
+    def reset(self) -> None:
+        """Start over (every pair cold)."""
+        self.memory.clear()
+        self.previous_t_ms = None
+
+    def predict(self, t_ms: int, keys: Sequence[PairKey], windows: PairWindows | None, model: ModelFile
+                ) -> PairPrediction | None:
+        """The predictions of frame ``t_ms``'s pairs (None: it has none)."""
+        previous = -1 if self.previous_t_ms is None else self.previous_t_ms
+        self.previous_t_ms = int(t_ms)
+        if windows is None or not keys:
+            self.memory.clear()
+            return None
+        inputs = self.memory.inputs(keys, windows, model.utility, previous)
+        return predict_from_inputs(inputs, model.cpt, model.interaction)
