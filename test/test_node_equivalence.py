@@ -25,13 +25,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 from node_support import CLI_EXE, Processes, claim_domain, domain_env, node_argv, run_cli
-from offline_support import replay_tracks
 
 from cpt_predictor.data.tracks import read_tracks
 from cpt_predictor.formats.prediction_document import FLOAT_FIELDS, parse_predictions_document
 from cpt_predictor.formats.track_messages import ODOMETRY_TOPIC
 from cpt_predictor.model.model_file import default_model_path, load_model
-from cpt_predictor.pair.pair_model import predict_windows
+from cpt_predictor.online.offline import replayed_frames
+from cpt_predictor.online.scene_predictor import predictor_for_zones
+from cpt_predictor.online.warm_starts import StreamPredictor
 from cpt_predictor.scene.scene import Scene
 
 pytestmark = pytest.mark.timeout(120)
@@ -72,16 +73,14 @@ def scenario(tmp_path_factory):
 
 
 def core_frame_by_frame(scene, tracks) -> dict[tuple[int, int, int], dict]:
-    """{(t, target, interacting): zone and fields} from the core, each frame's utilities one batch (as the node)."""
-    keys, windows, _, _ = replay_tracks(scene.zones, tracks)
+    """{(t, target, interacting): zone and fields} from the core frame by frame, as the node: every frame through
+    one StreamPredictor (each frame's utilities one batch, warm-started from the pair's previous frame)."""
     model = load_model(default_model_path())
-    t = np.array([k.t_ms for k in keys])
+    stream = StreamPredictor()
     out = {}
-    for stamp in np.unique(t):
-        idx = np.flatnonzero(t == stamp)
-        pred = predict_windows(windows.subset(idx), model)
-        for j, i in enumerate(idx):
-            k = keys[i]
+    for t_ms, keys, windows in replayed_frames(predictor_for_zones(scene.zones), scene.zones, tracks):
+        pred = stream.predict(t_ms, keys, windows, model)
+        for j, k in enumerate(keys if pred is not None else []):
             out[(k.t_ms, int(k.target_id), int(k.interacting_id))] = {"zone_id": k.zone_id, **pred.row(j)}
     return out
 

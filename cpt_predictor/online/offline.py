@@ -1,7 +1,7 @@
 """Offline prediction over recorded track files: the predictor core fed from a CSV.
 
-``cpt-predictor predict`` and the node share :class:`~cpt_predictor.online.predictor.Predictor` and
-:func:`~cpt_predictor.pair.pair_model.predict_windows`; this module only replays a track file frame by
+``cpt-predictor predict`` and the node share :class:`~cpt_predictor.online.predictor.Predictor` and the
+warm-started utilities of :mod:`~cpt_predictor.online.warm_starts`; this module only replays a track file frame by
 frame (every distinct timestamp is a frame, all objects seen at it are its states) and writes the
 rows.  Path assignment is precomputed per track with the time-series trackers
 (:func:`~cpt_predictor.online.scene_predictor.track_assignments`), which give the same results as the

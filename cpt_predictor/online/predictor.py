@@ -16,7 +16,8 @@ Per frame (:meth:`Predictor.step`):
    path at most ``max_interacting_dist_m`` before it, neither past it, both seen at this frame
    and with a complete trailing window (``window`` samples at ``dt_ms`` spacing, 1 s by default);
 4. the windows of all active pairs are returned together (:class:`FrameResult`), ready for
-   :func:`cpt_predictor.pair.pair_model.predict_windows`.
+   :class:`cpt_predictor.online.warm_starts.StreamPredictor` (the node, ``predict``) or
+   :func:`cpt_predictor.pair.pair_model.predict_windows` (one frame on its own, cold).
 
 The predictor trusts the order of the frames it is given: which stamps form a frame, and when time
 jumps (a looped bag), is the frame assembler's business (:mod:`cpt_predictor.online.frame_assembler`), which
