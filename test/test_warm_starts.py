@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cpt_predictor.model.model_file import UtilityModel, default_model_path, load_model
 from cpt_predictor.formats.prediction_rows import PairKey
+from cpt_predictor.model.model_file import UtilityModel, default_model_path, load_model
 from cpt_predictor.online.warm_starts import SolverMemory
 from cpt_predictor.pair.pair_model import PairWindows, pair_inputs
 from cpt_predictor.utility.solver import MU_WARM, NO_BOUND, shifted_start, solve_batch
