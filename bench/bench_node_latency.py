@@ -574,6 +574,8 @@ def main(argv: list[str] | None = None) -> int:
         d, a, b = r["diag"], r["lat"], r["relay"]
         missing = [f"{r[k]} frames without {what}" for k, what in (("missing_docs", "a document"),
                                                                     ("missing_relay", "a relay message")) if r[k]]
+        if int(d.get("frames_skipped", 0) or 0):
+            missing.append(f"{d['frames_skipped']} skipped by the node's overload rule (max_frame_lag_ms)")
         print(f"{r['style']:8s} {'on ' if r['ego'] else 'off'} {r['objects']:7d} {r['frames']:6d} "
               f"{r['pairs_mean']:6.1f} ({r['pairs_max']:3d}) | {_p(a, 50):12.1f} {_p(a, 99):5.1f} "
               f"{(a.max() if a.size else math.nan):5.1f} | {_p(b, 50):12.1f} {_p(b, 99):5.1f} "

@@ -10,8 +10,13 @@ Two recordings:
 
 Each is run through the command itself (a subprocess, as a user runs it: its own printed rate,
 reading and the map included, and its CPU time, worker processes included), with ``--workers 1``
-(in-process) and ``--workers 2`` (the default on this 2-core machine).  ``--profile`` prints the
-top functions of an in-process run (cProfile).  Not part of the test suite.
+(in-process) and ``--workers 2`` (the default on this 2-core machine), ``--repeat`` times each: the
+whole process's wall time (interpreter start, imports, scene, replay, utilities, CSV) is the figure
+(median, min, max).  Then the in-process computation alone (``predict_tracks``: the replay, the
+warm-started utilities and the decision, after the scene, the tracks and the compiled kernels are
+loaded), ``--repeat`` times in this process, and the solver's Newton iterations per problem and per
+pair-frame, warm and, for comparison, every pair-frame cold.  ``--profile`` prints the top functions
+of an in-process run (cProfile).  Not part of the test suite.
 """
 
 from __future__ import annotations
@@ -65,6 +70,41 @@ def run_command(map_path: Path, tracks: Path, out_csv: Path, workers: int) -> di
             "per_file": proc.stderr.strip()}
 
 
+def in_process(map_path: Path, tracks: Path, repeat: int) -> dict:
+    """``predict_tracks`` alone, ``repeat`` times here (scene, tracks and kernels loaded first); iterations."""
+    import numpy as np
+
+    from cpt_predictor.data.tracks import read_tracks
+    from cpt_predictor.model.model_file import default_model_path, load_model
+    from cpt_predictor.online.offline import predict_tracks, replayed_frames
+    from cpt_predictor.online.scene_predictor import predictor_for_zones
+    from cpt_predictor.online.warm_starts import SolverMemory, SolverStats
+    from cpt_predictor.pair.pair_model import warm_up_prediction
+    from cpt_predictor.scene.scene import Scene
+
+    scene, model, table = Scene.from_map(map_path), load_model(default_model_path()), read_tracks(tracks)
+    warm_up_prediction(model)
+    seconds, stats = [], SolverStats()
+    for i in range(repeat):
+        t0 = time.perf_counter()
+        predict_tracks(scene.zones, model, table, tracks.stem, stats=stats if i == 0 else None)
+        seconds.append(time.perf_counter() - t0)
+    cold = SolverMemory()  # every pair-frame cold: the stream's previous frame never matches
+    for _, keys, windows in replayed_frames(predictor_for_zones(scene.zones), scene.zones, table):
+        if windows is not None:
+            cold.inputs(keys, windows, model.utility, -1)
+    recorded = float(table.timestamp_ms.max() - table.timestamp_ms.min()) / 1000.0
+
+    def counts(st: SolverStats) -> dict:
+        return {"pair_frames": st.pair_frames, "warm_pair_frames": st.warm_pair_frames,
+                "problems": st.problems.tolist(), "warm_problems": st.warm.tolist(),
+                "iterations": st.iterations.tolist(), "per_pair_frame": st.iterations_per_pair_frame(),
+                "per_problem": st.iterations_per_problem()}
+
+    return {"seconds": seconds, "median_s": float(np.median(seconds)), "rate_x": recorded / float(np.median(seconds)),
+            "warm": counts(stats), "cold": counts(cold.stats)}
+
+
 def run_in_process(map_path: Path, tracks: Path) -> None:
     """predict_tracks in this process (for the profile)."""
     from cpt_predictor.data.tracks import read_tracks
@@ -90,10 +130,13 @@ def profile(map_path: Path, tracks: Path, top: int = 20) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    import numpy as np
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data-dir", type=Path, default=default_data_dir())
     ap.add_argument("--synthetic-seconds", type=float, default=300.0)
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2], help="--workers of the runs (default 1 2)")
+    ap.add_argument("--repeat", type=int, default=5, help="timed runs of each (default 5; the median is reported)")
     ap.add_argument("--json", type=Path, help="write the figures here")
     ap.add_argument("--profile", action="store_true", help="also print a cProfile of each in-process run")
     args = ap.parse_args(argv)
@@ -121,13 +164,24 @@ def main(argv: list[str] | None = None) -> int:
             results[name] = None
             continue
         map_path, tracks = paths
-        runs = [run_command(map_path, tracks, work / f"{tracks.stem}_{w}.csv", w) for w in args.workers]
-        results[name] = {"runs": runs}
-        print(f"\n{name}: {runs[0]['rows']} pair-frames, {runs[0]['recorded_s']:.0f} s recorded")
-        for r in runs:
-            print(f"  cpt-predictor predict --workers {r['workers']}: {r['seconds']:6.2f} s -> {r['rate_x']:6.1f}x "
-                  f"real time (reading and map included; process {r['process_wall_s']:.1f} s wall, "
-                  f"{r['process_cpu_s']:.1f} s CPU)")
+        runs = [[run_command(map_path, tracks, work / f"{tracks.stem}_{w}.csv", w) for _ in range(args.repeat)]
+                for w in args.workers]
+        inproc = in_process(map_path, tracks, args.repeat)
+        results[name] = {"runs": [r[0] for r in runs], "repeats": runs, "in_process": inproc}
+        print(f"\n{name}: {runs[0][0]['rows']} pair-frames, {runs[0][0]['recorded_s']:.0f} s recorded")
+        for rs in runs:
+            walls = np.array([r["process_wall_s"] for r in rs])
+            rec, own = rs[0]["recorded_s"], np.median([r["seconds"] for r in rs])
+            print(f"  cpt-predictor predict --workers {rs[0]['workers']}: whole process {np.median(walls):5.2f} s "
+                  f"(median of {len(rs)}; min {walls.min():.2f}, max {walls.max():.2f}) -> "
+                  f"{rec / np.median(walls):6.1f}x real time; its own printed time {own:.2f} s "
+                  f"(after imports and the scene); CPU {np.median([r['process_cpu_s'] for r in rs]):.1f} s")
+        w, c = inproc["warm"], inproc["cold"]
+        print(f"  in-process computation (predict_tracks: replay, utilities, decision): {inproc['median_s']:.2f} s "
+              f"(median of {len(inproc['seconds'])}) -> {inproc['rate_x']:.0f}x real time")
+        print(f"  Newton iterations per pair-frame {w['per_pair_frame']:.2f} warm ({w['warm_pair_frames']} of "
+              f"{w['pair_frames']} pair-frames warm; per problem solved, identical ones once: "
+              f"{w['per_problem']:.2f}), {c['per_pair_frame']:.2f} with every pair-frame cold")
         if args.profile:
             profile(map_path, tracks)
     end = load_line()

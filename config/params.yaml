@@ -28,6 +28,7 @@ cpt_predictor:
     max_interacting_dist_m: 60.0         # = PredictorConfig's default (the circulating paths' 60 m)
     stale_timeout_s: 1.0
     frame_quiet_ms: 10
+    max_frame_lag_ms: 300
     time_jump_ms: 1000                   # stamps this far from the frames' time line are held (frame assembler)
     jump_confirm_ms: 300                 # a loop or a seek of all objects moves the line after this long
     max_stamp_ahead_ms: 1000             # stamps this far ahead of the node's clock (sim or wall) are rejected

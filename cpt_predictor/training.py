@@ -19,10 +19,9 @@ pool of local processes (``workers``; default all cores).
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from concurrent.futures import Executor, Future
 from dataclasses import dataclass, field, replace
 from datetime import date
 from pathlib import Path
@@ -32,6 +31,7 @@ import numpy as np
 
 from cpt_predictor.data import CaseParams, FileExtraction, FrameSet, Segment, combine_extractions, extract_file
 from cpt_predictor.data.segments import stack_segments
+from cpt_predictor.executors import _Serial, make_executor
 from cpt_predictor.model.model_file import ModelFile, Provenance, UtilityModel
 from cpt_predictor.pair.cpt_fit import PAPER_FREE, CptFit, fit_cpt
 from cpt_predictor.pair.pair_model import PairInputs, PairWindows, pair_inputs, predict_from_inputs
@@ -79,7 +79,7 @@ class TrainingResult:
     proximity_losses: dict[float, float] = field(default_factory=dict)
 
 
-# -- workers (module level, so they pickle) -------------------------------------------------
+# -- workers (module level, so they pickle; the executors: cpt_predictor.executors) ------------
 
 _SCENES: dict[str, Any] = {}
 
@@ -98,62 +98,6 @@ def _extract_task(map_path: str, track_path: str, params: CaseParams) -> FileExt
 
 def _inputs_task(windows: PairWindows, utility: UtilityModel) -> PairInputs:
     return pair_inputs(windows, utility)
-
-
-class _Serial(Executor):
-    """An executor that runs tasks in this process (workers=1, and the tests)."""
-
-    def submit(self, fn, /, *args, **kwargs):
-        from concurrent.futures import Future
-
-        f: Future = Future()
-        try:
-            f.set_result(fn(*args, **kwargs))
-        except BaseException as exc:  # noqa: BLE001 - delivered through the future
-            f.set_exception(exc)
-        return f
-
-
-class _ClusterExecutor(Executor):
-    """A Dask distributed cluster as a ``concurrent.futures`` executor; closes its client at shutdown.
-
-    The client's own executor (``Client.get_executor``) does not close the client, so it would
-    stay connected after training; this one owns the client for the executor's lifetime.
-    """
-
-    def __init__(self, scheduler: str) -> None:
-        from distributed import Client
-
-        self.client = Client(scheduler, set_as_default=False)
-        # pure=False: every task runs (no hashing of the frame arrays into task keys)
-        self._executor = self.client.get_executor(pure=False)
-
-    def submit(self, fn, /, *args, **kwargs):
-        return self._executor.submit(fn, *args, **kwargs)
-
-    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
-        try:
-            self._executor.shutdown(wait=wait and not cancel_futures)
-        finally:
-            self.client.close()
-
-
-def make_executor(workers: int | None = None, scheduler: str | None = None) -> Executor:
-    """A local process pool (``workers``, default all cores), in-process for 1, or a Dask cluster.
-
-    ``scheduler`` is a Dask distributed scheduler address (``tcp://host:8786``); the tasks go
-    to its workers through a ``concurrent.futures``-compatible executor (optional extra:
-    ``distributed``; the workers need cpt_predictor installed and the map/track paths readable).
-    """
-    if scheduler:
-        try:
-            import distributed  # noqa: F401
-        except ImportError as exc:
-            raise RuntimeError("a scheduler address needs the optional extra 'distributed' "
-                               "(pip install distributed)") from exc
-        return _ClusterExecutor(scheduler)
-    n = workers or os.cpu_count() or 1
-    return _Serial() if n <= 1 else ProcessPoolExecutor(max_workers=n)
 
 
 def extract_training_data(

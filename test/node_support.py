@@ -65,8 +65,16 @@ class Processes:
         stop_processes(self.procs.values())
 
 
+#: The tests' node never skips a frame for lagging (max_frame_lag_ms): they compare every frame with
+#: ``predict``, and replay at several times real time on machines busy with other work; the overload rule
+#: itself is tested apart (test_frame_skipping.py).
+NO_SKIPPING_MS = 3_600_000
+
+
 def node_argv(map_file: str | Path, **params: Any) -> list[str]:
-    """``cpt_predictor_node --ros-args -p map_file:=... -p k:=v ...``."""
+    """``cpt_predictor_node --ros-args -p map_file:=... -p k:=v ...`` (``max_frame_lag_ms`` :data:`NO_SKIPPING_MS`
+    unless given)."""
+    params = {"max_frame_lag_ms": NO_SKIPPING_MS, **params}
     argv = [*NODE_EXE, "--ros-args", "-p", f"map_file:={map_file}"]
     for k, v in params.items():
         argv += ["-p", f"{k}:={str(v).lower() if isinstance(v, bool) else v}"]

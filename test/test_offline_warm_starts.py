@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from cpt_predictor.data.tracks import COLUMNS, TrackTable, read_tracks
+from cpt_predictor.executors import make_executor
 from cpt_predictor.model.model_file import default_model_path, load_model
 from cpt_predictor.online.offline import predict_tracks, replayed_frames
 from cpt_predictor.online.scene_predictor import predictor_for_zones
@@ -16,7 +17,6 @@ from cpt_predictor.online.warm_starts import SolverMemory, SolverStats, pair_id
 from cpt_predictor.pair.pair_model import PairInputs, predict_from_inputs
 from cpt_predictor.scene.scene import Scene
 from cpt_predictor.simulate import ScenarioConfig, simulate_scenario, write_scenario
-from cpt_predictor.training import make_executor
 
 
 @pytest.fixture(scope="module")

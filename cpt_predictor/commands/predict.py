@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     config = PredictorConfig(max_target_dist_m=args.max_target_dist, max_interacting_dist_m=args.max_interacting_dist)
     executor = None  # --workers 1: in this process (no need to import the trainer's executors)
     if args.workers != 1 or args.scheduler:
-        from cpt_predictor.training import make_executor
+        from cpt_predictor.executors import make_executor
 
         executor = make_executor(args.workers, args.scheduler)
     tables = []
@@ -128,7 +128,7 @@ def run_many(args: argparse.Namespace) -> int:
     job = FleetJob(map_path=str(args.map), model=model, config=config, paths=args.paths, ego_id=args.ego_id)
     executor = None  # --workers 1: every file in this process, in order
     if args.workers != 1 or args.scheduler:
-        from cpt_predictor.training import make_executor
+        from cpt_predictor.executors import make_executor
 
         executor = make_executor(args.workers, args.scheduler)
     t0 = time.perf_counter()

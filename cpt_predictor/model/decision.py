@@ -18,9 +18,8 @@ from enum import Enum
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.special import expit
 
-from cpt_predictor.model.prospect import FloatArray, prospect_value, two_outcome_value, value, weight
+from cpt_predictor.model.prospect import FloatArray, expit, prospect_value, two_outcome_value, value, weight
 
 #: A TTC is capped at this many seconds: a stopped (or reversing) vehicle never arrives.
 TTC_MAX_S = 60.0
@@ -138,7 +137,7 @@ def value_yield(u_yield: ArrayLike, params: CptParameters) -> FloatArray:
 def prob_pass_from_values(v_pass: ArrayLike, v_yield: ArrayLike, temperature: float = 1.0) -> FloatArray:
     """Pr(a_p) = 1 / (1 + exp((V(a_y) - V(a_p)) / T)), eqs. ``soft-max-1``/``soft-max-2``.
 
-    The paper's temperature is T = 1.  Numerically stable (``scipy.special.expit``): finite
+    The paper's temperature is T = 1.  Numerically stable (:func:`.prospect.expit`): finite
     inputs never give NaN, and Pr(a_y) = 1 - Pr(a_p).
     """
     diff = np.asarray(v_pass, dtype=float) - np.asarray(v_yield, dtype=float)

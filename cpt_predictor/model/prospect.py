@@ -16,6 +16,18 @@ from numpy.typing import ArrayLike, NDArray
 FloatArray = NDArray[np.float64]
 
 
+def expit(x: ArrayLike) -> FloatArray:
+    """The logistic function 1 / (1 + exp(-x)), elementwise (``scipy.special.expit``'s formula in numpy).
+
+    Finite or infinite inputs never give NaN (an overflowing exp(-x) gives exactly 0); a NaN stays NaN.
+    numpy's own: importing ``scipy.special`` costs a ``predict`` process ~0.3 s.
+    """
+    x = np.asarray(x, dtype=float)
+    with np.errstate(over="ignore"):
+        out = 1.0 / (1.0 + np.exp(-x))
+    return out[()] if out.ndim == 0 else out
+
+
 def value(
     u: ArrayLike,
     u0: float = 0.0,

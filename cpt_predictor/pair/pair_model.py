@@ -18,7 +18,6 @@ from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
-from scipy.special import expit
 
 from cpt_predictor.model.decision import (
     CptParameters,
@@ -34,7 +33,7 @@ from cpt_predictor.model.decision import (
     time_to_conflict,
 )
 from cpt_predictor.model.model_file import ModelFile, UtilityModel
-from cpt_predictor.model.prospect import FloatArray
+from cpt_predictor.model.prospect import FloatArray, expit
 
 if TYPE_CHECKING:  # the solver (numba) is imported where a pair is solved, not with this module
     from cpt_predictor.utility.trajectories import ProblemSolutions, WarmStart

@@ -52,6 +52,7 @@ from cpt_predictor.formats.prediction_rows import prediction_rows
 from cpt_predictor.formats.track_messages import ObjectState
 from cpt_predictor.model.model_file import ModelFile, ModelFileError, load_model
 from cpt_predictor.online.frame_assembler import AssembledFrame, FrameAssembler
+from cpt_predictor.online.frame_skipping import frames_to_predict
 from cpt_predictor.online.scene_predictor import predictor_for_zones
 from cpt_predictor.online.warm_starts import StreamPredictor
 from cpt_predictor.pair.pair_model import mode_dt, warm_up_prediction
@@ -131,6 +132,9 @@ class CptPredictorNode(Node):
         self.cycle_ms: deque[float] = deque(maxlen=1000)
         self.latency_ms: deque[float] = deque(maxlen=1000)
         self.frames_processed = 0
+        #: Frames not predicted because the node fell behind (the overload rule, online/frame_skipping.py).
+        self.frames_skipped = 0
+        self.max_frame_lag_ms = int(prm["max_frame_lag_ms"])
         self.pairs_last = 0
         self.predictions_published = 0
 
@@ -231,7 +235,17 @@ class CptPredictorNode(Node):
     # -- prediction -------------------------------------------------------------------------
 
     def _publish_frames(self, frames: list[AssembledFrame]) -> None:
-        """Predict and publish the assembled frames, oldest first."""
+        """Predict and publish the assembled frames, oldest first; stale ones skipped (online/frame_skipping.py)."""
+        frames, skipped = frames_to_predict(frames, self.assembler.latest_ms(), self.max_frame_lag_ms)
+        if skipped:
+            self.frames_skipped += len(skipped)
+            now = time.monotonic()
+            if now - self._warned.get("frames_skipped", -math.inf) >= WARN_THROTTLE_S:
+                self._warned["frames_skipped"] = now
+                self.get_logger().warning(
+                    f"falling behind the input: skipped frames {skipped[0].stamp_ms}..{skipped[-1].stamp_ms} ms "
+                    f"(more than max_frame_lag_ms = {self.max_frame_lag_ms} ms older than the newest stamp), "
+                    f"predicted {frames[-1].stamp_ms} ms [{self.frames_skipped} skipped so far; throttled]")
         for frame in frames:
             t0 = time.perf_counter()
             try:
@@ -292,6 +306,7 @@ class CptPredictorNode(Node):
             "tracked_objects": a.tracked_objects,
             "active_pairs": self.pairs_last,
             "frames_processed": self.frames_processed,
+            "frames_skipped": self.frames_skipped,
             "cycle_time_p50_ms": cyc_p50,
             "cycle_time_p99_ms": cyc_p99,
             "cycle_time_max_ms": float(cyc.max()),

@@ -22,6 +22,7 @@ from cpt_predictor.formats.prediction_rows import RowOptions
 from cpt_predictor.formats.track_messages import MAP_FRAME, ODOMETRY_TOPIC
 from cpt_predictor.model.model_file import default_model_path
 from cpt_predictor.online.frame_assembler import AssemblerConfig
+from cpt_predictor.online.frame_skipping import MAX_FRAME_LAG_MS
 from cpt_predictor.online.predictor import PredictorConfig
 from cpt_predictor.scene.conflicts import ConflictZone
 
@@ -91,6 +92,10 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   range=(0.1, 60.0)),
     ParameterSpec("frame_quiet_ms", _A.frame_quiet_ms, "process a frame when no message for it came for this long",
                   range=(1, 10_000)),
+    ParameterSpec("max_frame_lag_ms", MAX_FRAME_LAG_MS, "when the node falls behind: of the frames one drain of the "
+                  "input completes, those more than this older than the newest stamp received are skipped (counted "
+                  "as frames_skipped; the newest is always predicted; see online/frame_skipping.py)",
+                  range=(0, 3_600_000)),
     ParameterSpec("time_jump_ms", _A.time_jump_ms, "stamps this far from the frames' time line are off it (held "
                   "for their object; see the frame assembler)", range=(100, 3_600_000)),
     ParameterSpec("jump_confirm_ms", _A.jump_confirm_ms, "objects off the line this long (wall) without a message "

@@ -34,9 +34,9 @@ maps from :func:`feature_arguments` too.
 
 from __future__ import annotations
 
+import sys
 from typing import Any
 
-import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -49,7 +49,15 @@ Expr = Any  # a numpy array or a casadi SX/MX expression
 
 
 def _is_symbolic(x: Any) -> bool:
-    return isinstance(x, (ca.SX, ca.MX))
+    """A casadi expression (casadi is imported where one is built: not by the solver's numeric callers)."""
+    ca = sys.modules.get("casadi")
+    return ca is not None and isinstance(x, (ca.SX, ca.MX))
+
+
+def _casadi() -> Any:
+    import casadi
+
+    return casadi
 
 
 def _length(s: Expr) -> int:
@@ -62,7 +70,7 @@ def _window(s: Expr, start: int, stop: int) -> Expr:
 
 
 def _exp(x: Expr) -> Expr:
-    return ca.exp(x) if _is_symbolic(x) else np.exp(x)
+    return _casadi().exp(x) if _is_symbolic(x) else np.exp(x)
 
 
 def _as_input(s: Expr) -> Expr:
@@ -73,7 +81,7 @@ def trajectory(s_hist: ArrayLike | Expr, s_future: ArrayLike | Expr) -> Expr:
     """History (``HISTORY`` positions ending now) followed by the future positions, along time."""
     h, f = _as_input(s_hist), _as_input(s_future)
     if _is_symbolic(h) or _is_symbolic(f):
-        return ca.vertcat(h, f)
+        return _casadi().vertcat(h, f)
     h, f = np.asarray(h, dtype=float), np.asarray(f, dtype=float)
     lead = np.broadcast_shapes(h.shape[:-1], f.shape[:-1])
     h = np.broadcast_to(h, (*lead, h.shape[-1]))
@@ -137,7 +145,7 @@ def feature_values(s: ArrayLike | Expr, model: UtilityModel, s_I: ArrayLike | Ex
     for z, scale in zip(feature_arguments(s, model, s_I), model.scales, strict=True):
         if z is None:
             n = _length(s) - HISTORY
-            out.append(ca.DM.zeros(n, 1) if _is_symbolic(s) else np.zeros(np.shape(s)[:-1] + (n,)))
+            out.append(_casadi().DM.zeros(n, 1) if _is_symbolic(s) else np.zeros(np.shape(s)[:-1] + (n,)))
         else:
             out.append(gaussian(z, scale))
     return out
@@ -147,15 +155,15 @@ def feature_sums(s: ArrayLike | Expr, model: UtilityModel, s_I: ArrayLike | Expr
     """sum_k phi_k over the horizon, one entry per feature: shape (..., M), or an (M, 1) casadi column."""
     phis = feature_values(s, model, s_I)
     if _is_symbolic(s) or (s_I is not None and _is_symbolic(s_I)):
-        return ca.vertcat(*[ca.sum1(p) for p in phis])
+        return _casadi().vertcat(*[_casadi().sum1(p) for p in phis])
     return np.stack([np.sum(p, axis=-1) for p in phis], axis=-1)
 
 
 def linear_utility(theta: ArrayLike | Expr, sums: Expr) -> Expr:
     """u = theta^T sum_k phi_k, eq. ``linear_cost`` (``sums`` from :func:`feature_sums`)."""
     if _is_symbolic(theta) or _is_symbolic(sums):
-        th = theta if _is_symbolic(theta) else ca.DM(np.asarray(theta, dtype=float).reshape(-1, 1))
-        return ca.dot(ca.vec(th), sums)
+        th = theta if _is_symbolic(theta) else _casadi().DM(np.asarray(theta, dtype=float).reshape(-1, 1))
+        return _casadi().dot(_casadi().vec(th), sums)
     return np.asarray(sums, dtype=float) @ np.asarray(theta, dtype=float)
 
 

@@ -95,6 +95,7 @@ class _Structure:
     cols: Csr  # their transpose
     band_map: Csr  # (N (bw + 1), R + N): band_map @ [w, w_a] = lower band storage, flattened band[j, k]
     band_rows: Csr  # band_map's transpose: the band entries each row weight adds to
+    accel_rows: Csr  # the N rows of A (accelerations of x at zero history)
     affine: Csr  # (R, N + 3 + N): z = affine @ [x, h, sI] + ec
     offset: Csr  # (R, 3 + N): z at x = 0 is offset @ [h, sI] + ec
 
@@ -139,6 +140,7 @@ def _structure(features: tuple[str, ...], scales: tuple[float, ...], v_traffic: 
         cols=_csr(rows.T),
         band_map=_csr(band.reshape(n * (bw + 1), -1)),
         band_rows=_csr(band.reshape(n * (bw + 1), -1).T),
+        accel_rows=_csr(A),
         affine=_csr(np.concatenate([D, (zh - zc).T, (zi - zc).T], axis=1)),
         offset=_csr(np.concatenate([(zh - zc).T, (zi - zc).T], axis=1)),
     )
@@ -218,10 +220,16 @@ def quadratic_start(
     That is the linear-quadratic tracking trajectory (speed towards v_traffic, small acceleration and jerk,
     weights max(theta, 0) / scale^2): a smooth second start for the non-concave problem.
     """
-    st = structure_for(model, n)
+    theta = np.asarray(theta, dtype=float).reshape(-1)
+    active = _active_features(theta[None, :])  # a feature of weight 0 has no share in the LQ trajectory
+    if active is not None:
+        theta = theta[np.asarray(active)]
+    st = structure_for(model, n, active)
     s_hist = np.asarray(s_hist, dtype=float)
-    KT = _lq_gain(st, tuple(float(v) for v in np.asarray(theta, dtype=float).reshape(-1)))
-    e = np.einsum("pi,ir->pr", s_hist, st.EhT) + np.einsum("pi,ir->pr", np.asarray(s_I, dtype=float), st.EIT) + st.ec
+    KT = _lq_gain(st, tuple(float(v) for v in theta))
+    e = np.einsum("pi,ir->pr", s_hist, st.EhT) + st.ec
+    if np.any(st.EIT):  # the interacting vehicle's share (the proximity feature)
+        e = e + np.einsum("pi,ir->pr", np.asarray(s_I, dtype=float), st.EIT)
     x = -np.einsum("pr,ri->pi", e, KT)  # einsum: batch-independent rows (see objective)
     acc = np.einsum("pi,ki->pk", x, st.C[n : 2 * n]) + np.einsum("pi,ik->pk", s_hist, st.AhT)
     inside = (acc > -0.99 * decel_max).all(axis=1) & (acc < 0.99 * accel_max).all(axis=1)
@@ -285,7 +293,7 @@ def solve_batch(
     mu = np.array(np.broadcast_to(np.asarray(mu_init, dtype=float).reshape(-1), (P,)), dtype=float)
     lam0 = (np.full((P, 1), np.nan) if lam_init is None
             else np.array(np.asarray(lam_init, dtype=float).reshape(P, 3 * n), dtype=float, order="C"))
-    infeasible = (d - np.einsum("pi,gi->pg", x, st.C) <= 0.0).any(axis=1)
+    infeasible = _infeasible(st, x, d)
     if infeasible.any():
         if cold_x0 is None:
             bad = int(np.nonzero(infeasible)[0][0])
@@ -295,14 +303,15 @@ def solve_batch(
         mu[infeasible] = MU_COLD
         if lam_init is not None:
             lam0[infeasible] = np.nan
-        if (d[infeasible] - np.einsum("pi,gi->pg", x[infeasible], st.C) <= 0.0).any():
+        if _infeasible(st, x[infeasible], d[infeasible]).any():
             bad = int(np.nonzero(infeasible)[0][0])
             raise ValueError(f"solve_batch: the cold start of problem {bad} is not strictly feasible")
     theta_rows = _theta_rows(theta, n)
     # identical problems (the same target's passing problem in each of its pairs, its yield problem behind the
     # same bounds) are solved once: a problem's numbers are a function of these arrays alone
-    first, inverse = _distinct_rows(np.where(theta_rows != 0.0, e, 0.0), d, theta_rows, x, lam0, mu[:, None],
-                                    None if cold_x0 is None else np.asarray(cold_x0, dtype=float))
+    first, inverse = _distinct_rows(s_hist, theta, bound, x, lam0, mu[:, None],
+                                    None if cold_x0 is None else np.asarray(cold_x0, dtype=float),
+                                    s_I if np.any(st.EIT) else None)
     if len(first) < P:
         sub = _solve_rows(st, x[first], e[first], d[first], theta_rows[first], mu[first], max_iter, lam0[first],
                           None if cold_x0 is None else np.asarray(cold_x0, dtype=float)[first], lam_init is not None)
@@ -329,18 +338,25 @@ def solve_batch(
     )
 
 
+def _infeasible(st: _Structure, x: FloatArray, d: FloatArray) -> NDArray[np.bool_]:
+    """(P,) the starts ``x`` that are not strictly inside C x < d (row by row, as the kernel computes slacks)."""
+    n = st.n
+    ax = np.empty(x.shape)
+    affine_rows(*st.accel_rows, np.ascontiguousarray(x), np.zeros(n), ax)  # A x
+    return ((d[:, :n] + ax <= 0.0) | (d[:, n:2 * n] - ax <= 0.0) | (d[:, 2 * n:] - x <= 0.0)).any(axis=1)
+
+
 def _distinct_rows(*parts: FloatArray | None) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    """(the first row of each distinct row of ``parts`` side by side, every row's distinct row): bit for bit."""
-    rows = np.ascontiguousarray(np.concatenate([p.reshape(p.shape[0], -1) for p in parts if p is not None], axis=1))
-    seen: dict[bytes, int] = {}
-    first: list[int] = []
-    inverse = np.empty(rows.shape[0], dtype=np.intp)
-    for i, key in enumerate(map(bytes, rows)):
-        j = seen.setdefault(key, len(first))
-        if j == len(first):
-            first.append(i)
-        inverse[i] = j
-    return np.asarray(first, dtype=np.intp), inverse
+    """(the first row of each distinct row of ``parts`` side by side, every row's distinct row): bit for bit.
+
+    The parts are a problem's inputs (history, weights, bounds, starts, multipliers, barrier level, and the
+    interacting vehicle's positions where a weighted feature reads them): equal inputs, equal numbers.
+    """
+    rows = np.ascontiguousarray(np.concatenate([np.asarray(p, dtype=float).reshape(p.shape[0], -1)
+                                                for p in parts if p is not None], axis=1))
+    keys = rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).reshape(-1)
+    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+    return first.astype(np.intp), inverse.reshape(-1).astype(np.intp)
 
 
 def _solve_rows(st: _Structure, x: FloatArray, e: FloatArray, d: FloatArray, theta_rows: FloatArray, mu: FloatArray,
