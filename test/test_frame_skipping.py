@@ -4,6 +4,7 @@ skipped and counted, the newest is predicted from complete windows."""
 from __future__ import annotations
 
 import os
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,11 +29,12 @@ class _Frame:
 
 def test_the_newest_frame_is_predicted_and_only_stale_ones_skipped():
     frames = [_Frame(t) for t in (1000, 1100, 1200, 1300)]
-    keep, skip = frames_to_predict(frames, newest_ms=1300, max_lag_ms=150)
+    ages = [320.0, 250.0, 90.0, 400.0]  # wall ms since the message that completed each was received
+    keep, skip = frames_to_predict(frames, ages, max_lag_ms=200)
     assert [f.stamp_ms for f in keep] == [1200, 1300] and [f.stamp_ms for f in skip] == [1000, 1100]
-    assert frames_to_predict(frames, 1300, 10_000) == (frames, [])  # within the lag: all predicted
-    assert frames_to_predict(frames[:1], 99_999, 0) == (frames[:1], [])  # alone: the newest, predicted
-    keep, skip = frames_to_predict(frames, 5000, 0)  # far behind: only the newest
+    assert frames_to_predict(frames, ages, 10_000) == (frames, [])  # within the lag: all predicted
+    assert frames_to_predict(frames[:1], [99_999.0], 0) == (frames[:1], [])  # alone: the newest, predicted
+    keep, skip = frames_to_predict(frames, [5.0] * 4, 0)  # far behind: only the newest
     assert [f.stamp_ms for f in keep] == [1300] and len(skip) == 3
     assert frames_to_predict(frames, None, 0) == (frames, [])
 
@@ -63,7 +65,8 @@ def test_skipped_frames_still_fill_the_windows(scenario):
     frames = _assemble(scene, states)
     with_pairs = [i for i, f in enumerate(frames) if f.result.windows is not None]
     last = with_pairs[len(with_pairs) // 2]  # a drain that ended at a frame with pairs
-    keep, skip = frames_to_predict(frames[:last + 1], frames[last].stamp_ms, 300)
+    ages = [100.0 * (last - i) for i in range(last + 1)]  # one frame received every 100 ms, the node stalled
+    keep, skip = frames_to_predict(frames[:last + 1], ages, 300)
     assert keep[-1] is frames[last] and len(skip) == last - 3  # the newest and the three within 300 ms
     stream, every = StreamPredictor(), StreamPredictor()
     for f in keep:
@@ -89,7 +92,7 @@ def test_the_node_skips_stale_frames_of_a_drain_and_counts_them(scenario):
     node = None
     try:
         node = CptPredictorNode(context=context, parameter_overrides=[
-            Parameter("map_file", value=str(files["map"])), Parameter("max_frame_lag_ms", value=0),
+            Parameter("map_file", value=str(files["map"])), Parameter("max_frame_lag_ms", value=5),
             Parameter("frame_quiet_ms", value=10_000), Parameter("publish_typed", value=False),
             Parameter("predicted_objects_topic", value="")])
         docs, diags = [], []
@@ -99,8 +102,10 @@ def test_the_node_skips_stale_frames_of_a_drain_and_counts_them(scenario):
         for st in states:
             frames += node.assembler.add(st)
         frames = frames[:120]
-        node._publish_frames(frames[:1])  # keeping up: one frame per drain, predicted
-        node._publish_frames(frames[1:])  # one drain of 119 frames: only the newest predicted
+        now = time.time_ns()
+        node._publish_frames(frames[:1], [now])  # keeping up: one frame per drain, predicted
+        # one drain of 119 frames received 10 ms apart up to now: only the newest predicted
+        node._publish_frames(frames[1:], [now - 10_000_000 * (119 - i) for i in range(1, 120)])
         node._publish_diagnostics()
         assert len(docs) == 2 and f'"stamp":{frames[-1].stamp_ms / 1000.0}' in docs[-1]
         assert diags[-1]["frames_skipped"] == "118" and diags[-1]["frames_processed"] == "2"

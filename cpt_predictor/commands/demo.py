@@ -99,7 +99,10 @@ def run(args: argparse.Namespace) -> int:
         session = DemoSession(workdir, args.domain, on_document)
         try:
             say(f"  ROS domain {session.domain} (localhost only); starting cpt_predictor_node on map.osm ...")
-            session.start_node(files["map"], input_reliability="reliable", diagnostics_period_s=0.5, frame_quiet_ms=50)
+            # max_frame_lag_ms at its maximum: the demo replays faster than real time and reports every frame (a
+            # busy machine's stall would otherwise skip frames by the node's overload rule, docs/faults.md)
+            session.start_node(files["map"], input_reliability="reliable", diagnostics_period_s=0.5, frame_quiet_ms=50,
+                               max_frame_lag_ms=3_600_000)
             session.spin_until(lambda: int(session.diag.get("predictions_subscribers", 0)) >= 1, 60,
                                "the node to start and this demo to be subscribed", ("node",))
             say(f"  replaying the bag at {args.rate:g}x; P(pass) per pair as target>interacting@zone "

@@ -8,11 +8,16 @@ drained together: one drain can complete several frames.  Without a rule the nod
 fall further behind with every frame and publish ever older predictions.  The rule:
 
     Of the frames one drain completed, a frame is **skipped** (no prediction, no document) when a newer
-    frame of the same drain is complete and its stamp is more than ``max_frame_lag_ms`` older than the
-    newest stamp received (the time line's newest, :meth:`~.frame_assembler.FrameAssembler.latest_ms`).
+    frame of the same drain is complete and the message that completed it was received (by the
+    middleware: rmw's ``received_timestamp``) more than ``max_frame_lag_ms`` ago (wall time).
 
-So the node always predicts the newest complete frame, never lags more than ``max_frame_lag_ms`` plus one
-frame's work behind the input, and keeps no queue of its own: the backlog is what one drain takes.  The
+Wall time, not stamps: a replay at 8x runs 8 stamp-seconds a second, and a 40 ms hiccup of the machine
+is then 320 ms of stamps, but only 40 ms of lag.  The age is a lower bound (the message that completed a
+frame came after the frame's own last one; the drain's first message, taken by the executor without its
+reception time, counts as received when the drain's next one was), so the rule never skips a frame
+younger than ``max_frame_lag_ms``.  So the node always predicts the newest complete frame, never lags much
+more than ``max_frame_lag_ms`` plus one drain's work behind the input, and keeps no queue of its own: the
+backlog is what one drain takes.  The
 skipped frames are counted (``frames_skipped`` in ``/diagnostics``) and warned about (throttled); a pair's
 next predicted frame starts warm from its last predicted one if that is at most
 :data:`~cpt_predictor.utility.trajectories.MAX_WARM_STEPS` steps back (:mod:`.warm_starts`).  A node that
@@ -34,17 +39,17 @@ MAX_FRAME_LAG_MS = 300
 _Frame = TypeVar("_Frame", bound=AssembledFrame)
 
 
-def frames_to_predict(frames: Sequence[_Frame], newest_ms: int | None, max_lag_ms: int
+def frames_to_predict(frames: Sequence[_Frame], ages_ms: Sequence[float] | None, max_lag_ms: float
                       ) -> tuple[list[_Frame], list[_Frame]]:
     """(the frames to predict, the frames skipped) of one drain's completed ``frames`` (oldest first).
 
-    ``newest_ms``: the newest stamp received (None: no skipping).  The newest frame is always predicted.
+    ``ages_ms``: per frame, how long ago (wall ms) the message that completed it was received (None: no
+    skipping).  The newest frame (by stamp) is always predicted.
     """
-    if len(frames) <= 1 or newest_ms is None:
+    if len(frames) <= 1 or ages_ms is None:
         return list(frames), []
-    newest_frame = max(f.stamp_ms for f in frames)
+    newest = max(f.stamp_ms for f in frames)
     keep, skip = [], []
-    for f in frames:
-        stale = f.stamp_ms != newest_frame and newest_ms - f.stamp_ms > max_lag_ms
-        (skip if stale else keep).append(f)
+    for f, age in zip(frames, ages_ms, strict=True):
+        (skip if f.stamp_ms != newest and age > max_lag_ms else keep).append(f)
     return keep, skip

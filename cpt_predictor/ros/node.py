@@ -234,9 +234,17 @@ class CptPredictorNode(Node):
 
     # -- prediction -------------------------------------------------------------------------
 
-    def _publish_frames(self, frames: list[AssembledFrame]) -> None:
-        """Predict and publish the assembled frames, oldest first; stale ones skipped (online/frame_skipping.py)."""
-        frames, skipped = frames_to_predict(frames, self.assembler.latest_ms(), self.max_frame_lag_ms)
+    def _publish_frames(self, frames: list[AssembledFrame], received_ns: list[int | None] | None = None) -> None:
+        """Predict and publish the assembled frames, oldest first.
+
+        ``received_ns``: per frame, when (system clock ns) the message that completed it was received; the
+        stale frames of a drain are skipped (the overload rule, :mod:`cpt_predictor.online.frame_skipping`).
+        """
+        ages = None
+        if received_ns is not None and len(frames) > 1:
+            now = time.time_ns()
+            ages = [0.0 if r is None else (now - r) / 1e6 for r in received_ns]
+        frames, skipped = frames_to_predict(frames, ages, self.max_frame_lag_ms)
         if skipped:
             self.frames_skipped += len(skipped)
             now = time.monotonic()
@@ -244,7 +252,7 @@ class CptPredictorNode(Node):
                 self._warned["frames_skipped"] = now
                 self.get_logger().warning(
                     f"falling behind the input: skipped frames {skipped[0].stamp_ms}..{skipped[-1].stamp_ms} ms "
-                    f"(more than max_frame_lag_ms = {self.max_frame_lag_ms} ms older than the newest stamp), "
+                    f"(received more than max_frame_lag_ms = {self.max_frame_lag_ms} ms before), "
                     f"predicted {frames[-1].stamp_ms} ms [{self.frames_skipped} skipped so far; throttled]")
         for frame in frames:
             t0 = time.perf_counter()

@@ -45,8 +45,9 @@ class NodeInputs:
     """The input subscriptions of one node, feeding its frame assembler."""
 
     def __init__(self, node: Any, assembler: FrameAssembler, qos: Any, reject: Callable[[str, str], None],
-                 publish_frames: Callable[[list[AssembledFrame]], None]) -> None:
-        """``reject(reason, detail)`` counts and reports; ``publish_frames`` gets the frames each callback completed."""
+                 publish_frames: Callable[[list[AssembledFrame], list[int | None]], None]) -> None:
+        """``reject(reason, detail)`` counts and reports; ``publish_frames(frames, received_ns)`` gets the frames
+        each callback completed and when the message that completed each was received."""
         self._node, self.assembler, self.qos = node, assembler, qos
         self._reject, self._publish_frames = reject, publish_frames
         self._deserialize = get_typestore(Stores.ROS2_JAZZY).deserialize_cdr
@@ -67,24 +68,36 @@ class NodeInputs:
 
         Per message, rclpy's executor costs a wait-set rebuild and its deserializer ~70 us; a burst
         of N objects per frame then costs N of each.  Here one callback drains the queue through
-        ``on_raw(bytes, clock_ms) -> completed frames``, then publishes the frames.
+        ``on_raw(bytes, clock_ms) -> completed frames``, then publishes the frames, with the reception time
+        (the middleware's, system clock ns; None where unknown) of the message that completed each (the
+        node's overload rule, :mod:`cpt_predictor.online.frame_skipping`).
         """
         sub = self._node.create_subscription(cls, topic, lambda raw: None, qos, raw=True)
 
         def callback(raw: bytes) -> None:
             clock_ms = self._clock_ms()
             frames: list[AssembledFrame] = []
+            received: list[int | None] = []  # per frame: when the message that completed it was received
             try:
                 frames += on_raw(raw, clock_ms)
+                received += [None] * len(frames)  # the executor's message: its time is not given
+                first_taken: int | None = None
                 with sub.handle:
                     for _ in range(DRAIN_MAX):
                         taken = sub.handle.take_message(sub.msg_type, True)
                         if taken is None:
                             break
-                        frames += on_raw(taken[0], clock_ms)
+                        at = taken[1].get("received_timestamp") if isinstance(taken[1], dict) else None
+                        first_taken = at if first_taken is None else first_taken
+                        done = on_raw(taken[0], clock_ms)
+                        frames += done
+                        received += [at] * len(done)
+                # the executor's message came before the drain's first: at least as old
+                received = [first_taken if r is None else r for r in received]
             except Exception as exc:  # noqa: BLE001 - e.g. the subscription was destroyed meanwhile
                 self._reject("internal_error", f"{topic}: {type(exc).__name__}: {exc}")
-            self._publish_frames(frames)
+                received = [None] * len(frames)
+            self._publish_frames(frames, received)
 
         sub.callback = callback
         return sub

@@ -93,9 +93,8 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("frame_quiet_ms", _A.frame_quiet_ms, "process a frame when no message for it came for this long",
                   range=(1, 10_000)),
     ParameterSpec("max_frame_lag_ms", MAX_FRAME_LAG_MS, "when the node falls behind: of the frames one drain of the "
-                  "input completes, those more than this older than the newest stamp received are skipped (counted "
-                  "as frames_skipped; the newest is always predicted; see online/frame_skipping.py)",
-                  range=(0, 3_600_000)),
+                  "input completes, those received more than this long ago (wall time) are skipped, counted as "
+                  "frames_skipped; the newest is always predicted (online/frame_skipping.py)", range=(0, 3_600_000)),
     ParameterSpec("time_jump_ms", _A.time_jump_ms, "stamps this far from the frames' time line are off it (held "
                   "for their object; see the frame assembler)", range=(100, 3_600_000)),
     ParameterSpec("jump_confirm_ms", _A.jump_confirm_ms, "objects off the line this long (wall) without a message "
