@@ -11,7 +11,9 @@ its figures stored as ``<results>/<name>.json``, or ``.txt`` for those that prin
 ``node_memory`` (RSS over a 10-minute replay with 100 objects), ``node_latency`` (input in ->
 prediction out through ROS per input style, with and without the ego, next to a trivial relay; the
 node's CPU share; bytes per pair of each output), ``frame_compute`` (the node's computation
-per frame without ROS, and the machine's wake-up jitter).  Not part of the test suite.  The machine is shared
+per frame without ROS, and the machine's wake-up jitter), ``fleet`` (``predict`` over FT 000-029 and GL
+000-019 on 1 and 2 workers and a 2-worker Dask cluster), ``dense_latency`` and ``dense_frames`` (every
+path full: 6 objects per reference path, 50 / 200 / 500 objects).  Not part of the test suite.  The machine is shared
 with other work: every report carries its load average.
 """
 
@@ -38,8 +40,14 @@ BENCHMARKS: dict[str, tuple[str, list[str], list[str]]] = {
                      ["--seconds", "10", "--objects", "50", "--style", "odometry", "autoware", "--ego"]),
     "frame_compute": ("bench_frame_compute.py", ["--objects", "10", "50", "200", "500"],
                       ["--frames", "100", "--objects", "50"]),
+    "fleet": ("bench_fleet.py", [], ["--set", "FT:DR_USA_Roundabout_FT:0-3", "--set", "GL:DR_USA_Intersection_GL:0-1"]),
+    "dense_latency": ("bench_node_latency.py", ["--per-path", "6", "--objects", "50", "200", "500", "--style",
+                                                "odometry", "autoware", "--ego"],
+                      ["--per-path", "6", "--seconds", "10", "--objects", "50", "500", "--style", "odometry"]),
+    "dense_frames": ("bench_frame_compute.py", ["--per-path", "6", "--objects", "50", "200", "500"],
+                     ["--per-path", "6", "--frames", "100", "--objects", "50"]),
 }
-TEXT_OUTPUT = {"node_latency", "frame_compute"}  # print a table, no --json
+TEXT_OUTPUT = {"node_latency", "frame_compute", "dense_latency", "dense_frames"}  # print a table, no --json
 
 
 def run_benchmark(name: str, results: Path, quick: bool) -> int:
@@ -90,18 +98,57 @@ def report(results: Path) -> str:
            "timings are noisy (a loaded core slows a run by up to 2x); CPU seconds are given where they help.", ""]
     pr = _load(results, "predict")
     if pr:
-        out += ["## Offline `predict` rate (target: >= 100x real time)", "", f"Machine: {_machine(pr['machine'])}.", "",
-                "| recording | pair-frames | recorded | `predict --workers` | time | rate | CPU | target |",
-                "| --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |"]
+        out += ["## Offline `predict` rate (targets: the whole process >= 300x real time, the computation alone "
+                ">= 1000x)", "", f"Machine: {_machine(pr['machine'])}.", "",
+                "| recording | pair-frames | recorded | `predict --workers` | whole process: median (min-max) | "
+                "rate | printed time | CPU | target 300x |",
+                "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |"]
         for name, r in pr["results"].items():
             if r is None:
-                out.append(f"| {name} | - | - | - | skipped: data not found | - | - | - |")
+                out.append(f"| {name} | - | - | - | skipped: data not found | - | - | - | - |")
                 continue
-            for c in r["runs"]:
-                out.append(f"| {name} | {c['rows']} | {c['recorded_s']:.0f} s | {c['workers']} | {c['seconds']:.2f} s "
-                           f"| **{c['rate_x']:.0f}x** | {c['process_cpu_s']:.1f} s | {_ok(c['rate_x'] >= 100)} |")
-        out += ["", "Time and rate as the command prints them (reading the file and building the map's scene "
-                "included); CPU: the process and its workers. At the end: " + pr.get("load_at_end", "") + ".", ""]
+            for runs in r.get("repeats", [[c] for c in r["runs"]]):
+                walls = sorted(c["process_wall_s"] for c in runs)
+                med, c = walls[len(walls) // 2], runs[0]
+                own = sorted(x["seconds"] for x in runs)[len(runs) // 2]
+                cpu = sorted(x["process_cpu_s"] for x in runs)[len(runs) // 2]
+                rate = c["recorded_s"] / med
+                out.append(f"| {name} | {c['rows']} | {c['recorded_s']:.0f} s | {c['workers']} | {med:.2f} s "
+                           f"({walls[0]:.2f}-{walls[-1]:.2f}, {len(runs)} runs) | **{rate:.0f}x** | {own:.2f} s | "
+                           f"{cpu:.1f} s | {_ok(rate >= 300)} |")
+        out += ["", "Whole process: the wall time of `cpt-predictor predict` as a subprocess, interpreter start, "
+                "imports, map, reading, replay, utilities and CSV included; printed time: what the command itself "
+                "prints (after its imports and the map); CPU: the process and its workers.", ""]
+        rows = [(name, r["in_process"]) for name, r in pr["results"].items() if r and "in_process" in r]
+        if rows:
+            out += ["In-process computation alone (`predict_tracks`: replay, warm-started utilities, decision; the "
+                    "scene, the tracks and the compiled kernels loaded before) and the solver's Newton iterations "
+                    "(warm: as `predict` and the node run; cold: every pair-frame from its cold starts, the same "
+                    "kernel):", "",
+                    "| recording | computation: median | rate | target 1000x | iterations per pair-frame: warm / cold "
+                    "| per problem solved (warm) | warm pair-frames |",
+                    "| --- | ---: | ---: | --- | ---: | ---: | ---: |"]
+            for name, ip in rows:
+                w, c = ip["warm"], ip["cold"]
+                out.append(f"| {name} | {ip['median_s']:.2f} s | **{ip['rate_x']:.0f}x** | {_ok(ip['rate_x'] >= 1000)} "
+                           f"| {w['per_pair_frame']:.2f} / {c['per_pair_frame']:.2f} | {w['per_problem']:.2f} | "
+                           f"{w['warm_pair_frames']} of {w['pair_frames']} |")
+            out.append("")
+        out += ["At the end: " + pr.get("load_at_end", "") + ".", ""]
+    fl = _load(results, "fleet")
+    if fl:
+        out += ["## `predict` over many recordings (`bench/bench_fleet.py`)", "",
+                f"Machine: {_machine(fl['machine'])}.", "",
+                "| files | recorded | executor | wall (whole process) | rate | speed-up over 1 worker | outputs |",
+                "| --- | ---: | --- | ---: | ---: | ---: | --- |"]
+        for label, r in fl["results"].items():
+            for name, x in r["runs"].items():
+                out.append(f"| {label} ({r['files']} files) | {r['recorded_s']:.0f} s | {name} | {x['wall_s']:.1f} s | "
+                           f"**{x['rate_x']:.0f}x** | {x['speedup']:.2f} | "
+                           f"{'identical to 1 worker' if x['same_as_1'] else '**differ**'} |")
+        out += ["", "Dask: a `distributed.LocalCluster` of 2 single-threaded worker processes on this machine, "
+                "started before the timing (`predict --scheduler`). At the end: " + fl.get("load_at_end", "") + ".",
+                ""]
     tr = _load(results, "training")
     if tr and "skipped" not in tr:
         out += ["## Training", "", f"Machine: {_machine(tr['machine'])}.", ""]
@@ -158,6 +205,12 @@ def report(results: Path) -> str:
                 f"{d.get('pending_frames')}, cycle time p50 / p99 {float(d.get('cycle_time_p50_ms', 'nan')):.1f} / "
                 f"{float(d.get('cycle_time_p99_ms', 'nan')):.1f} ms. "
                 f"At the end: {me.get('load_at_end', '')}.", ""]
+    for name, title in (("dense_latency", "Dense traffic: every path full, through ROS (`bench/bench_node_latency.py "
+                                           "--per-path 6`)"),
+                        ("dense_frames", "Dense traffic: the node's computation per frame without ROS "
+                                          "(`bench/bench_frame_compute.py --per-path 6`)")):
+        if (results / f"{name}.txt").is_file():
+            out += [f"## {title}", "", "```", (results / f"{name}.txt").read_text().rstrip(), "```", ""]
     lat = results / "node_latency.txt"
     if lat.is_file():
         out += ["## Node latency (`bench/bench_node_latency.py`)", "", "```", lat.read_text().rstrip(), "```", ""]

@@ -10,7 +10,7 @@ import os
 from concurrent.futures import Executor, ProcessPoolExecutor
 
 
-class _Serial(Executor):
+class SerialExecutor(Executor):
     """An executor that runs tasks in this process (workers=1, and the tests)."""
 
     def submit(self, fn, /, *args, **kwargs):
@@ -24,7 +24,7 @@ class _Serial(Executor):
         return f
 
 
-class _ClusterExecutor(Executor):
+class ClusterExecutor(Executor):
     """A Dask distributed cluster as a ``concurrent.futures`` executor; closes its client at shutdown.
 
     The client's own executor (``Client.get_executor``) does not close the client, so it would
@@ -61,6 +61,6 @@ def make_executor(workers: int | None = None, scheduler: str | None = None) -> E
         except ImportError as exc:
             raise RuntimeError("a scheduler address needs the optional extra 'distributed' "
                                "(pip install distributed)") from exc
-        return _ClusterExecutor(scheduler)
+        return ClusterExecutor(scheduler)
     n = workers or os.cpu_count() or 1
-    return _Serial() if n <= 1 else ProcessPoolExecutor(max_workers=n)
+    return SerialExecutor() if n <= 1 else ProcessPoolExecutor(max_workers=n)

@@ -31,7 +31,7 @@ import numpy as np
 
 from cpt_predictor.data import CaseParams, FileExtraction, FrameSet, Segment, combine_extractions, extract_file
 from cpt_predictor.data.segments import stack_segments
-from cpt_predictor.executors import _Serial, make_executor
+from cpt_predictor.executors import SerialExecutor, make_executor
 from cpt_predictor.model.model_file import ModelFile, Provenance, UtilityModel
 from cpt_predictor.pair.cpt_fit import PAPER_FREE, CptFit, fit_cpt
 from cpt_predictor.pair.pair_model import PairInputs, PairWindows, pair_inputs, predict_from_inputs
@@ -109,7 +109,7 @@ def extract_training_data(
 ) -> TrainingData:
     """Cases, frames and decision-free segments of the track files (one task per file)."""
     params = params or CaseParams()
-    ex = executor or _Serial()
+    ex = executor or SerialExecutor()
     futures = [ex.submit(_extract_task, str(map_path), str(p), params) for p in track_paths]
     parts = []
     for i, f in enumerate(futures):
@@ -172,7 +172,7 @@ def frame_inputs(
     progress: Progress = _no_progress,
 ) -> PairInputs:
     """The utilities, TTCs and p_Iy of every frame (one task per chunk of frames)."""
-    futures = _submit_frame_inputs(frames, utility, executor or _Serial(), chunk)
+    futures = _submit_frame_inputs(frames, utility, executor or SerialExecutor(), chunk)
     parts = []
     for i, f in enumerate(futures):
         parts.append(f.result())
@@ -203,7 +203,7 @@ def grid_search(
     rng = np.random.default_rng(seed)
     idx = np.sort(rng.choice(len(frames), min(n_frames, len(frames)), replace=False))
     sub = frames.subset(idx)
-    ex = executor or _Serial()
+    ex = executor or SerialExecutor()
     futures = {k: _submit_frame_inputs(sub, u, ex, PROXIMITY_CHUNK) for k, u in candidates.items()}
     losses = {k: loss(PairInputs.concat([f.result() for f in fs]), sub.label_pass) for k, fs in futures.items()}
     return min(losses, key=losses.__getitem__), losses
