@@ -23,12 +23,12 @@ import pytest
 from ros_tools_support import free_domain
 
 from cpt_predictor.data.tracks import read_tracks
+from cpt_predictor.formats.modes import forecast_modes, forecast_paths
 from cpt_predictor.formats.prediction_document import EGO_FIELDS, FLOAT_FIELDS, NO_DECISION, predictions_document
 from cpt_predictor.formats.prediction_rows import RowOptions, prediction_rows
 from cpt_predictor.formats.track_messages import stamp_ns
 from cpt_predictor.model.model_file import default_model_path, load_model
 from cpt_predictor.online.offline import predict_tracks, write_predictions_csv
-from cpt_predictor.pair.pair_model import mode_dt
 from cpt_predictor.scene.scene import Scene
 from cpt_predictor.simulate import ScenarioConfig, simulate_scenario, write_scenario
 
@@ -65,9 +65,9 @@ def _node_documents(files, tracks, ego: str) -> list[str]:
     node = None
     try:
         node = CptPredictorNode(context=context, parameter_overrides=[
-            Parameter("map_file", value=str(files["map"])), Parameter("ego_odometry_topic", value="/ego/odometry"),
+            Parameter("map_file", value=str(files["map"])), Parameter("use_ego_odometry", value=True),
             Parameter("ego_id", value=ego), Parameter("publish_modes", value=True),
-            Parameter("publish_typed", value=False), Parameter("predicted_objects_topic", value="")])
+            Parameter("publish_typed", value=False), Parameter("publish_predicted_objects", value=False)])
         docs: list[str] = []
         node.pub_predictions.publish = lambda msg: docs.append(msg.data)
         subs = {s.topic_name: s for s in node.subscriptions}
@@ -81,10 +81,10 @@ def _node_documents(files, tracks, ego: str) -> list[str]:
             if is_ego[i]:
                 held.append(msg)
             else:
-                subs["/tracked_objects/odometry"].callback(serialize_message(msg))
+                subs["/cpt_predictor/input/odometry"].callback(serialize_message(msg))  # private names, unremapped
             if i + 1 == len(ns) or ns[i + 1] != ns[i]:
                 for m in held:
-                    subs["/ego/odometry"].callback(serialize_message(m))
+                    subs["/cpt_predictor/input/ego_odometry"].callback(serialize_message(m))
                 held = []
         executor = rclpy.executors.SingleThreadedExecutor(context=context)
         executor.add_node(node)
@@ -101,9 +101,16 @@ def _node_documents(files, tracks, ego: str) -> list[str]:
 def test_the_node_publishes_predicts_rows_with_the_ego_and_the_modes(scenario):
     files, tracks, offline, ego = scenario
     docs = _node_documents(files, tracks, ego)
-    zones = Scene.from_map(files["map"]).zones
-    options = RowOptions(ego_id=ego, predict_ego_decision=False, mode_paths={z.id: z.path("merging") for z in zones})
-    rows = prediction_rows(offline.keys, offline.prediction, options, mode_dt(load_model(default_model_path())))
+    scene = Scene.from_map(files["map"])
+    options = RowOptions(ego_id=ego, predict_ego_decision=False,
+                         mode_paths=forecast_paths(scene.zones, scene.lanelet_map), explanations=True)
+    # the modes: forecast from the same windows, from each target's position in the track file
+    where = {(str(i), int(t)): (x, y) for i, t, x, y in zip(tracks.track_id, tracks.timestamp_ms, tracks.x, tracks.y,
+                                                              strict=True)}
+    xy = np.array([where[(k.target_id, int(k.t_ms))] for k in offline.keys])
+    modes = forecast_modes(offline.windows, load_model(default_model_path()), options.mode_output, options.mode_paths,
+                           [k.zone_id for k in offline.keys], xy)
+    rows = prediction_rows(offline.keys, offline.prediction, options, modes)
     by_stamp: dict[int, list[dict]] = defaultdict(list)
     for row in rows:
         by_stamp[row["timestamp_ms"]].append(row)

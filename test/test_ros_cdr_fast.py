@@ -207,6 +207,23 @@ def test_tracked_objects_fields_equal_rosbags(aw_store, sec, nsec, frame, object
     a, b = tracked_object_states(fast, range(256)), tracked_object_states(ref, range(256))
     assert a.labels == b.labels and a.skipped == b.skipped and [str(e) for e in a.errors] == [str(e) for e in b.errors]
     assert all(same(astuple(x), astuple(y)) for x, y in zip(a.states, b.states, strict=True))
+    # every object as it came (the node's PredictedObjects of every object): the records of rosbags' message
+    from cpt_predictor.ros.autoware_output import record_of_tracked
+    from cpt_predictor.ros.cdr_fast import tracked_objects_records
+
+    fields, records = tracked_objects_records(raw)
+    assert same_tracked(fields, ref) and (records.sec, records.nanosec, records.frame_id) == (sec, nsec, frame)
+    msg = aw_store.deserialize_cdr(raw, TRACKED)
+    for got, obj in zip(records.objects, msg.objects, strict=True):
+        want = record_of_tracked(obj)
+        assert got.uuid == want.uuid and got.shape_type == want.shape_type
+        assert same((got.existence_probability,), (want.existence_probability,))
+        assert len(got.classification) == len(want.classification) and all(
+            la == lb and same((pa,), (pb,)) for (la, pa), (lb, pb) in zip(got.classification, want.classification,
+                                                                          strict=True))
+        for name in ("pose", "pose_covariance", "twist", "twist_covariance", "accel", "accel_covariance",
+                     "footprint", "dimensions"):
+            np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
 
 
 @settings(max_examples=200, deadline=None)
@@ -226,6 +243,10 @@ def test_damaged_tracked_objects_are_never_read_differently(aw_store, frame, n, 
     raw = bytes(raw)
     fast = tracked_objects_fields(raw)
     assert fast is None or same_tracked(fast, tracked_reference(aw_store, raw))
+    from cpt_predictor.ros.cdr_fast import tracked_objects_records
+
+    both = tracked_objects_records(raw)
+    assert (both is None) == (fast is None) and (both is None or both[0] == fast)
 
 
 def test_big_endian_tracked_objects_are_left_to_the_full_deserializer(aw_store):

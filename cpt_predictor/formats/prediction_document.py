@@ -27,6 +27,10 @@ document has them or ``"none"``.
 Real-valued fields are numbers, or ``null`` where a value is not finite. Readers ignore keys they do
 not know (later versions may add some).
 
+Optional per pair (``publish_explanations``): ``explanation``, one line a person can read (:func:`explanation`:
+the two prospects, p_Iy and what decided), e.g. ``PASS 0.57: V(pass) 12.74 [13.10 if I yields
+(p_Iy 0.04), 12.70 if not] > V(yield) 12.47; passing is better even if I does not yield``.
+
 Version 2 (this writer) adds to version 1: ``modes`` per pair, the target's two predicted
 trajectories (``decision``, ``probability``, ``dt`` and per step k = 1..N at t + k dt the map
 ``x``, ``y`` and the path's ``s``; :mod:`cpt_predictor.formats.modes`), the ego fields and
@@ -119,6 +123,8 @@ def predictions_document(stamp: float, pairs: Sequence[Mapping[str, Any]], frame
             item.update({k: _number_or_null(pair[k]) for k in EGO_FIELDS})
         if pair.get("modes"):
             item["modes"] = [_mode_item(m) for m in pair["modes"]]
+        if pair.get("explanation"):
+            item["explanation"] = str(pair["explanation"])
         out.append(item)
     doc = {"schema": SCHEMA, "version": VERSION, "stamp": float(stamp), "frame_id": str(frame_id), "pairs": out}
     return json.dumps(doc, separators=(",", ":"), allow_nan=False)
@@ -208,6 +214,8 @@ def parse_predictions_document(text: str | bytes) -> dict[str, Any]:
         for k in EGO_FIELDS:
             if k in pair and pair[k] is not None and not _is_number(pair[k]):
                 raise PredictionDocumentError(f"pairs[{i}].{k} must be a number or null, got {pair[k]!r}")
+        if "explanation" in pair and not isinstance(pair["explanation"], str):
+            raise PredictionDocumentError(f"pairs[{i}].explanation must be a string, got {pair['explanation']!r}")
         modes = pair.get("modes", [])
         if not isinstance(modes, list):
             raise PredictionDocumentError(f"pairs[{i}].modes must be a list, got {type(modes).__name__}")
@@ -240,12 +248,52 @@ _COLUMNS = (
 )
 
 
-def predictions_table(doc: Mapping[str, Any]) -> list[str]:
-    """Readable lines of a parsed document: a title line, a header, one row per pair (by zone, target)."""
-    pairs = sorted(doc["pairs"], key=lambda p: (str(p["zone_id"]), p["target_id"], p["interacting_id"]))
+def predictions_table(doc: Mapping[str, Any], explain: bool = False) -> list[str]:
+    """Readable lines of a parsed document: a title line, a header, one row per pair (by zone, target).
+
+    ``explain``: under each row its ``explanation`` (the document's, else made from the row's values).
+    """
+    pairs = sorted(doc["pairs"], key=lambda p: (str(p["zone_id"]), str(p["target_id"]), str(p["interacting_id"])))
     n = len(pairs)
     lines = [f"stamp {doc['stamp']:.3f} s  frame {doc['frame_id']}  {n} pair{'s' if n != 1 else ''}"]
     if pairs:
         lines.append("  ".join(h.rjust(w) for h, w, _ in _COLUMNS))
-        lines.extend("  ".join(f(p).rjust(w) for _, w, f in _COLUMNS) for p in pairs)
+        for p in pairs:
+            lines.append("  ".join(f(p).rjust(w) for _, w, f in _COLUMNS))
+            if explain:
+                lines.append(f"    {p['target_id']} vs {p['interacting_id']}: {p.get('explanation') or explanation(p)}")
     return lines
+
+
+def _num(v: Any) -> float:
+    return float(v) if v is not None else math.nan
+
+
+def explanation(row: Mapping[str, Any]) -> str:
+    """One line on why a pair's prediction is what it is: the two prospects, p_Iy, and what decided.
+
+    The prospect values V(pass), V(yield) (eq. CPT) give P(pass) (eqs. soft-max-1/2) with the belief
+    p_Iy that I yields (eq. probability_approximation).  What decided is read from P(pass) with that
+    belief fixed to 1 and to 0 (``p_pass_if_ego_yields`` / ``p_pass_if_ego_continues``, which the
+    model computes for every pair: :func:`~cpt_predictor.model.decision.conditional_p_pass`): if both
+    are on the same side of 1/2, the outcomes decided (T passes, or yields, whatever I does); if not,
+    the belief p_Iy did.  A row without them (a document's pair) names the values only; a pair whose
+    target is the ego with its decision not predicted says so.
+    """
+    p = _num(row.get("p_pass"))
+    p_iy = _num(row.get("p_interacting_yields"))
+    if not math.isfinite(p):
+        return f"the target's own decision is not predicted (p_Iy {p_iy:.2f})"
+    v_pass, v_yield = _num(row.get("v_pass")), _num(row.get("v_yield"))
+    rel = ">" if v_pass > v_yield else "<" if v_pass < v_yield else "="
+    text = (f"{decision_label(decision_of(p))} {p:.2f}: V(pass) {v_pass:.2f} {rel} V(yield) {v_yield:.2f}, "
+            f"p_Iy {p_iy:.2f}")
+    if_yields, if_not = _num(row.get("p_pass_if_ego_yields")), _num(row.get("p_pass_if_ego_continues"))
+    if not (math.isfinite(if_yields) and math.isfinite(if_not)):
+        return text
+    given = f"P(pass) {if_yields:.2f} if I yields, {if_not:.2f} if not"
+    if if_yields >= 0.5 and if_not >= 0.5:
+        return f"{text}; it passes whatever I does ({given}): the outcomes decided"
+    if if_yields < 0.5 and if_not < 0.5:
+        return f"{text}; it yields whatever I does ({given}): the outcomes decided"
+    return f"{text}; it passes only if I yields ({given}): the belief p_Iy decided"

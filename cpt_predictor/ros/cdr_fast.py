@@ -16,7 +16,10 @@ from __future__ import annotations
 
 import struct
 
+import numpy as np
+
 from cpt_predictor.formats.autoware import TrackedObjectFields, TrackedObjectsFields
+from cpt_predictor.formats.predicted_objects_cdr import ObjectRecord, PredictedObjectsRecord
 from cpt_predictor.formats.track_messages import OdometryFields, PoseFields
 
 #: ``header.stamp.sec``, ``header.stamp.nanosec``, the length of ``header.frame_id`` (from byte 4).
@@ -117,6 +120,17 @@ def tracked_objects_fields(raw: bytes) -> TrackedObjectsFields | None:
     orientation, the twist's linear x/y and ``orientation_availability``; the rest (existence probability,
     covariances, acceleration, ``is_stationary``, the shape) is skipped over, as rosbags reads it.
     """
+    parsed = _tracked_objects(raw, records=False)
+    return None if parsed is None else parsed[0]
+
+
+def tracked_objects_records(raw: bytes) -> tuple[TrackedObjectsFields, PredictedObjectsRecord] | None:
+    """:func:`tracked_objects_fields` and every object as it came (the node's PredictedObjects of every object,
+    ``ros.autoware_output.record_of_tracked`` of the message: covariances, acceleration, shape), or None."""
+    return _tracked_objects(raw, records=True)
+
+
+def _tracked_objects(raw: bytes, records: bool) -> tuple[TrackedObjectsFields, PredictedObjectsRecord | None] | None:
     head = _header(raw)
     if head is None:
         return None
@@ -130,11 +144,13 @@ def tracked_objects_fields(raw: bytes) -> TrackedObjectsFields | None:
     if count * _MIN_OBJECT_BYTES > size - at:
         return None
     u32, f32 = _U32.unpack_from, _F32.unpack_from
-    objects = []
+    objects, kept = [], []
     try:
         for _ in range(count):
             uuid = raw[at:at + 16]
-            at = _aligned(at + 16, 4) + 4  # existence_probability
+            at = _aligned(at + 16, 4)
+            existence = f32(raw, at)[0]
+            at += 4
             (n_cls,) = u32(raw, at)
             at += 4
             if n_cls * 8 > size - at:
@@ -150,16 +166,27 @@ def tracked_objects_fields(raw: bytes) -> TrackedObjectsFields | None:
             vx, vy = _XY.unpack_from(raw, kin + _TWIST_OFFSET)
             at = kin + _KINEMATICS_BYTES
             availability = raw[at]
-            at += 3  # orientation_availability, is_stationary, shape.type
-            at = _aligned(at, 4)
+            shape_type = raw[at + 2]
+            at = _aligned(at + 3, 4)  # orientation_availability, is_stationary, shape.type
             (n_points,) = u32(raw, at)
-            at += 4 + 12 * n_points  # footprint: Point32[]
-            at = _aligned(at, 8) + 24  # dimensions: Vector3
+            points = at + 4
+            at = points + 12 * n_points  # footprint: Point32[]
+            dims = _aligned(at, 8)
+            at = dims + 24  # dimensions: Vector3
             if at > size:
                 return None
             objects.append(TrackedObjectFields(uuid, tuple(cls), availability, x, y, qx, qy, qz, qw, vx, vy))
-    except (IndexError, struct.error):  # ran past the end
+            if records:
+                k = np.frombuffer(raw, "<f8", _KINEMATICS_BYTES // 8, kin).copy()
+                kept.append(ObjectRecord(
+                    uuid=bytes(uuid), existence_probability=existence, classification=list(cls),
+                    pose=k[0:7], pose_covariance=k[7:43], twist=k[43:49], twist_covariance=k[49:85],
+                    accel=k[85:91], accel_covariance=k[91:127], shape_type=shape_type,
+                    footprint=np.frombuffer(raw, "<f4", 3 * n_points, points).reshape(-1, 3).copy(),
+                    dimensions=np.frombuffer(raw, "<f8", 3, dims).copy()))
+    except (IndexError, struct.error, ValueError):  # ran past the end
         return None
     if at > size or at + _MAX_PADDING < size:
         return None
-    return TrackedObjectsFields(sec, nanosec, frame_id, objects)
+    fields = TrackedObjectsFields(sec, nanosec, frame_id, objects)
+    return fields, (PredictedObjectsRecord(sec, nanosec, frame_id, kept) if records else None)
