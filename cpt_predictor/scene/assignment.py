@@ -82,6 +82,25 @@ def _params(params: AssignmentParams | None, overrides: dict) -> AssignmentParam
     return params
 
 
+def path_params(path: ReferencePath, p: AssignmentParams) -> AssignmentParams:
+    """The tolerances ``p`` for ``path``: a path that knows its lane's width is judged by it.
+
+    A path with ``half_width > 0`` (the junction routes of :mod:`cpt_predictor.scene.junction_zones`)
+    takes vehicles within ``max(DEFAULT_LATERAL_TOL, half_width)`` of it as on it, whatever the role's
+    default (a circulating path's wide default is meant for ring lanelets; at a junction it would put
+    the adjacent lane's traffic on the path): DR_USA_Intersection_GL's south approach is 8 m wide at
+    its stop line, where left-turners wait 4 m off its centerline.  Other paths keep ``p``.
+    """
+    hw = path.half_width
+    if hw <= 0:
+        return p
+    from dataclasses import replace
+
+    tol = max(DEFAULT_LATERAL_TOL, hw)
+    exit_tol = tol * HYSTERESIS_FACTOR
+    return replace(p, lateral_tol=tol, lateral_tol_exit=exit_tol, search_radius=max(p.search_radius, exit_tol))
+
+
 def assignment_conditions(
     path: ReferencePath, xy: ArrayLike, heading: ArrayLike, p: AssignmentParams
 ) -> tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64]]:
@@ -93,7 +112,9 @@ def assignment_conditions(
     ``max_distance = p.search_radius`` (NaN farther away, and then off).  Stateless and vectorized
     over samples (``xy`` (..., 2), ``heading`` (...)); every assignment interface here, and the batch
     trackers of :mod:`cpt_predictor.online.scene_predictor`, apply their Schmitt trigger to these.
+    The tolerances are those of :func:`path_params` (``p`` widened to the path's lane).
     """
+    p = path_params(path, p)
     s, d, path_heading = path.project(xy, max_distance=p.search_radius)
     h = np.asarray(heading, dtype=float)
     dh = np.abs(wrap_angle(h - path_heading))
