@@ -34,6 +34,7 @@
     max_interacting_dist_m: 60.0
     stale_timeout_s: 1.0
     frame_quiet_ms: 10
+    max_frame_lag_ms: 300
     time_jump_ms: 1000
     jump_confirm_ms: 300
     max_stamp_ahead_ms: 1000
