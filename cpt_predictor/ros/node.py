@@ -4,7 +4,7 @@ Thin by design: a message becomes an :class:`~cpt_predictor.formats.track_messag
 (:mod:`cpt_predictor.ros.node_inputs`, per ``input_style``: ``odometry``, ``pose``, ``autoware``,
 ``autoware_predicted``), the
 :class:`~cpt_predictor.online.frame_assembler.FrameAssembler` turns states into complete frames (every rule
-about stamps, frames and time jumps lives there), :func:`~cpt_predictor.pair.pair_model.predict_windows`
+about stamps, frames and time jumps lives there), :class:`~cpt_predictor.online.warm_starts.StreamPredictor`
 predicts and :func:`~cpt_predictor.formats.prediction_rows.prediction_rows` makes the rows (the code path
 of ``cpt-predictor predict``), and the rows go out as JSON, the typed message, Autoware's
 PredictedObjects (every object of the frame, :mod:`cpt_predictor.ros.autoware_output`), RViz markers
@@ -58,8 +58,10 @@ from cpt_predictor.formats.prediction_rows import prediction_rows
 from cpt_predictor.formats.track_messages import ObjectState
 from cpt_predictor.model.model_file import ModelFile, ModelFileError, load_model
 from cpt_predictor.online.frame_assembler import AssembledFrame, FrameAssembler
+from cpt_predictor.online.frame_skipping import frames_to_predict
 from cpt_predictor.online.scene_predictor import predictor_for_zones
-from cpt_predictor.pair.pair_model import predict_windows, warm_up_prediction
+from cpt_predictor.online.warm_starts import StreamPredictor
+from cpt_predictor.pair.pair_model import warm_up_prediction
 from cpt_predictor.ros.autoware_output import (
     AutowarePredictedObjects,
     companion_message,
@@ -138,6 +140,8 @@ class CptPredictorNode(Node):
             predictor_for_zones(self.scene.zones, self.config),
             settings.assembler_config(self.scene.bounds(settings.off_map_margin_m)),
             report=self._warn_rejected, report_event=self._log_event)
+        #: The predictions of the stream's frames and their warm starts (the state ``predict`` keeps too).
+        self.stream = StreamPredictor()
         self.ego_id = settings.ego_id
         self.row_options = settings.row_options(self.scene.zones, self.scene.lanelet_map)
         self.marker_lifetime = float(prm["marker_lifetime_s"])
@@ -150,6 +154,9 @@ class CptPredictorNode(Node):
         self.cycle_ms: deque[float] = deque(maxlen=1000)
         self.latency_ms: deque[float] = deque(maxlen=1000)
         self.frames_processed = 0
+        #: Frames not predicted because the node fell behind (the overload rule, online/frame_skipping.py).
+        self.frames_skipped = 0
+        self.max_frame_lag_ms = int(prm["max_frame_lag_ms"])
         #: Observations taken into frames (on the map); none while many were off it: the map's frame is wrong.
         self.objects_on_map = 0
         self.processing_time = ProcessingTime(float(prm["processing_time_tolerance_ms"]),
@@ -267,8 +274,26 @@ class CptPredictorNode(Node):
 
     # -- prediction -------------------------------------------------------------------------
 
-    def _publish_frames(self, frames: list[AssembledFrame]) -> None:
-        """Predict and publish the assembled frames, oldest first."""
+    def _publish_frames(self, frames: list[AssembledFrame], received_ns: list[int | None] | None = None) -> None:
+        """Predict and publish the assembled frames, oldest first.
+
+        ``received_ns``: per frame, when (system clock ns) the message that completed it was received; the
+        stale frames of a drain are skipped (the overload rule, :mod:`cpt_predictor.online.frame_skipping`).
+        """
+        ages = None
+        if received_ns is not None and len(frames) > 1:
+            now = time.time_ns()
+            ages = [0.0 if r is None else (now - r) / 1e6 for r in received_ns]
+        frames, skipped = frames_to_predict(frames, ages, self.max_frame_lag_ms)
+        if skipped:
+            self.frames_skipped += len(skipped)
+            now = time.monotonic()
+            if now - self._warned.get("frames_skipped", -math.inf) >= WARN_THROTTLE_S:
+                self._warned["frames_skipped"] = now
+                self.get_logger().warning(
+                    f"falling behind the input: skipped frames {skipped[0].stamp_ms}..{skipped[-1].stamp_ms} ms "
+                    f"(received more than max_frame_lag_ms = {self.max_frame_lag_ms} ms before), "
+                    f"predicted {frames[-1].stamp_ms} ms [{self.frames_skipped} skipped so far; throttled]")
         for frame in frames:
             t0 = time.perf_counter()
             try:
@@ -290,7 +315,10 @@ class CptPredictorNode(Node):
     def _rows(self, frame: AssembledFrame) -> list[dict[str, Any]]:
         """The prediction rows of a frame's pairs (:func:`~.prediction_rows.prediction_rows`, as ``predict``'s)."""
         res = frame.result
-        if res is None or res.windows is None:
+        # every frame, with pairs or not, is the previous frame of the next (the warm starts' rule)
+        pred = self.stream.predict(frame.stamp_ms, res.keys if res is not None else [],
+                                   res.windows if res is not None else None, self.model)
+        if pred is None:
             return []
         options = self.row_options
         modes = None
@@ -299,7 +327,7 @@ class CptPredictorNode(Node):
                   for k in res.keys]
             modes = forecast_modes(res.windows, self.model, options.mode_output, options.mode_paths,
                                    [k.zone_id for k in res.keys], np.array(xy, dtype=float).reshape(-1, 2))
-        return prediction_rows(res.keys, predict_windows(res.windows, self.model), options, modes)
+        return prediction_rows(res.keys, pred, options, modes)
 
     def _publish(self, stamp: int, pairs: list[dict[str, Any]], states: dict[str, ObjectState]) -> None:
         text = predictions_document(stamp / 1000.0, pairs, self.frame_id)
@@ -339,11 +367,12 @@ class CptPredictorNode(Node):
     def _objects_message(self, stamp: int, pairs: list[dict[str, Any]], states: dict[str, ObjectState],
                          tracked: Any) -> PredictedObjectsRecord:
         """Every object of the frame with its paths (:mod:`~cpt_predictor.ros.autoware_output`): the TrackedObjects
-        as they came (style autoware), else the frame's observations; the ego is not an object."""
+        as they came (style autoware: the message, or its records from :func:`~.cdr_fast.tracked_objects_records`),
+        else the frame's observations; the ego is not an object."""
         if tracked is not None:
             records: list[ObjectRecord] = []
-            for obj in tracked.objects:
-                rec = record_of_tracked(obj)
+            for obj in tracked.objects:  # records already (the fast path), or the message's objects
+                rec = obj if isinstance(obj, ObjectRecord) else record_of_tracked(obj)
                 if len(rec.uuid) == 16:  # (an object without a UUID was rejected, bad_object_id)
                     records.append(rec)
             objs = [states.get(r.uuid.hex()) or state_of_record(r, stamp) for r in records]
@@ -396,6 +425,7 @@ class CptPredictorNode(Node):
             "tracked_objects": a.tracked_objects,
             "active_pairs": self.pairs_last,
             "frames_processed": self.frames_processed,
+            "frames_skipped": self.frames_skipped,
             "cycle_time_p50_ms": cyc_p50,
             "cycle_time_p99_ms": cyc_p99,
             "cycle_time_max_ms": float(cyc.max()),

@@ -47,7 +47,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from cpt_predictor.model.model_file import UtilityModel
 from cpt_predictor.utility.features import HISTORY
-from cpt_predictor.utility.solver import NO_BOUND, objective, quadratic_start, solve_batch
+from cpt_predictor.utility.solver import (
+    MU_COLD,
+    MU_WARM,
+    NO_BOUND,
+    objective,
+    quadratic_start,
+    shifted_start,
+    solve_batch,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -59,6 +67,75 @@ CLEARANCE_M = 3.0
 _INIT_BRAKE_FRACTION = 0.9
 #: The start trajectory of the yield problem stops this far (m) behind the bound.
 _INIT_GAP_M = 0.1
+#: The three optimisations of a pair-frame, in this order (:class:`ProblemSolutions`): the passing problem
+#: from the constant-speed start and from the linear-quadratic start, and the yield problem.
+PROBLEMS = ("pass_constant", "pass_lq", "yield")
+#: A warm start is not taken (the pair's inputs jumped) where T's present position or speed is this far
+#: from where the previous frame's solution put it now (m, m/s).
+INPUT_JUMP_M = 1.0
+INPUT_JUMP_MPS = 2.0
+#: The two passing problems' previous solutions this close (m, every step) were one optimum: solved once.
+SAME_OPTIMUM_M = 1e-6
+#: A warm start at most this many model steps after its solution (a later one is cold).
+MAX_WARM_STEPS = 3
+
+
+@dataclass(frozen=True)
+class ProblemSolutions:
+    """The solutions of the three optimisations (:data:`PROBLEMS`) of B pair-frames: the warm start of the next.
+
+    ``s_hist`` (B, 3) T's history the problems started from; ``x`` (B, 3, N) their optimal positions;
+    ``multipliers`` (B, 3, 3, N) their final multipliers (:attr:`.solver.SolveResult.multipliers`);
+    ``warm`` (B, 3) solved from a warm start; ``iterations`` (B, 3) Newton iterations.  A row of NaN
+    ``x``: no solution (a pair whose utilities failed).
+    """
+
+    s_hist: FloatArray
+    x: FloatArray
+    multipliers: FloatArray
+    warm: NDArray[np.bool_]
+    iterations: NDArray[np.int64]
+
+    def __len__(self) -> int:
+        """Number of pair-frames."""
+        return int(self.s_hist.shape[0])
+
+    def subset(self, index: np.ndarray | slice) -> ProblemSolutions:
+        """The pair-frames selected by ``index``."""
+        return ProblemSolutions(self.s_hist[index], self.x[index], self.multipliers[index], self.warm[index],
+                                self.iterations[index])
+
+    @staticmethod
+    def concat(parts: list[ProblemSolutions]) -> ProblemSolutions:
+        """The pair-frames of several, in order (at least one)."""
+        return ProblemSolutions(*(np.concatenate([getattr(p, f) for p in parts]) for f in
+                                  ("s_hist", "x", "multipliers", "warm", "iterations")))
+
+    @staticmethod
+    def missing(batch: int, n: int) -> ProblemSolutions:
+        """``batch`` rows without a solution (NaN)."""
+        nan = np.full((batch, len(PROBLEMS), n), np.nan)
+        return ProblemSolutions(np.full((batch, HISTORY), np.nan), nan, np.full((batch, len(PROBLEMS), 3, n), np.nan),
+                                np.zeros((batch, len(PROBLEMS)), dtype=bool),
+                                np.zeros((batch, len(PROBLEMS)), dtype=np.int64))
+
+
+@dataclass(frozen=True)
+class WarmStart:
+    """Where B pair-frames may start from: their previous frame's :class:`ProblemSolutions` and how many model
+    steps ago it was (``steps`` (B,); -1, or a row of NaN solutions: cold)."""
+
+    previous: ProblemSolutions
+    steps: NDArray[np.int64]
+
+    def subset(self, index: np.ndarray | slice) -> WarmStart:
+        """The pair-frames selected by ``index``."""
+        return WarmStart(self.previous.subset(index), np.asarray(self.steps)[index])
+
+    @staticmethod
+    def cold(batch: int, n: int) -> WarmStart:
+        """No warm start for any of ``batch`` rows."""
+        return WarmStart(ProblemSolutions.missing(batch, n), np.full(batch, -1, dtype=np.int64))
 
 
 @dataclass(frozen=True)
@@ -76,6 +153,8 @@ class PairUtilities:
     noyield_trajectory: FloatArray | None = None
     yield_trajectory: FloatArray | None = None
     interacting_trajectory: FloatArray | None = None
+    #: the three optimisations' solutions (the next frame's warm start)
+    solutions: ProblemSolutions | None = None
 
 
 def _column(name: str, values: ArrayLike, batch: int, allow_nan: bool = False) -> FloatArray:
@@ -163,6 +242,26 @@ def _noyield_trajectory(
     return cand[np.arange(B), best], best
 
 
+def _warm_rows(warm: WarmStart, hist: FloatArray, dt: float) -> NDArray[np.bool_]:
+    """(B,) the rows that start warm: a previous solution at most :data:`MAX_WARM_STEPS` steps old, and T's
+    present position and speed within :data:`INPUT_JUMP_M` / :data:`INPUT_JUMP_MPS` of what it planned for now."""
+    prev, steps = warm.previous, np.asarray(warm.steps, dtype=np.int64)
+    B = hist.shape[0]
+    if len(prev) != B or steps.shape != (B,):
+        raise ValueError(f"warm start for {len(prev)} pair-frames ({steps.shape} steps), expected {B}")
+    ok = (steps >= 0) & (steps <= MAX_WARM_STEPS) & np.isfinite(prev.x).all(axis=(1, 2)) & np.isfinite(
+        prev.multipliers).all(axis=(1, 2, 3)) & np.isfinite(prev.s_hist).all(axis=1)
+    if not ok.any():
+        return ok
+    # the previous frame's plan (its constant-speed passing problem) at now
+    path = np.concatenate([prev.s_hist[:, -2:], np.where(ok[:, None], prev.x[:, 0], 0.0)], axis=1)
+    k = np.clip(steps, 0, MAX_WARM_STEPS) + 1
+    rows = np.arange(B)
+    s_plan, v_plan = path[rows, k], (path[rows, k] - path[rows, k - 1]) / dt
+    v_now = (hist[:, -1] - hist[:, -2]) / dt
+    return ok & (np.abs(hist[:, -1] - s_plan) <= INPUT_JUMP_M) & (np.abs(v_now - v_plan) <= INPUT_JUMP_MPS)
+
+
 def pair_utilities(
     s_hist_T: ArrayLike,
     s_I: ArrayLike,
@@ -176,6 +275,7 @@ def pair_utilities(
     clearance: float = CLEARANCE_M,
     yield_until_s: ArrayLike | None = None,
     noyield: bool = True,
+    warm: WarmStart | None = None,
 ) -> PairUtilities:
     """The three Assumption-2 utilities of B pair-frames (see the module docstring for the definitions).
 
@@ -186,6 +286,11 @@ def pair_utilities(
     interacting vehicle needs to clear the conflict zone; the interactive model's "let I go first"),
     free afterwards; ``None``: the whole horizon (the paper's Fig. 6 b).  ``noyield`` False skips the paper's
     passing-then-braking trajectory (``u_pass_noyield`` NaN, ``k0`` -1): the interactive model builds its own.
+    ``warm``: each pair-frame's previous solutions (:class:`WarmStart`); its three problems start from them,
+    shifted (see :func:`_warm_rows` for when they do not).  The result is the local maximum reached from
+    that start, the same as the cold start's to the solver's accuracy wherever the objective has one
+    maximum near the start (docs/performance.md, "Warm starts"); ``solutions`` (always returned) are the
+    next frame's warm start.
     """
     hist = np.asarray(s_hist_T, dtype=float)
     if hist.ndim == 1:
@@ -209,7 +314,8 @@ def pair_utilities(
         raise ValueError(f"margin = {margin!r} and clearance = {clearance!r} must be finite and >= 0")
     if B == 0:
         empty = np.zeros(0)
-        return PairUtilities(empty, empty, empty, np.zeros(0, dtype=int), empty, np.zeros(0, dtype=bool))
+        return PairUtilities(empty, empty, empty, np.zeros(0, dtype=int), empty, np.zeros(0, dtype=bool),
+                             solutions=ProblemSolutions.missing(0, n))
 
     s0, v0 = hist[:, -1], (hist[:, -1] - hist[:, -2]) / dt
     s_I_traj = constant_speed_positions(s_I, v_I, n, dt)
@@ -228,15 +334,36 @@ def pair_utilities(
     x_const = constant_speed_positions(s0, v0, n, dt)
     x_lq, lq_ok = quadratic_start(model, hist, theta_pass, s_I_traj, n, decel, accel)
     x_lq = np.where(lq_ok[:, None], x_lq, x_const)
+    cold = np.concatenate([x_const, x_lq, x_yield0])
+    starts, lam0, mu0 = cold, None, np.full(3 * B, MU_COLD)
+    use = _warm_rows(warm, hist, dt) if warm is not None else np.zeros(B, dtype=bool)
+    if use.any():
+        # Warm: each problem from its own solution of the previous frame, shifted (solver.shifted_start);
+        # where it is not strictly feasible, or does not converge, from its cold start as above.
+        prev, rows = warm.previous, np.flatnonzero(use)
+        at = np.concatenate([rows, B + rows, 2 * B + rows])  # the warm problems, problem by problem
+        starts, cold, lam0 = cold.copy(), cold.copy(), np.full((3 * B, 3, n), np.nan)
+        starts[at], lam0[at] = shifted_start(np.tile(hist[rows], (3, 1)), np.tile(prev.s_hist[rows], (3, 1)),
+                                             prev.x[rows].transpose(1, 0, 2).reshape(-1, n),
+                                             prev.multipliers[rows].transpose(1, 0, 2, 3).reshape(-1, 3, n),
+                                             np.tile(warm.steps[rows], 3), dt)
+        mu0[at] = MU_WARM
+        # the two passing problems whose previous solutions were one optimum stay one problem (solve_batch
+        # solves identical problems once): the first's start, multipliers and cold start for both
+        same = rows[np.abs(prev.x[rows, 0] - prev.x[rows, 1]).max(axis=1) <= SAME_OPTIMUM_M]
+        starts[B + same], lam0[B + same], cold[B + same] = starts[same], lam0[same], cold[same]
     res = solve_batch(
         model,
         np.concatenate([hist, hist, hist]),
         np.concatenate([np.tile(theta_pass, (2 * B, 1)), np.tile(theta, (B, 1))]),
         np.concatenate([s_I_traj, s_I_traj, s_I_traj]),
         np.concatenate([np.full((2 * B, n), NO_BOUND), yield_bounds]),
-        np.concatenate([x_const, x_lq, x_yield0]),
+        starts,
         decel,
         accel,
+        mu_init=mu0,
+        lam_init=lam0,
+        cold_x0=None if lam0 is None else cold,
     )
     u_a, u_b = res.utility[:B], res.utility[B : 2 * B]
     second = u_b > u_a
@@ -268,6 +395,14 @@ def pair_utilities(
         u_noyield = objective(model, hist, np.tile(theta, (B, 1)), s_I_traj, x_noyield)
     else:
         x_noyield, k0, u_noyield = np.full_like(x_pass, np.nan), np.full(B, -1), np.full(B, np.nan)
+    assert res.iteration_counts is not None and res.warm is not None
+    solutions = ProblemSolutions(
+        s_hist=hist,
+        x=res.x.reshape(3, B, n).transpose(1, 0, 2),
+        multipliers=res.multipliers.reshape(3, B, 3, n).transpose(1, 0, 2, 3),
+        warm=res.warm.reshape(3, B).T,
+        iterations=res.iteration_counts.reshape(3, B).T,
+    )
     out = PairUtilities(
         u_pass_yield=u_pass,
         u_pass_noyield=np.asarray(u_noyield, dtype=float),
@@ -275,6 +410,7 @@ def pair_utilities(
         k0=k0,
         yield_bound=yield_bound,
         converged=converged,
+        solutions=solutions,
     )
     if not return_trajectories:
         return out
