@@ -14,20 +14,44 @@ Public API (see the submodules):
 
 from __future__ import annotations
 
-from cpt_predictor.scene.assignment import (
-    AssignmentParams,
-    PathTracker,
-    assign_along_track,
-    assignment_conditions,
-    path_membership,
-)
-from cpt_predictor.scene.conflict_geometry import conflict_point
-from cpt_predictor.scene.conflicts import ROLES, ConflictError, ConflictZone, Role, SceneWarning, path_key
-from cpt_predictor.scene.map_loading import MapError, load_lanelet_map
-from cpt_predictor.scene.map_zones import conflicts_from_map
-from cpt_predictor.scene.reference_path import ReferencePath, ReferencePathError
-from cpt_predictor.scene.scene import Membership, Scene, SceneTracker
-from cpt_predictor.scene.zone_file import conflicts_from_yaml
+import importlib
+
+#: Where each public name lives; a name is imported when first used (PEP 562), so that a process that needs
+#: only cached zones (``predict``) does not load Lanelet2 (issue 20).
+_PUBLIC = {
+    "AssignmentParams": "assignment",
+    "PathTracker": "assignment",
+    "assign_along_track": "assignment",
+    "assignment_conditions": "assignment",
+    "path_membership": "assignment",
+    "conflict_point": "conflict_geometry",
+    "ROLES": "conflicts",
+    "ConflictError": "conflicts",
+    "ConflictZone": "conflicts",
+    "Role": "conflicts",
+    "SceneWarning": "conflicts",
+    "path_key": "conflicts",
+    "MapError": "map_loading",
+    "load_lanelet_map": "map_loading",
+    "conflicts_from_map": "map_zones",
+    "ReferencePath": "reference_path",
+    "ReferencePathError": "reference_path",
+    "Membership": "scene",
+    "Scene": "scene",
+    "SceneTracker": "scene",
+    "conflicts_from_yaml": "zone_file",
+}
+
+
+def __getattr__(name: str) -> object:
+    """A public name, imported from its submodule on first use."""
+    module = _PUBLIC.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
 
 __all__ = [
     "ROLES",

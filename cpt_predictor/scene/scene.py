@@ -23,9 +23,7 @@ from numpy.typing import ArrayLike
 from cpt_predictor.scene.assignment import AssignmentParams, PathTracker, assign_along_track
 from cpt_predictor.scene.conflicts import ROLES, ConflictError, ConflictZone, Role, path_key
 from cpt_predictor.scene.map_loading import MapCoordinates
-from cpt_predictor.scene.map_zones import conflicts_from_map
 from cpt_predictor.scene.reference_path import ReferencePath
-from cpt_predictor.scene.zone_file import conflicts_from_yaml
 
 
 @dataclass(frozen=True)
@@ -44,7 +42,8 @@ class Scene:
     def __init__(self, zones: Iterable[ConflictZone], lanelet_map=None, source: str = "") -> None:
         """Scene of ``zones`` (ids must be unique); ``lanelet_map`` is kept for drawing, if given."""
         self.zones: tuple[ConflictZone, ...] = tuple(zones)
-        self.lanelet_map = lanelet_map
+        self._lanelet_map = lanelet_map
+        self._map_loader: Callable[[], object] | None = None  # a cached scene loads its map when asked
         self.source = source
         #: How the map was placed (``MapCoordinates``; None for zones not from a map file).
         self.coordinates: MapCoordinates | None = None
@@ -53,6 +52,13 @@ class Scene:
             if z.id in self._by_id:
                 raise ConflictError(f"{source or 'scene'}: zone id {z.id!r} is used twice")
             self._by_id[z.id] = z
+
+    @property
+    def lanelet_map(self):  # lanelet2.core.LaneletMap or None
+        """The Lanelet2 map the zones come from (a scene from the cache loads it on first use), or None."""
+        if self._lanelet_map is None and self._map_loader is not None:
+            self._lanelet_map, self._map_loader = self._map_loader(), None
+        return self._lanelet_map
 
     def __repr__(self) -> str:
         return f"Scene({len(self.zones)} zones from {self.source or '<memory>'}: {', '.join(self._by_id)})"
@@ -77,14 +83,36 @@ class Scene:
         ``projector`` and ``origin``: how the map's coordinates are made
         (:func:`~cpt_predictor.scene.map_loading.load_map_with_coordinates`; Autoware's maps: their
         ``local_x`` / ``local_y``).
-        """
-        from cpt_predictor.scene.map_loading import load_map_with_coordinates
 
-        lanelet_map, coordinates = load_map_with_coordinates(osm_path, origin, projector=projector)
-        zones = conflicts_from_map(lanelet_map, **options)
-        if not zones:
-            raise ConflictError(f"{osm_path}: no conflict zones found (no usable RightOfWay regulatory elements)")
-        scene = cls(zones, lanelet_map, source=str(osm_path))
+        The zones come from the user's cache when this map file (its bytes), these options and this code
+        built them before (:mod:`~cpt_predictor.scene.scene_cache`; ``CPT_PREDICTOR_CACHE=off``: never);
+        the Lanelet2 map is then loaded only when :attr:`lanelet_map` is asked for.
+        """
+        from cpt_predictor.scene.map_loading import load_lanelet_map, load_map_with_coordinates
+        from cpt_predictor.scene.scene_cache import SceneCache
+
+        cache = SceneCache.for_map(osm_path, (origin, projector, sorted(options.items())))
+        hit = cache.load() if cache is not None else None
+        if hit is not None:
+            zones, coordinates = hit
+            scene = cls(zones, source=str(osm_path))
+            scene._map_loader = functools.partial(load_lanelet_map, osm_path, origin, projector=projector)
+        else:
+            import warnings
+
+            from cpt_predictor.scene.map_zones import conflicts_from_map
+
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                lanelet_map, coordinates = load_map_with_coordinates(osm_path, origin, projector=projector)
+                zones = conflicts_from_map(lanelet_map, **options)
+            for w in caught:  # as they came (the cache keeps them for its hits)
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
+            if not zones:
+                raise ConflictError(f"{osm_path}: no conflict zones found (no usable RightOfWay regulatory elements)")
+            if cache is not None:
+                cache.store(zones, coordinates, caught)
+            scene = cls(zones, lanelet_map, source=str(osm_path))
         scene.coordinates = coordinates
         return scene
 
@@ -104,6 +132,7 @@ class Scene:
         import yaml
 
         from cpt_predictor.scene.map_loading import load_lanelet_map
+        from cpt_predictor.scene.zone_file import conflicts_from_yaml  # Lanelet2 only where needed
 
         p = Path(path)
         try:
