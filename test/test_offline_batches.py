@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import math
 from dataclasses import fields
 
 import numpy as np
@@ -10,8 +11,9 @@ import pytest
 from offline_support import predict_batches, replay_tracks, window_batches
 
 from cpt_predictor.data.tracks import read_tracks
+from cpt_predictor.formats.prediction_rows import RowOptions
 from cpt_predictor.model.model_file import default_model_path, load_model
-from cpt_predictor.online.offline import CSV_COLUMNS, format_float, predict_tracks, write_predictions_csv
+from cpt_predictor.online.offline import CSV_COLUMNS, EGO_COLUMNS, format_float, predict_tracks, write_predictions_csv
 from cpt_predictor.scene.scene import Scene
 from cpt_predictor.simulate import ScenarioConfig, simulate_scenario, write_scenario
 from cpt_predictor.training import make_executor
@@ -74,3 +76,13 @@ def test_predict_tracks_batches_the_replayed_pairs(replayed, tmp_path):
     assert written[0] == list(CSV_COLUMNS)
     cell = {str: str, int: str, float: format_float}
     assert written[1:] == [[cell[type(r[c])](r[c]) for c in CSV_COLUMNS] for r in table.rows()]
+    # with an ego (predict --ego-id): its conditionals on its pairs as the interacting vehicle, nan elsewhere
+    ego = max({k.interacting_id for k in table.keys}, key=[k.interacting_id for k in table.keys].count)
+    assert write_predictions_csv([table], path, ego_id=ego) == len(table)
+    with open(path, newline="", encoding="utf-8") as f:
+        written = list(csv.reader(f))
+    columns = (*CSV_COLUMNS, *EGO_COLUMNS)
+    assert written[0] == list(columns)
+    rows = table.rows(RowOptions(ego_id=ego))
+    assert written[1:] == [[cell[type(r.get(c, math.nan))](r.get(c, math.nan)) for c in columns] for r in rows]
+    assert any(r["interacting_id"] == ego for r in rows) and any(r["interacting_id"] != ego for r in rows)

@@ -35,7 +35,7 @@ from cpt_predictor.model.model_file import ModelFile, UtilityModel
 from cpt_predictor.online.predictor import FrameResult, ObjectState, Predictor, PredictorConfig
 from cpt_predictor.online.scene_predictor import predictor_for_zones, track_assignments
 from cpt_predictor.online.warm_starts import PairId, SolverMemory, SolverStats, pair_id
-from cpt_predictor.pair.pair_model import PairInputs, PairPrediction, PairWindows, predict_from_inputs
+from cpt_predictor.pair.pair_model import PairInputs, PairPrediction, PairWindows, predict_from_inputs, value_fields
 from cpt_predictor.scene.conflicts import ConflictZone
 from cpt_predictor.scene.reference_path import ReferencePath
 
@@ -233,11 +233,15 @@ def _runs_task(runs: list[list[tuple[int, int]]], frame_windows: Sequence[PairWi
     longest = max(len(r) for r in runs)
     elements = [(run[k], k, r) for k in range(longest) for r, run in enumerate(runs) if len(run) > k]
     steps = np.bincount([k for _, k, _ in elements], minlength=longest).tolist()
-    cols = {name: np.array([getattr(frame_windows[f], name)[i] for (f, i), _, _ in elements])
-            for name in ("s_T", "v_T", "s_I", "v_I", "stop_line_s")}
-    order = np.array([frame_start[f] + i for (f, i), _, _ in elements], dtype=np.int64)
+    frame = np.array([f for (f, _), _, _ in elements], dtype=np.int64)
+    row = np.array([i for (_, i), _, _ in elements], dtype=np.int64)
+    used = np.unique(frame)  # the frames' windows side by side, each element's row in them
+    offsets = np.concatenate([[0], np.cumsum([len(frame_windows[f]) for f in used.tolist()])])
+    windows = PairWindows.concat([frame_windows[f] for f in used.tolist()]).subset(
+        offsets[np.searchsorted(used, frame)] + row)
+    order = np.asarray(frame_start, dtype=np.int64)[frame] + row
     previous = np.array([times[f - 1] if k > 0 else -1 for (f, _), k, _ in elements], dtype=np.int64)
-    return _RunsTask(PairWindows(**cols), [keys[g] for g in order.tolist()], previous, steps,
+    return _RunsTask(windows, [keys[g] for g in order.tolist()], previous, steps,
                      [r for _, _, r in elements]), order
 
 
@@ -320,17 +324,44 @@ def write_predictions(tables: Sequence[PredictionTable], f: TextIO, ego_id: str 
     w.writerow((*CSV_COLUMNS, *EGO_COLUMNS) if ego_id else CSV_COLUMNS)
     options = RowOptions(ego_id=ego_id)
     for table in tables:
-        rows = table.rows(options)
-        if not rows:
+        cols = _csv_columns(table, ego_id) if _columns_direct(table) else _row_columns(table.rows(options), ego_id)
+        if not cols or not cols[0]:
             continue
-        cols = [[row["file"] for row in rows]]
-        cols += [[_format_cell(row[c]) for row in rows] for c in ("timestamp_ms", "target_id", "interacting_id")]
-        cols += [format_floats([row[c] for row in rows]) for c in FLOAT_FIELDS]
-        if ego_id:  # nan where the interacting vehicle is not the ego (its rows have no conditional fields)
-            cols += [format_floats([row.get(c, math.nan) for row in rows]) for c in EGO_COLUMNS]
         w.writerows(zip(*cols, strict=True))
-        n += len(rows)
+        n += len(cols[0])
     return n
+
+
+def _columns_direct(table: PredictionTable) -> bool:
+    """Whether the CSV's value columns are the prediction's own arrays (every :data:`FLOAT_FIELDS` one of them)."""
+    pred = table.prediction
+    return pred is not None and bool(table.keys) and all(c in value_fields(pred) for c in (*FLOAT_FIELDS, *EGO_COLUMNS))
+
+
+def _csv_columns(table: PredictionTable, ego_id: str) -> list[list[str]]:
+    """The CSV's cells of ``table`` column by column from its arrays: the cells of its rows
+    (:func:`_row_columns` of :meth:`PredictionTable.rows`), without a dict per row."""
+    pred, keys = table.prediction, table.keys
+    n = len(keys)
+    cols = [[table.file] * n, [_format_cell(k.t_ms) for k in keys], [_format_cell(k.target_id) for k in keys],
+            [_format_cell(k.interacting_id) for k in keys]]
+    cols += [format_floats(getattr(pred, c)[:n]) for c in FLOAT_FIELDS]
+    if ego_id:  # nan where the interacting vehicle is not the ego (its rows have no conditional fields)
+        mine = np.array([k.interacting_id == ego_id for k in keys], dtype=bool)
+        cols += [format_floats(np.where(mine, getattr(pred, c)[:n], math.nan)) for c in EGO_COLUMNS]
+    return cols
+
+
+def _row_columns(rows: list[dict[str, object]], ego_id: str) -> list[list[str]]:
+    """The CSV's cells of some rows (:meth:`PredictionTable.rows`), column by column."""
+    if not rows:
+        return []
+    cols = [[str(row["file"]) for row in rows]]
+    cols += [[_format_cell(row[c]) for row in rows] for c in ("timestamp_ms", "target_id", "interacting_id")]
+    cols += [format_floats([row[c] for row in rows]) for c in FLOAT_FIELDS]
+    if ego_id:  # nan where the interacting vehicle is not the ego (its rows have no conditional fields)
+        cols += [format_floats([row.get(c, math.nan) for row in rows]) for c in EGO_COLUMNS]
+    return cols
 
 
 def write_trajectories_csv(tables: Sequence[PredictionTable], path: str | os.PathLike[str], model: ModelFile,

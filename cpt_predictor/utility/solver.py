@@ -35,7 +35,6 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from cpt_predictor.model.model_file import UtilityModel
@@ -147,9 +146,10 @@ def _structure(features: tuple[str, ...], scales: tuple[float, ...], v_traffic: 
 
 
 def _csr(a: FloatArray) -> Csr:
-    m = sp.csr_matrix(a)
-    m.sort_indices()
-    return m.indptr.astype(np.int64), m.indices.astype(np.int64), m.data.astype(float)
+    """(indptr, indices, data) of the non-zeros of a dense matrix, row by row, columns ascending (as SciPy's CSR)."""
+    r, c = np.nonzero(a)
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(r, minlength=a.shape[0]))]).astype(np.int64)
+    return indptr, c.astype(np.int64), np.asarray(a, dtype=float)[r, c]
 
 
 @functools.lru_cache(maxsize=64)
