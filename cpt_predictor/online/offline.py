@@ -230,19 +230,20 @@ def _runs_task(runs: list[list[tuple[int, int]]], frame_windows: Sequence[PairWi
                frame_start: Sequence[int], times: Sequence[int], keys: Sequence[PairKey]
                ) -> tuple[_RunsTask, np.ndarray]:
     """The task of ``runs`` (each a list of (frame, row)), and each of its pair-frames' index in ``keys``."""
-    longest = max(len(r) for r in runs)
-    elements = [(run[k], k, r) for k in range(longest) for r, run in enumerate(runs) if len(run) > k]
-    steps = np.bincount([k for _, k, _ in elements], minlength=longest).tolist()
-    frame = np.array([f for (f, _), _, _ in elements], dtype=np.int64)
-    row = np.array([i for (_, i), _, _ in elements], dtype=np.int64)
+    lengths = np.array([len(r) for r in runs], dtype=np.int64)
+    cells = np.array([cell for run in runs for cell in run], dtype=np.int64).reshape(-1, 2)  # (frame, row)
+    run_of = np.repeat(np.arange(len(runs)), lengths)
+    k_of = np.arange(len(cells)) - np.repeat(np.cumsum(lengths) - lengths, lengths)  # the step within its run
+    by_step = np.lexsort((run_of, k_of))  # step by step, runs in order within a step
+    frame, row, k, run = cells[by_step, 0], cells[by_step, 1], k_of[by_step], run_of[by_step]
+    steps = np.bincount(k, minlength=int(lengths.max())).tolist()
     used = np.unique(frame)  # the frames' windows side by side, each element's row in them
     offsets = np.concatenate([[0], np.cumsum([len(frame_windows[f]) for f in used.tolist()])])
     windows = PairWindows.concat([frame_windows[f] for f in used.tolist()]).subset(
         offsets[np.searchsorted(used, frame)] + row)
     order = np.asarray(frame_start, dtype=np.int64)[frame] + row
-    previous = np.array([times[f - 1] if k > 0 else -1 for (f, _), k, _ in elements], dtype=np.int64)
-    return _RunsTask(windows, [keys[g] for g in order.tolist()], previous, steps,
-                     [r for _, _, r in elements]), order
+    previous = np.where(k > 0, np.asarray(times, dtype=np.int64)[np.maximum(frame - 1, 0)], -1)
+    return _RunsTask(windows, [keys[g] for g in order.tolist()], previous, steps, run.tolist()), order
 
 
 def _runs_inputs(task: _RunsTask, utility: UtilityModel) -> tuple[PairInputs, SolverStats]:

@@ -354,9 +354,16 @@ def _distinct_rows(*parts: FloatArray | None) -> tuple[NDArray[np.intp], NDArray
     """
     rows = np.ascontiguousarray(np.concatenate([np.asarray(p, dtype=float).reshape(p.shape[0], -1)
                                                 for p in parts if p is not None], axis=1))
-    keys = rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).reshape(-1)
-    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
-    return first.astype(np.intp), inverse.reshape(-1).astype(np.intp)
+    data, width = rows.tobytes(), rows.dtype.itemsize * rows.shape[1]
+    seen: dict[bytes, int] = {}
+    first: list[int] = []
+    inverse = np.empty(rows.shape[0], dtype=np.intp)
+    for i in range(rows.shape[0]):  # a hash of each row's bytes (sorting them is slower)
+        j = seen.setdefault(data[i * width:(i + 1) * width], len(first))
+        if j == len(first):
+            first.append(i)
+        inverse[i] = j
+    return np.array(first, dtype=np.intp), inverse
 
 
 def _solve_rows(st: _Structure, x: FloatArray, e: FloatArray, d: FloatArray, theta_rows: FloatArray, mu: FloatArray,
