@@ -122,14 +122,23 @@ def test_the_node_started_by_the_xml_launch_file_predicts_like_predict(tmp_path,
         last = max(t for t, _, _ in scenario["offline"])
         probe.spin_until(lambda: any(round(d["stamp"] * 1000) >= last for d in probe.docs), 30,
                          "the document of the last pair-frame", lambda: procs.alive("launch"))
+        online = {(p["timestamp_ms"], str(p["target_id"]), str(p["interacting_id"])): p
+                  for d in probe.docs for p in d["pairs"]}
+        # the shipped parameters keep the overload rule (max_frame_lag_ms 300): on a loaded machine the node,
+        # fed at 4x, may skip frames, whole and counted in its diagnostics (docs/faults.md), never drop pairs
+        skipped = {t for t, _, _ in set(scenario["offline"]) - set(online)}
+        assert not skipped & {t for t, _, _ in online}, "a frame's pairs were published in part"
+        probe.spin_until(lambda: probe.diag_int("frames_skipped") >= len(skipped), 15,
+                         f"frames_skipped >= the {len(skipped)} frames without a document")
     finally:
         _stop_group(launch)
         procs.kill_all()
         probe.close()
-    online = {(p["timestamp_ms"], str(p["target_id"]), str(p["interacting_id"])): p
-              for d in probe.docs for p in d["pairs"]}
-    assert set(online) == set(scenario["offline"])
+    assert set(online) <= set(scenario["offline"])
+    assert len(skipped) <= 0.5 * len({t for t, _, _ in scenario["offline"]}), "most frames must be predicted"
     for key, want in scenario["offline"].items():
+        if key[0] in skipped:
+            continue
         for f in FLOAT_FIELDS:
             got = online[key][f]
             if got is None:

@@ -48,6 +48,9 @@ EGO_COLUMNS = EGO_FIELDS
 #: calls the solver once per step of its longest run, so larger tasks make fewer, wider calls; smaller
 #: ones start while the replay goes on.
 BATCH = 4096
+#: Tasks the runs still open at the end of the file are split into (on an executor): the tail of the file is
+#: solved on two workers at once, not on one while the other waits.
+TAIL_TASKS = 2
 #: The columns of ``predict --trajectories``: per pair-frame, its two modes (``decision`` ``pass`` then
 #: ``yield``, with the model's probability of that decision), one row per step k = 1..n at ``t_s`` = k step
 #: after ``timestamp_ms`` (:class:`~cpt_predictor.formats.modes.ModeOutput`); ``s`` is T's arc length along
@@ -154,10 +157,10 @@ def predict_tracks(
     predictor = predictor_for_zones(zones, config)
     limit = batch if executor is not None else None  # in this process: one task, the fewest solver calls
 
-    def submit() -> None:
+    def submit(parts: int = 1) -> None:
         nonlocal pending, pending_size
-        if pending:
-            task, order = _runs_task(pending, frame_windows, frame_start, times, keys)
+        for runs in _balanced(pending, parts):
+            task, order = _runs_task(runs, frame_windows, frame_start, times, keys)
             results.append((order, _runs_inputs(task, model.utility) if executor is None
                             else executor.submit(_runs_inputs, task, model.utility)))
         pending, pending_size = [], 0
@@ -191,7 +194,7 @@ def predict_tracks(
             submit()
     for run in open_runs.values():
         close(run)
-    submit()
+    submit(TAIL_TASKS if executor is not None else 1)  # the last runs on every worker, not one
     rejected = Counter(predictor.rejected)
     prediction = None
     kept = [w for w in frame_windows if w is not None]
@@ -224,6 +227,19 @@ class _RunsTask:
     previous_t_ms: np.ndarray  # per pair-frame: the stream's previous frame (-1: the first of its run)
     steps: list[int]  # pair-frames per step
     runs: list[int]  # per pair-frame: its run (the warm-start slot: a pair's two runs never share one)
+
+
+def _balanced(runs: list[list[tuple[int, int]]], parts: int) -> list[list[list[tuple[int, int]]]]:
+    """``runs`` in at most ``parts`` groups of about equal pair-frames (longest first to the lightest group)."""
+    if len(runs) <= 1 or parts <= 1:
+        return [runs] if runs else []
+    groups: list[list[list[tuple[int, int]]]] = [[] for _ in range(min(parts, len(runs)))]
+    sizes = [0] * len(groups)
+    for run in sorted(runs, key=len, reverse=True):
+        g = sizes.index(min(sizes))
+        groups[g].append(run)
+        sizes[g] += len(run)
+    return groups
 
 
 def _runs_task(runs: list[list[tuple[int, int]]], frame_windows: Sequence[PairWindows | None],
