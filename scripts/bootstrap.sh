@@ -6,7 +6,9 @@
 # (scripts/ros_env.sh puts it on the paths).
 # Idempotent, in two steps with a stamp each: the pip step re-runs only when requirements.txt,
 # setup.py or a vendored launch package changed; the interface build only when that, a file under
-# msgs/ or third_party/, or the fix-up script changed (or its install space is gone).
+# msgs/ or third_party/, or the fix-up script changed (or its install space is gone).  The stamps
+# hash the source files only (git's: tracked or not ignored), never what pip writes into the vendored
+# packages' directories (build/, *.egg-info/, git-ignored): else every later run would rebuild.
 # Every run (cheap) links the package into the venv's ament prefix as colcon --symlink-install
 # would (share/cpt_predictor/{config,launch,schema} -> the checkout's, lib/cpt_predictor/ -> the
 # entry points), so $(find-pkg-share cpt_predictor) and launch_ros's <node pkg="cpt_predictor">
@@ -20,9 +22,19 @@ stamp="$venv/.cpt_bootstrap_stamp"
 # The vendored launch packages (pure Python, installed by pip below).
 launch_pkgs=(third_party/ros2_launch/launch third_party/ros2_launch/launch_xml third_party/ros2_launch/launch_yaml
              third_party/ros2_launch_ros/launch_ros)
+# The source files under the given directories, NUL-separated and sorted (run in $root): git's tracked
+# and untracked-but-not-ignored files; outside a git checkout, every file but the generated ones.
+source_files() {
+  if git -C "$root" rev-parse --is-inside-work-tree >/dev/null 2>&1; then
+    git ls-files -z --cached --others --exclude-standard -- "$@" \
+      | while IFS= read -r -d '' f; do if [ -f "$f" ]; then printf '%s\0' "$f"; fi; done | sort -z
+  else
+    find "$@" \( -name build -o -name '*.egg-info' -o -name __pycache__ \) -prune -o -type f -print0 | sort -z
+  fi
+}
 want=$(
   cd "$root"
-  { cat requirements.txt setup.py; find "${launch_pkgs[@]}" -type f -print0 | sort -z | xargs -0 sha256sum; } \
+  { cat requirements.txt setup.py; source_files "${launch_pkgs[@]}" | xargs -0 sha256sum; } \
     | sha256sum | cut -d' ' -f1
 )
 # The interface packages: colcon workspace, its inputs, its stamp (inside the install space, so
@@ -31,7 +43,7 @@ ws="$venv/ros_interfaces"
 iface_stamp="$ws/install/.cpt_interfaces_stamp"
 iface_want=$(
   cd "$root"
-  { echo "$want"; find msgs third_party scripts/fix_rosidl_py_exports.py -type f -print0 | sort -z | xargs -0 sha256sum; } \
+  { echo "$want"; source_files msgs third_party scripts/fix_rosidl_py_exports.py | xargs -0 sha256sum; } \
     | sha256sum | cut -d' ' -f1
 )
 
