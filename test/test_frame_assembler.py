@@ -300,6 +300,36 @@ def test_a_stale_or_bad_ego_is_rejected_and_counted_and_the_others_go_on():
     assert sorted(pairs_by_stamp(frames)) == [10_000 + 100 * k for k in range(9, 15)]
 
 
+def test_the_ego_drained_after_two_seconds_of_the_trackers_frames_completes_them_exactly():
+    """A node behind its input drains one topic's queue, then the other's: the tracker's frames run up to
+    2 s ahead of the ego's samples (in order, not stale).  The frames wait and the samples complete them."""
+    a, _ = assembler(ego_id="ego", frame_quiet_ms=10_000)
+    ref, _ = assembler(frame_quiet_ms=10_000)
+    clock = Clock()
+    ego = _ego_states(0, 27)
+    frames, want = [], []
+    for k in range(5):  # in step
+        frames += [f for e in ego if 10_000 + 100 * (k - 1) + 50 < e.t_ms <= 10_000 + 100 * k + 50
+                   for f in a.add_ego(e, now_ns=clock())]
+        frames += a.add(pair_states(k)[0], clock())
+    for k in range(5, 26):  # the tracker's queue first ...
+        frames += a.add(pair_states(k)[0], clock())
+    assert [f.stamp_ms for f in frames] == [10_000 + 100 * k for k in range(5)]
+    for e in ego:  # ... then the ego's
+        if e.t_ms > 10_000 + 100 * 4 + 50:
+            frames += a.add_ego(e, now_ns=clock())
+    for k in range(26):
+        want += ref.add(pair_states(k)[0], clock()) + ref.add(
+            ObjectState("ego", 10_000 + 100 * k, 0.0, 0.8 * k, np.pi / 2, 8.0), clock())
+    assert not a.rejected
+    assert [f.stamp_ms for f in frames] == [10_000 + 100 * k for k in range(26)]
+    assert all("ego" in f.states for f in frames)
+    got, exp = windows_by_stamp(frames), windows_by_stamp(want)
+    assert sorted(got) == list(range(10_900, 12_600, 100)) and set(exp) <= set(got)
+    for s in exp:
+        np.testing.assert_allclose(got[s], exp[s], atol=1e-9)  # interpolated at each stamp, not the nearest
+
+
 def test_a_frame_waits_for_the_ego_like_for_any_tracked_object():
     a, _ = assembler(ego_id="ego")
     clock = Clock()

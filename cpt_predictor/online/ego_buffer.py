@@ -29,12 +29,18 @@ class EgoBuffer:
         """Whether there is any sample."""
         return bool(self.samples)
 
-    def problem(self, state: ObjectState, latest_ms: int | None, time_jump_ms: int) -> tuple[str, str] | None:
-        """Why a new sample does not fit (``stale``: more than ``time_jump_ms`` behind the frames' ``latest_ms``;
-        ``out_of_order_stamp``: at or before the last sample), or None."""
-        if latest_ms is not None and state.t_ms < latest_ms - time_jump_ms:
-            return ("stale", f"ego stamp {state.t_ms} ms is more than {time_jump_ms} ms behind the "
-                    f"frames ({latest_ms} ms)")
+    def problem(self, state: ObjectState, processed_ms: int | None, time_jump_ms: int) -> tuple[str, str] | None:
+        """Why a new sample does not fit (``stale``: more than ``time_jump_ms`` behind the last processed
+        frame, ``processed_ms``: no frame to come can use it; ``out_of_order_stamp``: at or before the last
+        sample), or None.
+
+        Not behind the newest *pending* frame: those wait for the ego, whose topic is drained apart from the
+        tracker's (a node behind its input takes one topic's queue, then the other's), so the ego's samples
+        of the waiting frames may come after the tracker's later frames: they are what completes them.
+        """
+        if processed_ms is not None and state.t_ms < processed_ms - time_jump_ms:
+            return ("stale", f"ego stamp {state.t_ms} ms is more than {time_jump_ms} ms behind the last "
+                    f"processed frame ({processed_ms} ms)")
         if self.samples and state.t_ms <= self.samples[-1].t_ms:
             return "out_of_order_stamp", f"ego stamp {state.t_ms} ms, last {self.samples[-1].t_ms} ms"
         return None

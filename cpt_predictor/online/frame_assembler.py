@@ -247,10 +247,11 @@ class FrameAssembler:
         tracked object; like one, it is waited for (a frame is complete once the ego has a sample at
         or after its stamp, or after ``frame_quiet_ms``).  Returns the frames it completed.  A stamp at
         or before the ego's last is ``ego_out_of_order_stamp``; one more than ``time_jump_ms`` behind
-        the time line, ``ego_stale``.
+        the last processed frame, ``ego_stale`` (the frames still pending wait for it, however far the
+        tracker's topic is ahead).
         """
         problem = (observation_problem(state, self.config, clock_ms)
-                   or self._ego.problem(state, self.latest_ms(), self.config.time_jump_ms))
+                   or self._ego.problem(state, self.last_processed_ms, self.config.time_jump_ms))
         if problem is not None:
             self._reject("ego_" + problem[0], problem[1])
             return []
