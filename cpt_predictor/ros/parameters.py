@@ -23,6 +23,7 @@ from cpt_predictor.formats.prediction_rows import RowOptions
 from cpt_predictor.formats.track_messages import MAP_FRAME
 from cpt_predictor.model.model_file import default_model_path
 from cpt_predictor.online.frame_assembler import AssemblerConfig
+from cpt_predictor.online.frame_skipping import MAX_FRAME_LAG_MS
 from cpt_predictor.online.predictor import PredictorConfig
 from cpt_predictor.scene.conflicts import ConflictZone
 from cpt_predictor.scene.map_loading import MAP_PROJECTORS
@@ -55,7 +56,8 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("map_file", "", "Lanelet2 map (.osm or .bin), required (the launch files' map_file argument); "
                   "conflict zones from its RightOfWay rules"),
     ParameterSpec("paths_file", "", "optional reference-path YAML instead of the map's rules"),
-    ParameterSpec("model_file", "", "CPT parameter file (empty: the shipped config/cpt_params.yaml); settable at "
+    ParameterSpec("model_file", "", "CPT parameter file (empty: the shipped one for the map's kind, "
+                  "config/cpt_params.yaml at roundabouts, config/cpt_params_junction.yaml at junctions); settable at "
                   "run time: a file that does not load is rejected and the old model kept", dynamic=True),
     ParameterSpec("map_projector", "auto", "how map coordinates are made: 'auto' (a node's local_x / local_y tags "
                   "where every node carries them, as Autoware's maps and its tracker's frame; else 'utm'), 'local' "
@@ -110,6 +112,9 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
                   range=(0.1, 60.0)),
     ParameterSpec("frame_quiet_ms", _A.frame_quiet_ms, "process a frame when no message for it came for this long",
                   range=(1, 10_000)),
+    ParameterSpec("max_frame_lag_ms", MAX_FRAME_LAG_MS, "when the node falls behind: of the frames one drain of the "
+                  "input completes, those received more than this long ago (wall time) are skipped, counted as "
+                  "frames_skipped; the newest is always predicted (online/frame_skipping.py)", range=(0, 3_600_000)),
     ParameterSpec("time_jump_ms", _A.time_jump_ms, "stamps this far from the frames' time line are off it (held "
                   "for their object; see the frame assembler)", range=(100, 3_600_000)),
     ParameterSpec("jump_confirm_ms", _A.jump_confirm_ms, "objects off the line this long (wall) without a message "
@@ -179,9 +184,10 @@ def resolve_existing(path: str) -> str:
     return str(here) if here.exists() else str(p)
 
 
-def model_path(value: str) -> str:
-    """The model file a ``model_file`` value names: the shipped one when empty."""
-    return value or str(default_model_path())
+def model_path(value: str, kind: str = "roundabout") -> str:
+    """The model file a ``model_file`` value names: when empty, the shipped one for a scene of ``kind``
+    (:func:`~cpt_predictor.model.model_file.default_model_path`)."""
+    return value or str(default_model_path(kind))
 
 
 @dataclass(frozen=True)
