@@ -76,6 +76,8 @@ def main(argv: list[str] | None = None) -> int:
                     help=f"a set of track files (repeatable; default {' '.join(DEFAULT_SETS)})")
     ap.add_argument("--repeat", type=int, default=1, help="timed runs of each configuration (median reported)")
     ap.add_argument("--no-dask", action="store_true", help="skip the Dask cluster run")
+    ap.add_argument("--local-workers", type=int, nargs="+", default=[1, 2],
+                    help="--workers of the local runs (default 1 2; the speed-up is over the first)")
     ap.add_argument("--json", type=Path, help="write the figures here")
     args = ap.parse_args(argv)
 
@@ -99,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{spec}: skipped (files not found under {args.data_dir})")
                 continue
             label, map_path, tracks = found
-            configs = {"1 worker": ["--workers", "1"], "2 workers": ["--workers", "2"]}
+            configs = {f"{w} worker{'s' if w > 1 else ''}": ["--workers", str(w)] for w in args.local_workers}
             if cluster is not None:
                 configs["Dask, 2 workers"] = ["--scheduler", cluster.scheduler_address]
             rows = {}
@@ -116,7 +118,8 @@ def main(argv: list[str] | None = None) -> int:
                 same = same_outputs(Path(first["out"]), Path(r["out"]))
                 r.update(rate_x=recorded / r["wall_s"], speedup=first["wall_s"] / r["wall_s"], same_as_1=same)
                 print(f"  {name:16s} {r['wall_s']:7.1f} s wall (whole process) -> {r['rate_x']:6.0f}x real time, "
-                      f"speed-up {r['speedup']:.2f}; outputs {'identical to' if same else 'DIFFER from'} 1 worker's")
+                      f"speed-up {r['speedup']:.2f}; outputs {'identical to' if same else 'DIFFER from'} "
+                      f"{next(iter(rows))}'s")
             results[label] = {"files": len(tracks), "recorded_s": recorded, "runs": rows}
     finally:
         if cluster is not None:

@@ -82,7 +82,8 @@ def in_process(map_path: Path, tracks: Path, repeat: int) -> dict:
     from cpt_predictor.pair.pair_model import warm_up_prediction
     from cpt_predictor.scene.scene import Scene
 
-    scene, model, table = Scene.from_map(map_path), load_model(default_model_path()), read_tracks(tracks)
+    scene = Scene.from_map(map_path)
+    model, table = load_model(default_model_path(scene.kind)), read_tracks(tracks)
     warm_up_prediction(model)
     seconds, stats = [], SolverStats()
     for i in range(repeat):
@@ -113,7 +114,7 @@ def run_in_process(map_path: Path, tracks: Path) -> None:
     from cpt_predictor.scene.scene import Scene
 
     scene = Scene.from_map(map_path)
-    predict_tracks(scene.zones, load_model(default_model_path()), read_tracks(tracks), tracks.stem)
+    predict_tracks(scene.zones, load_model(default_model_path(scene.kind)), read_tracks(tracks), tracks.stem)
 
 
 def profile(map_path: Path, tracks: Path, top: int = 20) -> None:
@@ -134,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data-dir", type=Path, default=default_data_dir())
-    ap.add_argument("--synthetic-seconds", type=float, default=300.0)
+    ap.add_argument("--synthetic-seconds", type=float, default=300.0, help="0: no synthetic recording")
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2], help="--workers of the runs (default 1 2)")
     ap.add_argument("--repeat", type=int, default=5, help="timed runs of each (default 5; the median is reported)")
     ap.add_argument("--json", type=Path, help="write the figures here")
@@ -153,11 +154,12 @@ def main(argv: list[str] | None = None) -> int:
     else:
         print(f"real recording skipped: {ft_tracks} or its map not found (set CPT_SHARED_DATA)")
         cases["real: DR_USA_Roundabout_FT vehicle_tracks_000"] = None
-    sim = work / "sim"
-    subprocess.run([*CLI, "simulate", "--out", str(sim), "--duration", f"{args.synthetic_seconds:g}"], check=True,
-                   capture_output=True, cwd=REPO)
-    cases[f"synthetic: simulate --duration {args.synthetic_seconds:g}"] = (sim / "map.osm",
-                                                                          sim / "vehicle_tracks_000.csv")
+    if args.synthetic_seconds > 0:
+        sim = work / "sim"
+        subprocess.run([*CLI, "simulate", "--out", str(sim), "--duration", f"{args.synthetic_seconds:g}"], check=True,
+                       capture_output=True, cwd=REPO)
+        cases[f"synthetic: simulate --duration {args.synthetic_seconds:g}"] = (sim / "map.osm",
+                                                                              sim / "vehicle_tracks_000.csv")
     results: dict[str, dict | None] = {}
     for name, paths in cases.items():
         if paths is None:

@@ -1,4 +1,4 @@
-"""The machine a benchmark ran on: CPUs, CPU model, memory, load average, versions, commit.
+"""The machine a benchmark ran on: CPUs, CPU model, memory, load average, versions, commit, shipped models.
 
 Shared by the ``bench/`` scripts (each prints it and stores it with its figures).
 """
@@ -45,6 +45,14 @@ def _commit() -> str:
         return "unknown"
 
 
+def _models() -> dict[str, str]:
+    """The shipped model files (``config/cpt_params*.yaml``) and the first 12 hex digits of their SHA-256."""
+    import hashlib
+
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest()[:12] for p in sorted((REPO / "config").glob(
+        "cpt_params*.yaml"))}
+
+
 def machine_info() -> dict[str, object]:
     """CPUs, CPU model, memory, load average (1/5/15 min), Python and numpy versions, the commit, the time."""
     import numpy as np
@@ -60,6 +68,7 @@ def machine_info() -> dict[str, object]:
         "numpy": np.__version__,
         "openblas_threads": os.environ.get("OPENBLAS_NUM_THREADS", "unset"),
         "commit": _commit(),
+        "models": _models(),
         "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
     }
 
@@ -69,7 +78,8 @@ def machine_line(info: dict[str, object] | None = None) -> str:
     m = info or machine_info()
     la = m["load_average"]
     return (f"{m['nproc']} CPUs ({m['cpu_model']}), {m['memory_gib']} GiB; load average {la[0]} {la[1]} {la[2]}; "
-            f"Python {m['python']}, numpy {m['numpy']}; commit {m['commit']}; {m['date']}")
+            f"Python {m['python']}, numpy {m['numpy']}; commit {m['commit']}; {m['date']}"
+            + ("; models " + ", ".join(f"{k} {v}" for k, v in m["models"].items()) if m.get("models") else ""))
 
 
 def load_line() -> str:
