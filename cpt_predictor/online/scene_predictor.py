@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -234,6 +235,21 @@ def predictor_for_zones(
     return Predictor(zone_paths(zones, shared), trackers, config)
 
 
+def _near_enough(path: ReferencePath, params: AssignmentParams) -> AssignmentParams:
+    """``params`` with the search radius cut to what can be on ``path``: the same assignments, fewer points projected.
+
+    A sample is on a path only within the exit tolerances: at most ``lateral_tol_exit`` from it and with its
+    foot at most ``end_margin`` past an end, so its nearest vertex is within the hypotenuse of that and of
+    the longer of ``end_margin`` and the longest segment.  The nearest vertex of such a sample is the same
+    under either radius; farther samples are off either way (NaN, or outside the tolerances).
+    """
+    from dataclasses import replace
+
+    p = path_params(path, params)
+    reach = math.hypot(p.lateral_tol_exit, max(p.end_margin, float(path._seg_len.max()))) * (1.0 + 1e-9) + 1e-9
+    return replace(p, search_radius=reach) if reach < p.search_radius else params
+
+
 def track_assignments(
     zones: Sequence[ConflictZone], tracks: TrackTable, assignment: AssignmentParams | None = None
 ) -> list[dict[str, float]]:
@@ -254,7 +270,7 @@ def track_assignments(
     k = np.arange(n)
     seg_start = np.maximum.accumulate(np.where(np.r_[True, np.diff(tracks.track_id[order]) != 0], k, 0))
     for g in shared_paths(zones, assignment):
-        enter, stay, s, _ = assignment_conditions(g.path, xy, psi, g.params)
+        enter, stay, s, _ = assignment_conditions(g.path, xy, psi, _near_enough(g.path, g.params))
         stay = stay | enter
         last_enter = np.maximum.accumulate(np.where(enter, k, -1))
         last_drop = np.maximum.accumulate(np.where(~stay, k, -1))
