@@ -102,3 +102,21 @@ def test_a_newton_matrix_beyond_repair_raises():
 
 def test_warm_up_solves():
     assert 1 <= warm_up() < 100
+
+
+def test_distinct_rows_are_found_bit_for_bit():
+    """Identical problems are solved once: rows equal in every bit share a slot, any other bit makes a new one."""
+    from cpt_predictor.utility.solver import _distinct_rows
+
+    rng = np.random.default_rng(11)
+    base = rng.normal(size=(40, 7))
+    base[3, 2], base[5, 1], base[6, 0] = np.nan, -0.0, 0.0
+    pick = rng.integers(0, 40, size=300)
+    a, b = base[pick], base[pick, :2].copy()
+    b[::7, 1] = np.nextafter(b[::7, 1], np.inf)  # one ulp: another problem
+    first, inverse = _distinct_rows(a, None, b)
+    rows = np.concatenate([a, b], axis=1)
+    keys = [r.tobytes() for r in rows]
+    assert [keys[i] for i in first[inverse]] == keys  # each row's slot holds its own bits
+    assert len(first) == len(set(keys)) and len(set(first[inverse].tolist())) == len(first)
+    assert all(i == keys.index(keys[i]) for i in first)  # the first row of each

@@ -354,16 +354,25 @@ def _distinct_rows(*parts: FloatArray | None) -> tuple[NDArray[np.intp], NDArray
     """
     rows = np.ascontiguousarray(np.concatenate([np.asarray(p, dtype=float).reshape(p.shape[0], -1)
                                                 for p in parts if p is not None], axis=1))
-    data, width = rows.tobytes(), rows.dtype.itemsize * rows.shape[1]
+    bits = rows.view(np.uint64)
+    # an exact integer hash of each row's bits (wrapping sums: equal rows, equal hashes), then equality checked
+    weights = np.random.default_rng(0x5EED).integers(1, 2**63, size=bits.shape[1], dtype=np.uint64) | np.uint64(1)
+    with np.errstate(over="ignore"):
+        hashes = (bits * weights).sum(axis=1, dtype=np.uint64)
+    _, first, inverse = np.unique(hashes, return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    if np.array_equal(bits, bits[first[inverse]]):
+        return first.astype(np.intp), inverse.astype(np.intp)
+    data, width = rows.tobytes(), rows.dtype.itemsize * rows.shape[1]  # a collision: the rows' bytes themselves
     seen: dict[bytes, int] = {}
-    first: list[int] = []
+    firsts: list[int] = []
     inverse = np.empty(rows.shape[0], dtype=np.intp)
-    for i in range(rows.shape[0]):  # a hash of each row's bytes (sorting them is slower)
-        j = seen.setdefault(data[i * width:(i + 1) * width], len(first))
-        if j == len(first):
-            first.append(i)
+    for i in range(rows.shape[0]):
+        j = seen.setdefault(data[i * width:(i + 1) * width], len(firsts))
+        if j == len(firsts):
+            firsts.append(i)
         inverse[i] = j
-    return np.array(first, dtype=np.intp), inverse
+    return np.array(firsts, dtype=np.intp), inverse
 
 
 def _solve_rows(st: _Structure, x: FloatArray, e: FloatArray, d: FloatArray, theta_rows: FloatArray, mu: FloatArray,
