@@ -30,13 +30,14 @@ from __future__ import annotations
 import math
 import re
 import uuid
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from cpt_predictor.formats.autoware import CAR
+from cpt_predictor.formats.modes import ModeOutput
 from cpt_predictor.formats.predicted_objects_cdr import (
     ObjectRecord,
     PathRecord,
@@ -48,6 +49,8 @@ from cpt_predictor.online.object_paths import constant_speed_paths
 from cpt_predictor.scene.reference_path import ReferencePath
 
 _HEX = re.compile(r"^[0-9a-f]{32}$")
+#: Frames' input messages kept for PredictedObjects at most (frames not yet published).
+MAX_FRAME_INPUTS = 200
 #: Namespace of the name-based UUIDs of ids that are not UUIDs.
 _NAMESPACE = uuid.uuid5(uuid.NAMESPACE_URL, "https://github.com/cpt_predictor/object_id")
 
@@ -170,6 +173,60 @@ def stamp_parts(stamp_ms: int) -> tuple[int, int]:
     """(sec, nanosec) of a stamp in ms."""
     sec, ms = divmod(int(stamp_ms), 1000)
     return sec, ms * 1_000_000
+
+
+class FrameObjects:
+    """The PredictedObjects of the node's frames, from their rows and input messages (no rclpy).
+
+    A frame's input message (style ``autoware``: the TrackedObjects, or its records from
+    :func:`~cpt_predictor.ros.cdr_fast.tracked_objects_records`; ``autoware_predicted``: the upstream
+    :class:`~cpt_predictor.formats.predicted_objects_cdr.PredictedObjectsRecord`) is kept by stamp until its frame
+    is published (:meth:`keep`, :meth:`take`; at most :data:`MAX_FRAME_INPUTS`, the oldest go first); a kept
+    message whose frame is never published goes to ``release`` (the companion republishes it as it came: no object
+    is ever lost).
+    """
+
+    def __init__(self, frame_id: str, ego_id: str, object_paths: Sequence[ReferencePath], mode_output: ModeOutput,
+                 companion: bool, release: Callable[[Any], None]) -> None:
+        """``object_paths``: the map's reference paths (objects in no pair); ``mode_output``: every object's path
+        at the modes' times; ``companion``: style ``autoware_predicted``."""
+        self.frame_id, self.ego_id, self.companion = frame_id, ego_id, companion
+        self.object_paths, self.mode_output, self.release = object_paths, mode_output, release
+        self._inputs: dict[int, Any] = {}
+
+    def keep(self, stamp: int, msg: Any) -> None:
+        """Keep a frame's input message until its frame is published (bounded: the oldest go first)."""
+        self._inputs[stamp] = msg
+        while len(self._inputs) > MAX_FRAME_INPUTS:
+            self.release(self._inputs.pop(next(iter(self._inputs))))
+
+    def take(self, stamp: int) -> Any:
+        """The input message of the frame at ``stamp`` (None if none); older ones (frames that never came) go."""
+        for old in [s for s in self._inputs if s < stamp]:
+            self.release(self._inputs.pop(old))
+        return self._inputs.pop(stamp, None)
+
+    def message(self, stamp: int, rows: list[dict[str, Any]], states: Mapping[str, ObjectState],
+                upstream: Any) -> PredictedObjectsRecord:
+        """The frame's PredictedObjects: the companion's (:func:`companion_message`) of an upstream message, else
+        every object of the frame with its paths (:func:`with_paths`): the TrackedObjects as they came (``upstream``),
+        else the frame's observations; the ego is not an object."""
+        if self.companion and upstream is not None:
+            return companion_message(upstream, rows)
+        if upstream is not None:
+            records: list[ObjectRecord] = []
+            for obj in upstream.objects:  # records already (the fast path), or the message's objects
+                rec = obj if isinstance(obj, ObjectRecord) else record_of_tracked(obj)
+                if len(rec.uuid) == 16:  # (an object without a UUID was rejected, bad_object_id)
+                    records.append(rec)
+            objs = [states.get(r.uuid.hex()) or state_of_record(r, stamp) for r in records]
+        else:
+            objs = [s for k, s in states.items() if k != self.ego_id]
+            records = [record_of_state(s) for s in objs]
+        out = self.mode_output
+        objects = with_paths(records, objs, rows, self.object_paths, np.arange(1, out.steps + 1) * out.step_s,
+                             out.step_s)
+        return PredictedObjectsRecord(*stamp_parts(stamp), self.frame_id, objects)
 
 
 class AutowarePredictedObjects:

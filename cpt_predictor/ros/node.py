@@ -25,15 +25,13 @@ from __future__ import annotations
 
 import copy
 import gc
-import math
 import sys
 import time
-from collections import Counter, deque
+from collections import Counter
 from typing import Any
 
-import numpy as np
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -51,27 +49,24 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from cpt_predictor.forecast.driver_model import warm_up as warm_up_modes
-from cpt_predictor.formats.modes import forecast_modes
-from cpt_predictor.formats.predicted_objects_cdr import ObjectRecord, PredictedObjectsRecord
 from cpt_predictor.formats.prediction_document import predictions_document
-from cpt_predictor.formats.prediction_rows import prediction_rows
 from cpt_predictor.formats.track_messages import ObjectState
 from cpt_predictor.model.model_file import ModelFile, ModelFileError, load_model
 from cpt_predictor.online.frame_assembler import AssembledFrame, FrameAssembler
+from cpt_predictor.online.frame_rows import frame_rows
 from cpt_predictor.online.frame_skipping import frames_to_predict
 from cpt_predictor.online.scene_predictor import predictor_for_zones
 from cpt_predictor.online.warm_starts import StreamPredictor
 from cpt_predictor.pair.pair_model import warm_up_prediction
-from cpt_predictor.ros.autoware_output import (
-    AutowarePredictedObjects,
-    companion_message,
-    record_of_state,
-    record_of_tracked,
-    stamp_parts,
-    state_of_record,
-    with_paths,
-)
+from cpt_predictor.ros.autoware_output import AutowarePredictedObjects, FrameObjects
 from cpt_predictor.ros.markers import prediction_markers
+from cpt_predictor.ros.node_diagnostics import (
+    OFF_MAP_ALONE,
+    FrameTimes,
+    counted,
+    map_frame_warning,
+    predictor_status,
+)
 from cpt_predictor.ros.node_inputs import NodeInputs
 from cpt_predictor.ros.parameters import (
     PARAMETERS,
@@ -83,6 +78,7 @@ from cpt_predictor.ros.parameters import (
 )
 from cpt_predictor.ros.processing_time import ProcessingTime
 from cpt_predictor.ros.typed_predictions import TypedPredictions
+from cpt_predictor.ros.warning_throttle import WarningThrottle
 from cpt_predictor.scene.scene import Scene
 
 NODE_NAME = "cpt_predictor"
@@ -90,12 +86,6 @@ NODE_NAME = "cpt_predictor"
 WARN_THROTTLE_S = 5.0
 #: Period of the timer that processes quiet frames (s).
 FLUSH_PERIOD_S = 0.002
-#: At most this many queued messages are taken in one subscription callback.
-DRAIN_MAX = 5000
-#: Frames' input messages kept for PredictedObjects at most (frames not yet published).
-MAX_FRAME_INPUTS = 200
-#: Off-map observations without any on the map after which the node warns that the map's frame is wrong.
-OFF_MAP_ALONE = 20
 
 
 def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
@@ -148,11 +138,9 @@ class CptPredictorNode(Node):
         self.publish_markers = bool(prm["publish_markers"])
         #: Models loaded by the on-set callback, taken by the post-set callback.
         self._checked_models: dict[str, ModelFile] = {}
-        #: When (monotonic s) each rejection reason was last warned about.
-        self._warned: dict[str, float] = {}
+        self._throttle = WarningThrottle(WARN_THROTTLE_S)
         self._last_tick_ns = time.monotonic_ns()
-        self.cycle_ms: deque[float] = deque(maxlen=1000)
-        self.latency_ms: deque[float] = deque(maxlen=1000)
+        self.times = FrameTimes()
         self.frames_processed = 0
         #: Frames not predicted because the node fell behind (the overload rule, online/frame_skipping.py).
         self.frames_skipped = 0
@@ -171,11 +159,10 @@ class CptPredictorNode(Node):
         self.predicted_objects = (AutowarePredictedObjects.create(self, "~/output/objects")
                                   if prm["publish_predicted_objects"] or self.style == "autoware_predicted"
                                   else None)
-        #: Per stamp (ms): the input message of the frame, for PredictedObjects (style autoware: the
-        #: TrackedObjects; autoware_predicted: the upstream PredictedObjectsRecord).
-        self._frame_inputs: dict[int, Any] = {}
-        #: The map's reference paths, along which objects in no pair get their constant-speed path.
-        self._object_paths = self.scene.distinct_paths
+        #: The frames' PredictedObjects (every object; objects in no pair along the map's reference paths).
+        self.frame_objects = FrameObjects(self.frame_id, self.ego_id, self.scene.distinct_paths,
+                                          self.row_options.mode_output, self.style == "autoware_predicted",
+                                          self._republish)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_service(Trigger, "~/reload_model", self._on_reload)
         self.add_on_set_parameters_callback(self._check_parameters)
@@ -190,7 +177,7 @@ class CptPredictorNode(Node):
             self.qos.reliability = ReliabilityPolicy.RELIABLE
         self.inputs = NodeInputs(self, self.assembler, self.qos, self._reject, self._publish_frames)
         if self.predicted_objects is not None:
-            self.inputs.keep_frame_input = self._keep_frame_input
+            self.inputs.keep_frame_input = self.frame_objects.keep
             self.inputs.republish = self._republish
         self.odometry_topic = self.resolve_topic_name("~/input/odometry")
         if self.style == "odometry":
@@ -227,15 +214,8 @@ class CptPredictorNode(Node):
     # -- warnings ---------------------------------------------------------------------------
 
     def _warn_rejected(self, reason: str, detail: str) -> None:
-        """A rejection (the node's or the assembler's): a warning, at most one per reason every WARN_THROTTLE_S.
-
-        Not rclpy's ``throttle_duration_sec``: its logger finds its call site with ``inspect`` on every
-        call, logged or not, ~2 ms each on this machine, and a flood of bad input (~900 rejections/s in
-        ``test_node_equivalence``'s hostile neighbour) would starve the node.  This check costs ~0.2 us.
-        """
-        now = time.monotonic()
-        if now - self._warned.get(reason, -math.inf) >= WARN_THROTTLE_S:
-            self._warned[reason] = now
+        """A rejection (the node's or the assembler's): a warning, at most one per reason every WARN_THROTTLE_S."""
+        if self._throttle.due(reason):
             n = self.assembler.rejected[reason] + self.rejected[reason]
             self.get_logger().warning(f"rejected input ({reason}): {detail} [{n} so far; this warning is throttled]")
 
@@ -287,9 +267,7 @@ class CptPredictorNode(Node):
         frames, skipped = frames_to_predict(frames, ages, self.max_frame_lag_ms)
         if skipped:
             self.frames_skipped += len(skipped)
-            now = time.monotonic()
-            if now - self._warned.get("frames_skipped", -math.inf) >= WARN_THROTTLE_S:
-                self._warned["frames_skipped"] = now
+            if self._throttle.due("frames_skipped"):
                 self.get_logger().warning(
                     f"falling behind the input: skipped frames {skipped[0].stamp_ms}..{skipped[-1].stamp_ms} ms "
                     f"(received more than max_frame_lag_ms = {self.max_frame_lag_ms} ms before), "
@@ -297,37 +275,20 @@ class CptPredictorNode(Node):
         for frame in frames:
             t0 = time.perf_counter()
             try:
-                self._publish(frame.stamp_ms, self._rows(frame), frame.states)
-                # from the arrival of the frame's last message to the document's publication
-                self.latency_ms.append((time.monotonic_ns() - frame.arrived_ns) / 1e6)
+                self._publish(frame.stamp_ms, frame_rows(self.stream, frame.stamp_ms, frame.result, frame.states,
+                                                         self.model, self.row_options), frame.states)
+                self.times.latency_ms.append((time.monotonic_ns() - frame.arrived_ns) / 1e6)
             except Exception as exc:  # noqa: BLE001 - a bug must cost one frame, not the node
                 self._reject("internal_error", f"frame {frame.stamp_ms} ms: {type(exc).__name__}: {exc}")
             self.frames_processed += 1
             self.objects_on_map += len(frame.states)
-            self.cycle_ms.append(frame.step_ms + (time.perf_counter() - t0) * 1000.0)
-            self.processing_time.add(frame.stamp_ms, self.cycle_ms[-1])
-            self.pub_processing_time.publish(Float64(data=self.cycle_ms[-1]))
+            self.times.cycle_ms.append(frame.step_ms + (time.perf_counter() - t0) * 1000.0)
+            self.processing_time.add(frame.stamp_ms, self.times.cycle_ms[-1])
+            self.pub_processing_time.publish(Float64(data=self.times.cycle_ms[-1]))
         if frames:
             self.assembler.processing_ended()
         if bool(self.assembler.pending) != self._flush_armed:
             self._arm_flush_timer()
-
-    def _rows(self, frame: AssembledFrame) -> list[dict[str, Any]]:
-        """The prediction rows of a frame's pairs (:func:`~.prediction_rows.prediction_rows`, as ``predict``'s)."""
-        res = frame.result
-        # every frame, with pairs or not, is the previous frame of the next (the warm starts' rule)
-        pred = self.stream.predict(frame.stamp_ms, res.keys if res is not None else [],
-                                   res.windows if res is not None else None, self.model)
-        if pred is None:
-            return []
-        options = self.row_options
-        modes = None
-        if options.mode_paths is not None:  # the forecasts from the target's present state and position
-            xy = [(s.x, s.y) if (s := frame.states.get(k.target_id)) is not None else (math.nan, math.nan)
-                  for k in res.keys]
-            modes = forecast_modes(res.windows, self.model, options.mode_output, options.mode_paths,
-                                   [k.zone_id for k in res.keys], np.array(xy, dtype=float).reshape(-1, 2))
-        return prediction_rows(res.keys, pred, options, modes)
 
     def _publish(self, stamp: int, pairs: list[dict[str, Any]], states: dict[str, ObjectState]) -> None:
         text = predictions_document(stamp / 1000.0, pairs, self.frame_id)
@@ -335,11 +296,9 @@ class CptPredictorNode(Node):
         if self.typed is not None:
             self.typed.publish(stamp, pairs, self.frame_id)
         if self.predicted_objects is not None:
-            upstream = self._frame_input(stamp)
+            upstream = self.frame_objects.take(stamp)
             if self.predicted_objects.wanted():
-                self.predicted_objects.publish(companion_message(upstream, pairs) if self.style == "autoware_predicted"
-                                               and upstream is not None else
-                                               self._objects_message(stamp, pairs, states, upstream))
+                self.predicted_objects.publish(self.frame_objects.message(stamp, pairs, states, upstream))
         self.predictions_published += 1
         self.pairs_last = len(pairs)
         if self.publish_markers and self.pub_markers.get_subscription_count() > 0:
@@ -347,57 +306,10 @@ class CptPredictorNode(Node):
             self.pub_markers.publish(prediction_markers(stamp, pairs, states, self.scene.zones, self.frame_id,
                                                         self.marker_lifetime))
 
-    def _keep_frame_input(self, stamp: int, msg: Any) -> None:
-        """Keep a frame's input message until its frame is published (bounded: the oldest go first)."""
-        self._frame_inputs[stamp] = msg
-        while len(self._frame_inputs) > MAX_FRAME_INPUTS:
-            self._republish(self._frame_inputs.pop(next(iter(self._frame_inputs))))
-
     def _republish(self, msg: Any) -> None:
         """Companion: an upstream message of no published frame goes out as it came (no object is ever lost)."""
         if self.style == "autoware_predicted" and self.predicted_objects is not None:
             self.predicted_objects.publish(msg)
-
-    def _frame_input(self, stamp: int) -> Any:
-        """The input message of the frame at ``stamp`` (None if none); older ones (frames that never came) go."""
-        for old in [s for s in self._frame_inputs if s < stamp]:
-            self._republish(self._frame_inputs.pop(old))
-        return self._frame_inputs.pop(stamp, None)
-
-    def _objects_message(self, stamp: int, pairs: list[dict[str, Any]], states: dict[str, ObjectState],
-                         tracked: Any) -> PredictedObjectsRecord:
-        """Every object of the frame with its paths (:mod:`~cpt_predictor.ros.autoware_output`): the TrackedObjects
-        as they came (style autoware: the message, or its records from :func:`~.cdr_fast.tracked_objects_records`),
-        else the frame's observations; the ego is not an object."""
-        if tracked is not None:
-            records: list[ObjectRecord] = []
-            for obj in tracked.objects:  # records already (the fast path), or the message's objects
-                rec = obj if isinstance(obj, ObjectRecord) else record_of_tracked(obj)
-                if len(rec.uuid) == 16:  # (an object without a UUID was rejected, bad_object_id)
-                    records.append(rec)
-            objs = [states.get(r.uuid.hex()) or state_of_record(r, stamp) for r in records]
-        else:
-            objs = [s for k, s in states.items() if k != self.ego_id]
-            records = [record_of_state(s) for s in objs]
-        out = self.row_options.mode_output  # every object's path at the modes' times
-        objects = with_paths(records, objs, pairs, self._object_paths, np.arange(1, out.steps + 1) * out.step_s,
-                             out.step_s)
-        return PredictedObjectsRecord(*stamp_parts(stamp), self.frame_id, objects)
-
-    def _check_map_frame(self) -> None:
-        """Warn (throttled) while no tracked object has ever been inside the map's bounds but some were off it."""
-        off = self.assembler.rejected.get("off_map", 0)
-        if self.objects_on_map == 0 and off >= OFF_MAP_ALONE:
-            now = time.monotonic()
-            if now - self._warned.get("no_object_on_map", -math.inf) < WARN_THROTTLE_S:
-                return
-            self._warned["no_object_on_map"] = now
-            x0, y0, x1, y1 = self.scene.bounds()
-            placed = self.scene.coordinates.describe() if self.scene.coordinates is not None else "paths file"
-            self.get_logger().warning(f"no tracked object has been inside the map's bounds yet "
-                                      f"(x {x0:.0f}..{x1:.0f}, y {y0:.0f}..{y1:.0f} m, map coordinates from {placed}) "
-                                      f"and {off} were off it: is the map in the tracker's frame? (Autoware maps: "
-                                      "local_x / local_y; others: map_projector, map_origin_lat / map_origin_lon)")
 
     def _publish_diagnostics(self) -> None:
         try:
@@ -406,32 +318,16 @@ class CptPredictorNode(Node):
         except Exception:  # noqa: BLE001 - graph queries are best effort
             pass
         a = self.assembler
-        self._check_map_frame()
-        st = DiagnosticStatus(name=f"{NODE_NAME}: predictor", hardware_id=NODE_NAME)
-        cyc = np.array(self.cycle_ms) if self.cycle_ms else np.array([0.0])
-        lat = np.array(self.latency_ms) if self.latency_ms else np.array([0.0])
-        cyc_p50, cyc_p99 = np.percentile(cyc, [50, 99]).tolist()
-        lat_p50, lat_p99 = np.percentile(lat, [50, 99]).tolist()
+        off = a.rejected.get("off_map", 0)
+        if self.objects_on_map == 0 and off >= OFF_MAP_ALONE and self._throttle.due("no_object_on_map"):
+            self.get_logger().warning(map_frame_warning(self.scene, off))
         rejected = a.rejected + self.rejected
-        bad = sum(rejected.values())
-        st.level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
-        st.message = f"{a.tracked_objects} objects, {self.pairs_last} active pairs" + (
-            f", {bad} inputs rejected" if bad else "")
-        timing = self.processing_time
-        if timing.level > 0:  # Autoware's predictor: WARN over the tolerance, ERROR for long
-            st.level = max(st.level, bytes([timing.level]))
-            st.message = f"{timing.message()}; {st.message}"
         values = {
             "tracked_objects": a.tracked_objects,
             "active_pairs": self.pairs_last,
             "frames_processed": self.frames_processed,
             "frames_skipped": self.frames_skipped,
-            "cycle_time_p50_ms": cyc_p50,
-            "cycle_time_p99_ms": cyc_p99,
-            "cycle_time_max_ms": float(cyc.max()),
-            "latency_p50_ms": lat_p50,
-            "latency_p99_ms": lat_p99,
-            "latency_max_ms": float(lat.max()),
+            **self.times.values(),
             "predictions_published": self.predictions_published,
             "predictions_subscribers": self.pub_predictions.get_subscription_count(),
             "pending_frames": len(a.pending),
@@ -440,14 +336,12 @@ class CptPredictorNode(Node):
             "history_resets": a.predictor.resets,
             "model_file": self.model_path,
             "input_topics": len(self.inputs.pose_topics.subscriptions) if self.inputs.pose_topics is not None else 1,
+            **self.processing_time.values(),
+            **counted("rejected", rejected), **counted("events", a.events), **counted("skipped", self.inputs.skipped),
+            "typed_output": "on" if self.typed is not None and self.typed.publisher is not None else "off",
         }
-        values.update(timing.values())
-        values.update({f"rejected.{k}": v for k, v in sorted(rejected.items())})
-        values.update({f"events.{k}": v for k, v in sorted(a.events.items())})
-        values.update({f"skipped.{k}": v for k, v in sorted(self.inputs.skipped.items())})
-        values["typed_output"] = "on" if self.typed is not None and self.typed.publisher is not None else "off"
-        st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        arr = DiagnosticArray(status=[st])
+        arr = DiagnosticArray(status=[predictor_status(NODE_NAME, values, sum(rejected.values()),
+                                                       self.processing_time)])
         arr.header.stamp = self.get_clock().now().to_msg()
         self.pub_diag.publish(arr)
 
