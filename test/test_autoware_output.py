@@ -9,10 +9,12 @@ import math
 import numpy as np
 import pytest
 
-from cpt_predictor.formats.modes import Mode
+from cpt_predictor.formats.modes import Mode, ModeOutput
 from cpt_predictor.formats.predicted_objects_cdr import PredictedObjectsRecord, decode, encode
 from cpt_predictor.formats.track_messages import ObjectState
 from cpt_predictor.ros.autoware_output import (
+    MAX_FRAME_INPUTS,
+    FrameObjects,
     companion_message,
     object_uuid,
     record_of_state,
@@ -113,3 +115,29 @@ def test_the_companion_keeps_every_object_and_replaces_only_the_targets_paths():
             assert [p.confidence for p in b.paths] == pytest.approx([0.6, 0.4]) and len(a.paths) == 1
         else:
             assert encode(PredictedObjectsRecord(0, 0, "", [a])) == encode(PredictedObjectsRecord(0, 0, "", [b]))
+
+
+def test_frame_objects_give_back_every_kept_message_whose_frame_never_comes():
+    released = []
+    frames = FrameObjects("map", "ego", [PATH], ModeOutput(), companion=True, release=released.append)
+    for stamp in (100, 200, 300):
+        frames.keep(stamp, f"msg{stamp}")
+    assert frames.take(300) == "msg300" and released == ["msg100", "msg200"]  # 100 and 200 never came: out as they came
+    assert frames.take(400) is None
+    for stamp in range(MAX_FRAME_INPUTS + 2):
+        frames.keep(stamp, stamp)
+    assert released[2:] == [0, 1]  # bounded: the oldest go first
+
+
+def test_frame_objects_are_every_object_but_the_ego_or_the_companions_upstream():
+    states = {"t": ObjectState("t", 0, -20.0, 0.5, 0.0, 5.0), "ego": ObjectState("ego", 0, 0.0, 1.0, 0.1, 8.0),
+              "o": ObjectState("o", 0, 0.0, 30.0, math.pi / 2, 2.0)}
+    out = ModeOutput()
+    own = FrameObjects("map", "ego", [PATH], out, companion=False, release=lambda m: None)
+    msg = own.message(1500, [_row("t", 0.7)], states, None)
+    assert (msg.sec, msg.nanosec, msg.frame_id) == (1, 500_000_000, "map")
+    assert [o.uuid for o in msg.objects] == [object_uuid("t"), object_uuid("o")]
+    assert len(msg.objects[0].paths) == 2 and len(msg.objects[1].paths[0].poses) == out.steps
+    upstream = PredictedObjectsRecord(1, 0, "map", [record_of_state(states["o"])])
+    companion = FrameObjects("map", "ego", [PATH], out, companion=True, release=lambda m: None)
+    assert companion.message(1000, [_row("t", 0.7)], states, upstream).objects == upstream.objects
