@@ -35,7 +35,7 @@ from cpt_predictor.model.model_file import ModelFile, UtilityModel
 from cpt_predictor.online.predictor import FrameResult, ObjectState, Predictor, PredictorConfig
 from cpt_predictor.online.scene_predictor import predictor_for_zones, track_assignments
 from cpt_predictor.online.warm_starts import PairId, SolverMemory, SolverStats, pair_id
-from cpt_predictor.pair.pair_model import PairInputs, PairPrediction, PairWindows, predict_from_inputs
+from cpt_predictor.pair.pair_model import PairInputs, PairPrediction, PairWindows, predict_from_inputs, value_fields
 from cpt_predictor.scene.conflicts import ConflictZone
 from cpt_predictor.scene.reference_path import ReferencePath
 
@@ -48,6 +48,9 @@ EGO_COLUMNS = EGO_FIELDS
 #: calls the solver once per step of its longest run, so larger tasks make fewer, wider calls; smaller
 #: ones start while the replay goes on.
 BATCH = 4096
+#: Tasks the runs still open at the end of the file are split into (on an executor): the tail of the file is
+#: solved on two workers at once, not on one while the other waits.
+TAIL_TASKS = 2
 #: The columns of ``predict --trajectories``: per pair-frame, its two modes (``decision`` ``pass`` then
 #: ``yield``, with the model's probability of that decision), one row per step k = 1..n at ``t_s`` = k step
 #: after ``timestamp_ms`` (:class:`~cpt_predictor.formats.modes.ModeOutput`); ``s`` is T's arc length along
@@ -154,10 +157,10 @@ def predict_tracks(
     predictor = predictor_for_zones(zones, config)
     limit = batch if executor is not None else None  # in this process: one task, the fewest solver calls
 
-    def submit() -> None:
+    def submit(parts: int = 1) -> None:
         nonlocal pending, pending_size
-        if pending:
-            task, order = _runs_task(pending, frame_windows, frame_start, times, keys)
+        for runs in _balanced(pending, parts):
+            task, order = _runs_task(runs, frame_windows, frame_start, times, keys)
             results.append((order, _runs_inputs(task, model.utility) if executor is None
                             else executor.submit(_runs_inputs, task, model.utility)))
         pending, pending_size = [], 0
@@ -191,7 +194,7 @@ def predict_tracks(
             submit()
     for run in open_runs.values():
         close(run)
-    submit()
+    submit(TAIL_TASKS if executor is not None else 1)  # the last runs on every worker, not one
     rejected = Counter(predictor.rejected)
     prediction = None
     kept = [w for w in frame_windows if w is not None]
@@ -226,19 +229,37 @@ class _RunsTask:
     runs: list[int]  # per pair-frame: its run (the warm-start slot: a pair's two runs never share one)
 
 
+def _balanced(runs: list[list[tuple[int, int]]], parts: int) -> list[list[list[tuple[int, int]]]]:
+    """``runs`` in at most ``parts`` groups of about equal pair-frames (longest first to the lightest group)."""
+    if len(runs) <= 1 or parts <= 1:
+        return [runs] if runs else []
+    groups: list[list[list[tuple[int, int]]]] = [[] for _ in range(min(parts, len(runs)))]
+    sizes = [0] * len(groups)
+    for run in sorted(runs, key=len, reverse=True):
+        g = sizes.index(min(sizes))
+        groups[g].append(run)
+        sizes[g] += len(run)
+    return groups
+
+
 def _runs_task(runs: list[list[tuple[int, int]]], frame_windows: Sequence[PairWindows | None],
                frame_start: Sequence[int], times: Sequence[int], keys: Sequence[PairKey]
                ) -> tuple[_RunsTask, np.ndarray]:
     """The task of ``runs`` (each a list of (frame, row)), and each of its pair-frames' index in ``keys``."""
-    longest = max(len(r) for r in runs)
-    elements = [(run[k], k, r) for k in range(longest) for r, run in enumerate(runs) if len(run) > k]
-    steps = np.bincount([k for _, k, _ in elements], minlength=longest).tolist()
-    cols = {name: np.array([getattr(frame_windows[f], name)[i] for (f, i), _, _ in elements])
-            for name in ("s_T", "v_T", "s_I", "v_I", "stop_line_s")}
-    order = np.array([frame_start[f] + i for (f, i), _, _ in elements], dtype=np.int64)
-    previous = np.array([times[f - 1] if k > 0 else -1 for (f, _), k, _ in elements], dtype=np.int64)
-    return _RunsTask(PairWindows(**cols), [keys[g] for g in order.tolist()], previous, steps,
-                     [r for _, _, r in elements]), order
+    lengths = np.array([len(r) for r in runs], dtype=np.int64)
+    cells = np.array([cell for run in runs for cell in run], dtype=np.int64).reshape(-1, 2)  # (frame, row)
+    run_of = np.repeat(np.arange(len(runs)), lengths)
+    k_of = np.arange(len(cells)) - np.repeat(np.cumsum(lengths) - lengths, lengths)  # the step within its run
+    by_step = np.lexsort((run_of, k_of))  # step by step, runs in order within a step
+    frame, row, k, run = cells[by_step, 0], cells[by_step, 1], k_of[by_step], run_of[by_step]
+    steps = np.bincount(k, minlength=int(lengths.max())).tolist()
+    used = np.unique(frame)  # the frames' windows side by side, each element's row in them
+    offsets = np.concatenate([[0], np.cumsum([len(frame_windows[f]) for f in used.tolist()])])
+    windows = PairWindows.concat([frame_windows[f] for f in used.tolist()]).subset(
+        offsets[np.searchsorted(used, frame)] + row)
+    order = np.asarray(frame_start, dtype=np.int64)[frame] + row
+    previous = np.where(k > 0, np.asarray(times, dtype=np.int64)[np.maximum(frame - 1, 0)], -1)
+    return _RunsTask(windows, [keys[g] for g in order.tolist()], previous, steps, run.tolist()), order
 
 
 def _runs_inputs(task: _RunsTask, utility: UtilityModel) -> tuple[PairInputs, SolverStats]:
@@ -320,17 +341,44 @@ def write_predictions(tables: Sequence[PredictionTable], f: TextIO, ego_id: str 
     w.writerow((*CSV_COLUMNS, *EGO_COLUMNS) if ego_id else CSV_COLUMNS)
     options = RowOptions(ego_id=ego_id)
     for table in tables:
-        rows = table.rows(options)
-        if not rows:
+        cols = _csv_columns(table, ego_id) if _columns_direct(table) else _row_columns(table.rows(options), ego_id)
+        if not cols or not cols[0]:
             continue
-        cols = [[row["file"] for row in rows]]
-        cols += [[_format_cell(row[c]) for row in rows] for c in ("timestamp_ms", "target_id", "interacting_id")]
-        cols += [format_floats([row[c] for row in rows]) for c in FLOAT_FIELDS]
-        if ego_id:  # nan where the interacting vehicle is not the ego (its rows have no conditional fields)
-            cols += [format_floats([row.get(c, math.nan) for row in rows]) for c in EGO_COLUMNS]
         w.writerows(zip(*cols, strict=True))
-        n += len(rows)
+        n += len(cols[0])
     return n
+
+
+def _columns_direct(table: PredictionTable) -> bool:
+    """Whether the CSV's value columns are the prediction's own arrays (every :data:`FLOAT_FIELDS` one of them)."""
+    pred = table.prediction
+    return pred is not None and bool(table.keys) and all(c in value_fields(pred) for c in (*FLOAT_FIELDS, *EGO_COLUMNS))
+
+
+def _csv_columns(table: PredictionTable, ego_id: str) -> list[list[str]]:
+    """The CSV's cells of ``table`` column by column from its arrays: the cells of its rows
+    (:func:`_row_columns` of :meth:`PredictionTable.rows`), without a dict per row."""
+    pred, keys = table.prediction, table.keys
+    n = len(keys)
+    cols = [[table.file] * n, [_format_cell(k.t_ms) for k in keys], [_format_cell(k.target_id) for k in keys],
+            [_format_cell(k.interacting_id) for k in keys]]
+    cols += [format_floats(getattr(pred, c)[:n]) for c in FLOAT_FIELDS]
+    if ego_id:  # nan where the interacting vehicle is not the ego (its rows have no conditional fields)
+        mine = np.array([k.interacting_id == ego_id for k in keys], dtype=bool)
+        cols += [format_floats(np.where(mine, getattr(pred, c)[:n], math.nan)) for c in EGO_COLUMNS]
+    return cols
+
+
+def _row_columns(rows: list[dict[str, object]], ego_id: str) -> list[list[str]]:
+    """The CSV's cells of some rows (:meth:`PredictionTable.rows`), column by column."""
+    if not rows:
+        return []
+    cols = [[str(row["file"]) for row in rows]]
+    cols += [[_format_cell(row[c]) for row in rows] for c in ("timestamp_ms", "target_id", "interacting_id")]
+    cols += [format_floats([row[c] for row in rows]) for c in FLOAT_FIELDS]
+    if ego_id:  # nan where the interacting vehicle is not the ego (its rows have no conditional fields)
+        cols += [format_floats([row.get(c, math.nan) for row in rows]) for c in EGO_COLUMNS]
+    return cols
 
 
 def write_trajectories_csv(tables: Sequence[PredictionTable], path: str | os.PathLike[str], model: ModelFile,
