@@ -111,6 +111,7 @@ def main(argv: list[str] | None = None) -> int:
                 walls = sorted(r["wall_s"] for r in runs)
                 rows[name] = {"wall_s": walls[len(walls) // 2], "walls": walls, "summary": runs[-1]["summary"],
                               "out": str(out)}
+                print(f"  {label} {name}: {walls[len(walls) // 2]:.1f} s wall; {runs[-1]['summary']}", flush=True)
             first = next(iter(rows.values()))
             recorded = float(first["summary"].split(" s of traffic")[0].rsplit(";", 1)[-1])
             print(f"\n{label}: {len(tracks)} files, {recorded:.0f} s of traffic")

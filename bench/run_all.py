@@ -143,10 +143,13 @@ def report(results: Path) -> str:
                 "| files | recorded | executor | wall (whole process) | rate | speed-up over 1 worker | outputs |",
                 "| --- | ---: | --- | ---: | ---: | ---: | --- |"]
         for label, r in fl["results"].items():
+            alone = len(r["runs"]) == 1  # one configuration (e.g. GL 000-019 on 2 workers: the rate target)
             for name, x in r["runs"].items():
+                target = " (target >= 100x: " + _ok(x["rate_x"] >= 100) + ")" if label.startswith("GL") else ""
+                speedup = "-" if alone else f"{x['speedup']:.2f}"
+                same = "-" if alone else ("identical to 1 worker" if x["same_as_1"] else "**differ**")
                 out.append(f"| {label} ({r['files']} files) | {r['recorded_s']:.0f} s | {name} | {x['wall_s']:.1f} s | "
-                           f"**{x['rate_x']:.0f}x** | {x['speedup']:.2f} | "
-                           f"{'identical to 1 worker' if x['same_as_1'] else '**differ**'} |")
+                           f"**{x['rate_x']:.0f}x**{target} | {speedup} | {same} |")
         out += ["", "Dask: a `distributed.LocalCluster` of 2 single-threaded worker processes on this machine, "
                 "started before the timing (`predict --scheduler`). At the end: " + fl.get("load_at_end", "") + ".",
                 ""]
