@@ -52,6 +52,7 @@ from cpt_predictor.ros.cdr_fast import (
     tracked_objects_records,
 )
 from cpt_predictor.ros.pose_topics import PoseTopics
+from cpt_predictor.ros.received_clock import ReceivedClock
 
 #: At most this many queued messages are taken in one subscription callback.
 DRAIN_MAX = 5000
@@ -74,6 +75,7 @@ class NodeInputs:
         self._node, self.assembler, self.qos = node, assembler, qos
         self._reject, self._publish_frames = reject, publish_frames
         self._deserialize = get_typestore(Stores.ROS2_JAZZY).deserialize_cdr
+        self._clock = ReceivedClock(node)
         #: Objects left out on purpose, not bad input (style autoware: a pedestrian is ``not_a_vehicle``).
         self.skipped: Counter[str] = Counter()
         #: Style ``pose``: the per-object topics (:meth:`discover_pose_topics`).
@@ -86,8 +88,13 @@ class NodeInputs:
         self.republish: Callable[[Any], None] | None = None
 
     def _clock_ms(self) -> int | None:
-        """The node's clock (sim time once /clock came, else wall) on the stamps' time base; None if unset."""
-        ns = self._node.get_clock().now().nanoseconds
+        """The node's clock (sim time once /clock came, else wall) on the stamps' time base; None if unset.
+
+        Read at every message of a drain, with sim time the newest /clock received
+        (:class:`~cpt_predictor.ros.received_clock.ReceivedClock`): a drain of a backlog runs while the
+        time source's callback waits, and a clock read once before it lagged the queued stamps.
+        """
+        ns = self._clock.now_ns()
         return (ns - STAMP_EPOCH_NS) // 1_000_000 if ns > 0 else None
 
     def _draining_subscription(self, cls: type, topic: str, qos: Any,
@@ -103,11 +110,10 @@ class NodeInputs:
         sub = self._node.create_subscription(cls, topic, lambda raw: None, qos, raw=True)
 
         def callback(raw: bytes) -> None:
-            clock_ms = self._clock_ms()
             frames: list[AssembledFrame] = []
             received: list[int | None] = []  # per frame: when the message that completed it was received
             try:
-                frames += on_raw(raw, clock_ms)
+                frames += on_raw(raw, self._clock_ms())
                 received += [None] * len(frames)  # the executor's message: its time is not given
                 first_taken: int | None = None
                 with sub.handle:
@@ -117,7 +123,7 @@ class NodeInputs:
                             break
                         at = taken[1].get("received_timestamp") if isinstance(taken[1], dict) else None
                         first_taken = at if first_taken is None else first_taken
-                        done = on_raw(taken[0], clock_ms)
+                        done = on_raw(taken[0], self._clock_ms())  # the clock now, not the drain's start
                         frames += done
                         received += [at] * len(done)
                 # the executor's message came before the drain's first: at least as old
