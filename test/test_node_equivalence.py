@@ -100,7 +100,8 @@ def _run_online(tmp_path, scenario, style: str, hostile_rate: float = 0.0) -> tu
         n_frames = len(scenario["frames"])
         # frame_quiet_ms large: at RATE x a later stamp (or the last frame's full set of objects)
         # completes every frame, so a busy machine cannot make the node cut a frame short
-        extra = {"use_sim_time": True} if hostile_rate else {}
+        # the flood: on sim time, and an input queue for the whole replay (see HOSTILE_INPUT_DEPTH)
+        extra = {"use_sim_time": True, "input_depth": HOSTILE_INPUT_DEPTH} if hostile_rate else {}
         procs.start("node", node_argv(d / "map.osm", input_style=style, input_reliability="reliable",
                                       frame_quiet_ms=300, diagnostics_period_s=0.2, topic_discovery_period_s=0.2,
                                       **extra))
@@ -219,6 +220,11 @@ def test_pose_replay_has_the_numbers_of_the_core_fed_positions_only(pose_run, sc
 
 #: Bad messages a second of the clock-fuzzing case (the fault table's; about the issue's 900).
 HOSTILE_RATE = 900
+#: The node's input queue under the flood: every message of the replay (~11 s of wall time at ~1,200 a second,
+#: the flood and the replay's).  The default 1,000 holds 0.8 s of them: a node starved of a core for longer (a
+#: loaded machine) lost the oldest messages of its queue, real observations with them, and whole frames of the
+#: replay went missing (4-6 of 428).  What the test asserts is exactness under the flood, not keeping up with it.
+HOSTILE_INPUT_DEPTH = 20_000
 
 
 @pytest.fixture(scope="module")
