@@ -330,6 +330,36 @@ def test_the_ego_drained_after_two_seconds_of_the_trackers_frames_completes_them
         np.testing.assert_allclose(got[s], exp[s], atol=1e-9)  # interpolated at each stamp, not the nearest
 
 
+def test_a_drain_of_one_topic_is_no_quiet_time_for_the_frames_waiting_on_another():
+    """The tracker's backlog drained over 2 s of wall time (the node behind its input), the ego's next: the
+    frames waiting for the ego are not quiet at the drain's end (they were, and went out without the ego)."""
+    a, _ = assembler(ego_id="ego", frame_quiet_ms=300)
+    clock = Clock()
+    ego = _ego_states(0, 27)
+    frames = []
+    for k in range(5):  # in step
+        frames += [f for e in ego if 10_000 + 100 * (k - 1) + 50 < e.t_ms <= 10_000 + 100 * k + 50
+                   for f in a.add_ego(e, now_ns=clock())]
+        frames += a.add(pair_states(k)[0], clock())
+    drain_start = clock()
+    for k in range(5, 26):  # the tracker's queue: 21 frames in 2 s of wall time
+        frames += a.add(pair_states(k)[0], clock(95))
+    a.busy_ended(drain_start, clock())
+    assert [f.stamp_ms for f in frames] == [10_000 + 100 * k for k in range(5)]
+    assert a.quiet_frames(clock(10)) == []  # 100 ms of quiet before the drain at most, not 300
+    for e in ego:  # ... then the ego's queue
+        if e.t_ms > 10_000 + 100 * 4 + 50:
+            frames += a.add_ego(e, now_ns=clock())
+    assert [f.stamp_ms for f in frames] == [10_000 + 100 * k for k in range(26)]
+    assert all("ego" in f.states for f in frames) and not a.rejected
+    # the quiet time before a drain still counts: a frame silent for 250 ms, then a 1 s drain, then 60 ms
+    b, _ = assembler(frame_quiet_ms=300)
+    b.add(pair_states(0)[0], clock())
+    t_busy = clock(250)
+    b.busy_ended(t_busy, clock(1000))
+    assert b.quiet_frames(clock(40)) == [] and [f.stamp_ms for f in b.quiet_frames(clock(20))] == [10_000]
+
+
 def test_a_frame_waits_for_the_ego_like_for_any_tracked_object():
     a, _ = assembler(ego_id="ego")
     clock = Clock()

@@ -450,6 +450,20 @@ class FrameAssembler:
         for stamp in self._quiet_since:
             self._quiet_since[stamp] = now_ns
 
+    def busy_ended(self, since_ns: int, now_ns: int | None = None) -> None:
+        """The caller took no observation of other inputs from ``since_ns`` to now (it drained one topic's queue):
+        that time is not quiet for any pending frame (the quiet time before it still counts).
+
+        A node behind its input takes one topic's backlog, then the next's: the frames the first completes but
+        for the second's objects (the ego's odometry, a per-object topic) waited through the whole drain, with
+        their observations queued, and were called quiet at the drain's end (the ego's pairs of ~8 s of a 4x
+        replay lost on a loaded machine).
+        """
+        now_ns = time.monotonic_ns() if now_ns is None else now_ns
+        busy = max(0, now_ns - since_ns)
+        for stamp, quiet in self._quiet_since.items():  # quiet before the drain counts, during it not
+            self._quiet_since[stamp] = quiet + busy if quiet < since_ns else now_ns
+
     def _process_up_to(self, newest: int | None, out: list[AssembledFrame], now_ns: int) -> None:
         for stamp in sorted(s for s in self.pending if newest is None or s <= newest):
             self._process(stamp, out, now_ns)

@@ -19,6 +19,7 @@ reason (the node counts and warns), and the frames a callback completes go to th
 
 from __future__ import annotations
 
+import time
 from collections import Counter
 from collections.abc import Callable
 from typing import Any, NamedTuple
@@ -110,6 +111,7 @@ class NodeInputs:
         sub = self._node.create_subscription(cls, topic, lambda raw: None, qos, raw=True)
 
         def callback(raw: bytes) -> None:
+            started_ns = time.monotonic_ns()
             frames: list[AssembledFrame] = []
             received: list[int | None] = []  # per frame: when the message that completed it was received
             try:
@@ -132,6 +134,8 @@ class NodeInputs:
                 self._reject("internal_error", f"{topic}: {type(exc).__name__}: {exc}")
                 received = [None] * len(frames)
             self._publish_frames(frames, received)
+            # the other inputs' messages waited in their queues meanwhile: not quiet time for the frames
+            self.assembler.busy_ended(started_ns)
 
         sub.callback = callback
         return sub
