@@ -360,6 +360,27 @@ def test_a_drain_of_one_topic_is_no_quiet_time_for_the_frames_waiting_on_another
     assert b.quiet_frames(clock(40)) == [] and [f.stamp_ms for f in b.quiet_frames(clock(20))] == [10_000]
 
 
+def test_a_new_objects_topic_drained_after_two_seconds_of_the_others_goes_into_its_history():
+    """Per-object topics, the node behind its input: T's and I's queues drained first (2 s of stamps), then the
+    queue of N, new from frame 10: its observations came up to 1.5 s behind the line, and are its history (the
+    first 5 were held as ``stamp_far_behind`` and dropped, a gap in its history; after 5 s of lag, more than
+    ``max_held`` = 50: "observations off the time line")."""
+    a, _ = assembler(single_stream=False, frame_quiet_ms=50)
+    clock = Clock()
+    frames = []
+    for k in range(5):  # in step (the first frame: by the quiet rule)
+        frames += feed(a, pair_states(k), clock)
+    for i in (0, 1):  # T's queue, then I's
+        frames += [f for k in range(5, 26) for f in a.add(pair_states(k)[i], clock())]
+    assert [f.stamp_ms for f in frames] == [10_000 + 100 * k for k in range(26)]  # each once T and I reported
+    new = [ObjectState("N", 10_000 + 100 * k, 60.0, 0.5 * k, 0.0, 5.0) for k in range(10, 26)]
+    for obs in new:  # N's queue
+        frames += a.add(obs, clock())
+    assert not a.rejected and a.held_observations() == 0
+    assert a.late_added == 16  # into its history (the frames they missed are gone)
+    assert a.predictor.tracks["N"].regular_run == 16  # a whole history: its pairs get full windows
+
+
 def test_a_frame_waits_for_the_ego_like_for_any_tracked_object():
     a, _ = assembler(ego_id="ego")
     clock = Clock()

@@ -38,7 +38,8 @@ drained late), is on the line.  Any other observation is *held* for its object, 
 move or clear anything by itself:
 
 * ``stamp_far_ahead``: more than ``time_jump_ms`` ahead of ``latest``;
-* ``stamp_far_behind``: more than ``time_jump_ms`` behind ``latest`` from an object with no history;
+* ``stamp_far_behind``: more than ``time_jump_ms`` behind ``latest`` from an object with no history
+  (a run of them that leads onto the line, a new object's topic drained late, goes into its history);
 * ``object_time_jumped_back``: more than ``time_jump_ms`` behind its own object's last stamp.
 
 One object's clock never moves the line: that is its own problem, and its held observations count
@@ -292,6 +293,17 @@ class FrameAssembler:
             # it continues its own track on the line: its runs off the line were noise.  (An object
             # never on the line keeps them: one stray stamp on a ghost's line must not undo a real run.)
             self._drop_runs(obj)
+        elif obj.runs and not obj.last_ms:
+            lead = next((r for r in obj.runs if r.continued_by(state.t_ms, self.config.time_jump_ms)), None)
+            if lead is not None:
+                # A new object's run that leads onto the line: a track whose first observations came more than
+                # time_jump_ms behind it (a node behind its input drains one per-object topic after another, and
+                # a new object's last).  Its held observations go in first, in order, as if they had come on it
+                # (its history; the frames they missed are gone); its other runs were noise.
+                obj.runs.remove(lead)
+                self._drop_runs(obj)
+                for held in lead.states:
+                    self._on_line(obj, held, now_ns, out)
         obj.on_line_ns = now_ns
         t, oid = state.t_ms, state.object_id
         if self.last_processed_ms is not None and t <= self.last_processed_ms:
