@@ -7,17 +7,15 @@ import pytest
 from evaluation_synthetic import synthetic_frames
 
 from cpt_predictor.data.cases import PathTrack
+from cpt_predictor.evaluation.observed_futures import frame_futures, frames_and_futures, observed_future
 from cpt_predictor.evaluation.trajectories import (
     PREDICTORS,
     SPLITS,
     constant_acceleration,
     evaluate_model_trajectories,
     evaluate_modes,
-    frame_futures,
-    frames_and_futures,
     longitudinal_threshold,
     misses,
-    observed_future,
     table_times,
 )
 

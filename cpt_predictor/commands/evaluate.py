@@ -211,7 +211,7 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     traj_frames = None
     if args.trajectories:
-        from cpt_predictor.evaluation.trajectories import frames_and_futures
+        from cpt_predictor.evaluation.observed_futures import frames_and_futures
 
         traj_frames = frames_and_futures(args.map, args.tracks, progress)
         frames = traj_frames.frames  # the same cases and frames as frames_from_recordings
@@ -282,7 +282,8 @@ def run_trajectories(args: argparse.Namespace, progress: bool, frames_tracks: An
 
     Returns the evaluation and the report section's lines (with the command and the time).
     """
-    from cpt_predictor.evaluation.trajectories import evaluate_model_trajectories, frames_and_futures
+    from cpt_predictor.evaluation.observed_futures import frames_and_futures
+    from cpt_predictor.evaluation.trajectories import evaluate_model_trajectories
     from cpt_predictor.model.model_file import default_model_path, load_model
 
     model_path = args.model or default_model_path()

@@ -40,13 +40,8 @@ def run(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from cpt_predictor.evaluation.trajectories import (
-        EVAL_STEP_S,
-        constant_acceleration,
-        frame_futures,
-        frames_and_futures,
-        mode_fit_data,
-    )
+    from cpt_predictor.evaluation.observed_futures import frame_futures, frames_and_futures
+    from cpt_predictor.evaluation.trajectories import EVAL_STEP_S, constant_acceleration, mode_fit_data
     from cpt_predictor.forecast.fit import cross_validated_modes, fit_modes
     from cpt_predictor.model.mode_parameters import Provenance
     from cpt_predictor.model.model_file import default_model_path, load_model, save_model
