@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from evaluation_synthetic import synthetic_frames
 
-from cpt_predictor.data.cases import PathTrack
+from cpt_predictor.data.path_tracks import PathTrack
 from cpt_predictor.evaluation.observed_futures import frame_futures, frames_and_futures, observed_future
 from cpt_predictor.evaluation.trajectories import (
     PREDICTORS,

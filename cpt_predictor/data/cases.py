@@ -2,10 +2,10 @@
 
 For each conflict zone of a scene (see :mod:`cpt_predictor.scene`) every track is assigned,
 sample by sample, to the zone's two reference paths using position and heading
-(:func:`cpt_predictor.scene.assignment.assign_along_track`), giving its Frenet ``(s, d)``
-with ``s`` signed relative to the conflict point (CP; negative before it).  The circulating path
-uses a wider lateral tolerance (:data:`CIRCULATING_LATERAL_TOL_M`, see ``CaseParams.assignment``):
-the ring lanelets of the INTERACTION roundabouts are far wider than a lane.
+(:func:`cpt_predictor.scene.assignment.assign_along_track`; :mod:`cpt_predictor.data.path_tracks`),
+giving its Frenet ``(s, d)`` with ``s`` signed relative to the conflict point (CP; negative before
+it).  The circulating path uses a wider lateral tolerance (:data:`CIRCULATING_LATERAL_TOL_M`, see
+``CaseParams.assignment``): the ring lanelets of the INTERACTION roundabouts are far wider than a lane.
 
 An *approach* of a vehicle to the CP along a path is a run of consecutive on-path samples with
 ``s < 0`` that ends where the vehicle crosses ``s = 0`` while still on the path.  Its arrival
@@ -60,6 +60,7 @@ from typing import Any
 
 import numpy as np
 
+from cpt_predictor.data.path_tracks import PathTrack, path_tracks
 from cpt_predictor.data.tracks import TrackTable
 from cpt_predictor.pair.window import DT_MS, WINDOW
 from cpt_predictor.scene.conflicts import DEFAULT_BEFORE_CIRCULATING, DEFAULT_BEFORE_MERGING
@@ -174,18 +175,6 @@ class InteractionCase:
     def n_before(self) -> int:
         """Samples strictly before the first arrival at the CP."""
         return int(np.searchsorted(self.t_ms, min(self.t_arrive_T_ms, self.t_arrive_I_ms), side="left"))
-
-
-@dataclass(eq=False)
-class PathTrack:
-    """One vehicle's samples against one path: time, on-path flag, Frenet s, d and speed."""
-
-    track_id: int
-    t_ms: np.ndarray
-    on: np.ndarray
-    s: np.ndarray
-    d: np.ndarray
-    v: np.ndarray
 
 
 @dataclass(eq=False)
@@ -400,43 +389,6 @@ def cases_from_path_tracks(
             _count(counts, "pair_not_selected", len(made) - 1)
             made = made[:1]
         out.extend(sorted((c for _, c in made), key=lambda c: c.t_arrive_I_ms))
-    return out
-
-
-def _separated(tracks: TrackTable) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """All rows' positions and headings, one NaN row after each track; and each track's row range."""
-    starts = tracks._track_starts()
-    n_tracks = starts.shape[0] - 1
-    n = len(tracks)
-    pos = np.arange(n) + np.repeat(np.arange(n_tracks), np.diff(starts))  # row -> index with separators
-    xy = np.full((n + n_tracks, 2), np.nan)
-    psi = np.full(n + n_tracks, np.nan)
-    xy[pos, 0], xy[pos, 1], psi[pos] = tracks.x, tracks.y, tracks.psi_rad
-    return xy, psi, pos, starts
-
-
-def path_tracks(path: Any, tracks: TrackTable, assignment: Any = None) -> list[PathTrack]:
-    """The on-path flag and Frenet (s, d) against ``path`` (a scene ReferencePath) of every track on it.
-
-    ``assignment``: :class:`cpt_predictor.scene.assignment.AssignmentParams` (None: defaults).
-    Tracks never on the path are left out.  The assignment runs once over all rows, with a
-    NaN sample (off every path) between tracks so that its hysteresis restarts per track --
-    the same result as :func:`~cpt_predictor.scene.assignment.assign_along_track` per track.
-    """
-    from cpt_predictor.scene.assignment import assign_along_track
-
-    if len(tracks) == 0:
-        return []
-    xy, psi, pos, starts = _separated(tracks)
-    on_all, s_all, d_all = assign_along_track(path, xy, psi, assignment)
-    on, s, d = on_all[pos], s_all[pos], d_all[pos]
-    speed = tracks.speed
-    counts = np.add.reduceat(on.astype(np.int64), starts[:-1])
-    out = []
-    for k in np.flatnonzero(counts):
-        lo, hi = int(starts[k]), int(starts[k + 1])
-        out.append(PathTrack(int(tracks.track_id[lo]), tracks.timestamp_ms[lo:hi], on[lo:hi], s[lo:hi], d[lo:hi],
-                             speed[lo:hi]))
     return out
 
 

@@ -1,7 +1,7 @@
 """The observed futures of the recordings' targets: what the trajectory evaluation scores the modes against.
 
 :func:`frames_and_futures` reads a map's track files once: the frames of every case (as ``evaluate``
-extracts them), each target's samples on its merging path (:class:`~cpt_predictor.data.cases.PathTrack`) and
+extracts them), each target's samples on its merging path (:class:`~cpt_predictor.data.path_tracks.PathTrack`) and
 its recorded map positions (:class:`TrackPositions`).  Per frame, :func:`frame_futures` is T's observed s
 along the path at k step after the window (a prefix: it ends at the first step not observed) and
 :func:`frame_positions` its recorded state on the map (the two truths of
@@ -18,8 +18,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from cpt_predictor.data.cases import MAX_GAP_MS, MAX_OFF_PATH_MS, PathTrack, bridge_off_path
+from cpt_predictor.data.cases import MAX_GAP_MS, MAX_OFF_PATH_MS, bridge_off_path
 from cpt_predictor.data.frames import FrameSet
+from cpt_predictor.data.path_tracks import PathTrack
 
 #: s going back by more than this (m) from one step to the next ends the observed future (the projection
 #: jumped back to the path's start past its end).
