@@ -377,19 +377,23 @@ class Predictor:
         cfg = self.config
         cache: dict[tuple[str, str], tuple[Sequence[float], Sequence[float]] | None] = {}
 
+        #: per tracker key: (object id, latest s, track) of the objects on it, by id (zones share trackers)
+        latest: dict[str, list[tuple[str, float, _Track]]] = {}
+
         def candidates(key: str, offset: float, max_dist: float
                        ) -> list[tuple[str, tuple[Sequence[float], Sequence[float]]]]:
+            on = latest.get(key)
+            if on is None:
+                members = self._on_path.get(key)
+                on = latest[key] = ([(oid, members[oid].s[key][-1], members[oid]) for oid in sorted(members)]
+                                    if members else [])
             found = []
-            members = self._on_path.get(key)
-            if not members:
-                return found
-            for oid in sorted(members):
-                tr = members[oid]
-                if not (-max_dist <= tr.s[key][-1] - offset < 0.0):
+            for oid, s_last, tr in on:
+                if not (-max_dist <= s_last - offset < 0.0):
                     continue  # cheap test on the latest sample first
-                if (oid, key) not in cache:
-                    cache[(oid, key)] = self._window(tr, key, t_ms)
-                w = cache[(oid, key)]
+                w = cache.get((oid, key), False)
+                if w is False:
+                    w = cache[(oid, key)] = self._window(tr, key, t_ms)
                 if w is not None and -max_dist <= w[0][-1] - offset < 0.0:
                     found.append((oid, w if offset == 0.0 else ([v - offset for v in w[0]], w[1])))
             return found
