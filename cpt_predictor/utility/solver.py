@@ -35,7 +35,6 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from cpt_predictor.model.model_file import UtilityModel
@@ -147,9 +146,10 @@ def _structure(features: tuple[str, ...], scales: tuple[float, ...], v_traffic: 
 
 
 def _csr(a: FloatArray) -> Csr:
-    m = sp.csr_matrix(a)
-    m.sort_indices()
-    return m.indptr.astype(np.int64), m.indices.astype(np.int64), m.data.astype(float)
+    """(indptr, indices, data) of the non-zeros of a dense matrix, row by row, columns ascending (as SciPy's CSR)."""
+    r, c = np.nonzero(a)
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(r, minlength=a.shape[0]))]).astype(np.int64)
+    return indptr, c.astype(np.int64), np.asarray(a, dtype=float)[r, c]
 
 
 @functools.lru_cache(maxsize=64)
@@ -354,9 +354,25 @@ def _distinct_rows(*parts: FloatArray | None) -> tuple[NDArray[np.intp], NDArray
     """
     rows = np.ascontiguousarray(np.concatenate([np.asarray(p, dtype=float).reshape(p.shape[0], -1)
                                                 for p in parts if p is not None], axis=1))
-    keys = rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).reshape(-1)
-    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
-    return first.astype(np.intp), inverse.reshape(-1).astype(np.intp)
+    bits = rows.view(np.uint64)
+    # an exact integer hash of each row's bits (wrapping sums: equal rows, equal hashes), then equality checked
+    weights = np.random.default_rng(0x5EED).integers(1, 2**63, size=bits.shape[1], dtype=np.uint64) | np.uint64(1)
+    with np.errstate(over="ignore"):
+        hashes = (bits * weights).sum(axis=1, dtype=np.uint64)
+    _, first, inverse = np.unique(hashes, return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    if np.array_equal(bits, bits[first[inverse]]):
+        return first.astype(np.intp), inverse.astype(np.intp)
+    data, width = rows.tobytes(), rows.dtype.itemsize * rows.shape[1]  # a collision: the rows' bytes themselves
+    seen: dict[bytes, int] = {}
+    firsts: list[int] = []
+    inverse = np.empty(rows.shape[0], dtype=np.intp)
+    for i in range(rows.shape[0]):
+        j = seen.setdefault(data[i * width:(i + 1) * width], len(firsts))
+        if j == len(firsts):
+            firsts.append(i)
+        inverse[i] = j
+    return np.array(firsts, dtype=np.intp), inverse
 
 
 def _solve_rows(st: _Structure, x: FloatArray, e: FloatArray, d: FloatArray, theta_rows: FloatArray, mu: FloatArray,
