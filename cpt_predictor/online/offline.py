@@ -6,8 +6,8 @@ frame (every distinct timestamp is a frame, all objects seen at it are its state
 rows.  Path assignment is precomputed per track with the time-series trackers
 (:func:`~cpt_predictor.online.scene_predictor.track_assignments`), which give the same results as the
 node's online trackers; the utilities are computed per run of a pair (its consecutive frames, each
-warm-started from the one before, :mod:`~cpt_predictor.online.warm_starts`), in tasks of about
-:data:`BATCH` pair-frames handed to a pool of processes while the replay goes on, which gives the same
+warm-started from the one before, :mod:`~cpt_predictor.online.warm_starts`), in tasks of
+:data:`BATCH` pair-frames handed to a pool of processes (by default one per worker at the end), which gives the same
 numbers as the node's frame by frame: the solver treats every problem on its own, and a pair's warm
 start is its own previous frame (see the tests).
 """
@@ -44,13 +44,13 @@ from cpt_predictor.scene.reference_path import ReferencePath
 CSV_COLUMNS = ("file", "timestamp_ms", "target_id", "interacting_id", *FLOAT_FIELDS)
 #: The columns ``predict --ego-id`` adds (after the contract's).
 EGO_COLUMNS = EGO_FIELDS
-#: Pair-frames per utility task (whole runs of pairs, :func:`predict_tracks`) on an executor.  A task
-#: calls the solver once per step of its longest run, so larger tasks make fewer, wider calls; smaller
-#: ones start while the replay goes on.
-BATCH = 4096
-#: Tasks the runs still open at the end of the file are split into (on an executor): the tail of the file is
-#: solved on two workers at once, not on one while the other waits.
-TAIL_TASKS = 2
+#: Pair-frames per utility task (whole runs of pairs, :func:`predict_tracks`) handed to an executor while
+#: the replay goes on.  A task calls the solver once per step of its longest run, so small tasks multiply
+#: the calls (each with its fixed cost): by default no task leaves before the end of the file, which is
+#: then split into one task per worker (:func:`tail_tasks`).  ``predict --workers 2``, load ~4.5:
+#: DR_USA_Intersection_GL 000 19.3 s with tasks of 4096 pair-frames, 13.3 s with 16384, 12.5 s at the end
+#: only; DR_USA_Roundabout_FT 000 4.9-6.6 s, 4.9 s, 4.2-4.3 s (issue 20).
+BATCH = 1 << 40
 #: The columns of ``predict --trajectories``: per pair-frame, its two modes (``decision`` ``pass`` then
 #: ``yield``, with the model's probability of that decision), one row per step k = 1..n at ``t_s`` = k step
 #: after ``timestamp_ms`` (:class:`~cpt_predictor.formats.modes.ModeOutput`); ``s`` is T's arc length along
@@ -194,7 +194,7 @@ def predict_tracks(
             submit()
     for run in open_runs.values():
         close(run)
-    submit(TAIL_TASKS if executor is not None else 1)  # the last runs on every worker, not one
+    submit(tail_tasks(executor) if executor is not None else 1)  # the last runs on every worker, not one
     rejected = Counter(predictor.rejected)
     prediction = None
     kept = [w for w in frame_windows if w is not None]
@@ -227,6 +227,12 @@ class _RunsTask:
     previous_t_ms: np.ndarray  # per pair-frame: the stream's previous frame (-1: the first of its run)
     steps: list[int]  # pair-frames per step
     runs: list[int]  # per pair-frame: its run (the warm-start slot: a pair's two runs never share one)
+
+
+def tail_tasks(executor: Executor) -> int:
+    """Tasks for the runs open at the end of a file: one per worker of ``executor`` (its ``_max_workers``, a
+    local pool's), else one per core."""
+    return max(1, int(getattr(executor, "_max_workers", 0) or os.cpu_count() or 1))
 
 
 def _balanced(runs: list[list[tuple[int, int]]], parts: int) -> list[list[list[tuple[int, int]]]]:
