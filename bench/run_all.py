@@ -84,7 +84,8 @@ def _load(results: Path, name: str) -> dict | None:
 def _machine(m: dict) -> str:
     la = m["load_average"]
     return (f"{m['nproc']} CPUs ({m['cpu_model']}), {m['memory_gib']} GiB, load average {la[0]} / {la[1]} / "
-            f"{la[2]} at the start; Python {m['python']}, numpy {m['numpy']}; commit {m['commit']}; {m['date']}")
+            f"{la[2]} at the start; Python {m['python']}, numpy {m['numpy']}; commit {m['commit']}; {m['date']}"
+            + ("; models " + ", ".join(f"{k} {v}" for k, v in m["models"].items()) if m.get("models") else ""))
 
 
 def _ok(met: bool) -> str:
