@@ -38,7 +38,8 @@ drained late), is on the line.  Any other observation is *held* for its object, 
 move or clear anything by itself:
 
 * ``stamp_far_ahead``: more than ``time_jump_ms`` ahead of ``latest``;
-* ``stamp_far_behind``: more than ``time_jump_ms`` behind ``latest`` from an object with no history;
+* ``stamp_far_behind``: more than ``time_jump_ms`` behind ``latest`` from an object with no history
+  (a run of them that leads onto the line, a new object's topic drained late, goes into its history);
 * ``object_time_jumped_back``: more than ``time_jump_ms`` behind its own object's last stamp.
 
 One object's clock never moves the line: that is its own problem, and its held observations count
@@ -292,6 +293,17 @@ class FrameAssembler:
             # it continues its own track on the line: its runs off the line were noise.  (An object
             # never on the line keeps them: one stray stamp on a ghost's line must not undo a real run.)
             self._drop_runs(obj)
+        elif obj.runs and not obj.last_ms:
+            lead = next((r for r in obj.runs if r.continued_by(state.t_ms, self.config.time_jump_ms)), None)
+            if lead is not None:
+                # A new object's run that leads onto the line: a track whose first observations came more than
+                # time_jump_ms behind it (a node behind its input drains one per-object topic after another, and
+                # a new object's last).  Its held observations go in first, in order, as if they had come on it
+                # (its history; the frames they missed are gone); its other runs were noise.
+                obj.runs.remove(lead)
+                self._drop_runs(obj)
+                for held in lead.states:
+                    self._on_line(obj, held, now_ns, out)
         obj.on_line_ns = now_ns
         t, oid = state.t_ms, state.object_id
         if self.last_processed_ms is not None and t <= self.last_processed_ms:
@@ -449,6 +461,20 @@ class FrameAssembler:
         now_ns = time.monotonic_ns() if now_ns is None else now_ns
         for stamp in self._quiet_since:
             self._quiet_since[stamp] = now_ns
+
+    def busy_ended(self, since_ns: int, now_ns: int | None = None) -> None:
+        """The caller took no observation of other inputs from ``since_ns`` to now (it drained one topic's queue):
+        that time is not quiet for any pending frame (the quiet time before it still counts).
+
+        A node behind its input takes one topic's backlog, then the next's: the frames the first completes but
+        for the second's objects (the ego's odometry, a per-object topic) waited through the whole drain, with
+        their observations queued, and were called quiet at the drain's end (the ego's pairs of ~8 s of a 4x
+        replay lost on a loaded machine).
+        """
+        now_ns = time.monotonic_ns() if now_ns is None else now_ns
+        busy = max(0, now_ns - since_ns)
+        for stamp, quiet in self._quiet_since.items():  # quiet before the drain counts, during it not
+            self._quiet_since[stamp] = quiet + busy if quiet < since_ns else now_ns
 
     def _process_up_to(self, newest: int | None, out: list[AssembledFrame], now_ns: int) -> None:
         for stamp in sorted(s for s in self.pending if newest is None or s <= newest):
