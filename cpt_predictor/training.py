@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from datetime import date
@@ -31,10 +31,12 @@ from typing import Any
 import numpy as np
 
 from cpt_predictor.data import CaseParams, FileExtraction, FrameSet, Segment, combine_extractions, extract_file
+from cpt_predictor.data.passages import RouteSamples
 from cpt_predictor.data.segments import stack_segments
 from cpt_predictor.model.model_file import ModelFile, Provenance, UtilityModel
 from cpt_predictor.pair.cpt_fit import PAPER_FREE, CptFit, fit_cpt
 from cpt_predictor.pair.pair_model import PairInputs, PairWindows, pair_inputs, predict_from_inputs
+from cpt_predictor.scene.routes import MAX_EXITS, PathExit, route_features
 
 #: Frames per utility task (a task is one batched solver call).
 CHUNK = 2000
@@ -63,6 +65,8 @@ class TrainingData:
     frames: FrameSet
     segments: list[Segment]
     drop_counts: dict[str, int] = field(default_factory=dict)
+    #: the route model's samples (:func:`cpt_predictor.data.passages.route_samples`), if extracted
+    route_samples: RouteSamples | None = None
 
 
 @dataclass
@@ -77,6 +81,8 @@ class TrainingResult:
     seconds: dict[str, float]
     metrics: dict[str, float]
     proximity_losses: dict[float, float] = field(default_factory=dict)
+    #: the parameters fitted (named in the provenance)
+    free: tuple[str, ...] = ()
 
 
 # -- workers (module level, so they pickle) -------------------------------------------------
@@ -92,8 +98,8 @@ def _scene(map_path: str) -> Any:
     return _SCENES[map_path]
 
 
-def _extract_task(map_path: str, track_path: str, params: CaseParams) -> FileExtraction:
-    return extract_file(_scene(map_path), track_path, params, segments=True)
+def _extract_task(map_path: str, track_path: str, params: CaseParams, routes: bool = False) -> FileExtraction:
+    return extract_file(_scene(map_path), track_path, params, segments=True, routes=routes)
 
 
 def _inputs_task(windows: PairWindows, utility: UtilityModel) -> PairInputs:
@@ -162,15 +168,22 @@ def extract_training_data(
     params: CaseParams | None = None,
     executor: Executor | None = None,
     progress: Progress = _no_progress,
+    routes: bool = False,
 ) -> TrainingData:
-    """Cases, frames and decision-free segments of the track files (one task per file)."""
+    """Cases, frames and decision-free segments of the track files (one task per file); with ``routes`` the
+    route model's samples too."""
     params = params or CaseParams()
     ex = executor or _Serial()
-    futures = [ex.submit(_extract_task, str(map_path), str(p), params) for p in track_paths]
+    futures = [ex.submit(_extract_task, str(map_path), str(p), params, routes) for p in track_paths]
     parts = []
     for i, f in enumerate(futures):
         parts.append(f.result())
         progress("extract", i + 1, len(futures))
+    return training_data(parts)
+
+
+def training_data(parts: Sequence[FileExtraction]) -> TrainingData:
+    """The :class:`TrainingData` of per-file extractions (in their order)."""
     cases, frames = combine_extractions(parts)
     drops: dict[str, int] = {}
     for p in parts:
@@ -183,6 +196,8 @@ def extract_training_data(
         frames=frames,
         segments=[s for p in parts for s in p.segments],
         drop_counts=drops,
+        route_samples=(RouteSamples.concat([p.route_samples for p in parts if p.route_samples is not None])
+                       if any(p.route_samples is not None for p in parts) else None),
     )
 
 
@@ -203,17 +218,28 @@ def fit_utility(
     return replace(utility, theta=tuple(float(t) for t in result.theta)), result
 
 
-def frame_windows(frames: FrameSet) -> PairWindows:
-    """The frames as the pair model's windows."""
-    return PairWindows(frames.s_T, frames.v_T, frames.s_I, frames.v_I, frames.stop_line_s)
+def frame_windows(frames: FrameSet, exits: Mapping[str, tuple[PathExit, ...]] | None = None) -> PairWindows:
+    """The frames as the pair model's windows; ``exits`` (zone id -> its circulating path's exits): with I's
+    route cues (:func:`cpt_predictor.scene.routes.route_features`), else none."""
+    gap = cues = None
+    if exits:
+        gap = np.full((len(frames), MAX_EXITS), np.inf)
+        cues = np.full((len(frames), 3), np.nan)
+        for zone in np.unique(frames.zone_id):
+            rows = np.flatnonzero(frames.zone_id == zone)
+            f = route_features(exits.get(str(zone), ()), frames.s_I[rows], frames.d_I[rows], frames.v_I[rows])
+            gap[rows] = f.gap
+            cues[rows] = np.column_stack([f.outward, f.heading, f.between])
+    return PairWindows(frames.s_T, frames.v_T, frames.s_I, frames.v_I, frames.stop_line_s, gap, cues)
 
 
-def _submit_frame_inputs(frames: FrameSet, utility: UtilityModel, ex: Executor, chunk: int) -> list[Future]:
+def _submit_frame_inputs(frames: FrameSet, utility: UtilityModel, ex: Executor, chunk: int,
+                         exits: Mapping[str, tuple[PathExit, ...]] | None = None) -> list[Future]:
     """One utility task per chunk of frames, submitted (not waited for)."""
     n = len(frames)
     if n == 0:
         raise ValueError("no labelled frames: nothing to fit the CPT parameters on")
-    w = frame_windows(frames)
+    w = frame_windows(frames, exits)
     futures = []
     for a in range(0, n, chunk):
         futures.append(ex.submit(_inputs_task, w.subset(slice(a, min(n, a + chunk))), utility))
@@ -226,9 +252,11 @@ def frame_inputs(
     executor: Executor | None = None,
     chunk: int = CHUNK,
     progress: Progress = _no_progress,
+    exits: Mapping[str, tuple[PathExit, ...]] | None = None,
 ) -> PairInputs:
-    """The utilities, TTCs and p_Iy of every frame (one task per chunk of frames)."""
-    futures = _submit_frame_inputs(frames, utility, executor or _Serial(), chunk)
+    """The utilities, TTCs and p_Iy of every frame (one task per chunk of frames); ``exits``: I's route cues
+    too (:func:`frame_windows`)."""
+    futures = _submit_frame_inputs(frames, utility, executor or _Serial(), chunk, exits)
     parts = []
     for i, f in enumerate(futures):
         parts.append(f.result())
@@ -329,6 +357,140 @@ def fit_reaction_time(
     return replace(utility, reaction_time_s=best), losses
 
 
+@dataclass(frozen=True)
+class Mechanisms:
+    """Which of the interactive model's issue-17 mechanisms a fit uses (chosen by ablation, docs/evaluation.md).
+
+    * ``accel_belief``: the belief sees I's acceleration (``belief_a_interacting`` fitted);
+    * ``inertia``: the state dependence of T's choice on its own acceleration (``inertia`` fitted);
+    * ``target_zone``: where T's part of the conflict zone starts (``line`` or ``conflict``);
+    * ``noise_stakes``: state-dependent noise (``noise_stakes`` fitted);
+    * ``lapse``: a trembling-hand rate (``lapse`` fitted);
+    * ``route``: the interacting vehicle's route model (:mod:`cpt_predictor.model.route`), fitted on the
+      recorded circulating vehicles; ``route_in_belief``: T's belief sees the exit probability too.
+    """
+
+    accel_belief: bool = True
+    inertia: bool = True
+    target_zone: str = "line"
+    noise_stakes: bool = False
+    lapse: bool = False
+    route: bool = True
+    route_in_belief: bool = False
+
+    def extra_free(self) -> tuple[str, ...]:
+        """The decision-level parameters these mechanisms add to the fit."""
+        names = {"accel_belief": "belief_a_interacting", "inertia": "inertia", "noise_stakes": "noise_stakes",
+                 "lapse": "lapse"}
+        return tuple(p for flag, p in names.items() if getattr(self, flag))
+
+
+#: The mechanisms of the shipped model.
+SHIPPED_MECHANISMS = Mechanisms()
+
+
+def fit_decision(inputs: PairInputs, label_pass: np.ndarray, base: Any, mechanisms: Mechanisms,
+                 exit_probability: np.ndarray | None = None) -> Any:
+    """The interactive model's decision-level fit: the expected-utility stage, then (from its optimum) the same
+    with the ``mechanisms``' extra parameters, then the CPT stage with them
+    (:func:`cpt_predictor.pair.cpt_fit.fit_interactive`).  Adding a mechanism by continuation from the base
+    optimum keeps the fit in the base's basin: on FT the objective has flat valleys whose optima fit the
+    training frames equally well and the held-out files very differently (docs/evaluation.md)."""
+    from cpt_predictor.model.decision import InteractionParameters
+    from cpt_predictor.pair.cpt_fit import INTERACTIVE_CPT_FREE, INTERACTIVE_EUT_FREE, fit_interactive
+
+    extra = mechanisms.extra_free()
+    stages: tuple[tuple[str, ...], ...] = (INTERACTIVE_EUT_FREE,)
+    if extra:
+        stages += ((*INTERACTIVE_EUT_FREE, *extra),)
+    stages += ((*INTERACTIVE_CPT_FREE, *extra),)
+    cpt = replace(base, asc_yield=0.0, lapse=1e-3 if mechanisms.lapse else 0.0)
+    inter = InteractionParameters(target_zone=mechanisms.target_zone,
+                                  noise_stakes=1e-3 if mechanisms.noise_stakes else 0.0)
+    return fit_interactive(inputs, label_pass, cpt, inter, stages=stages, exit_probability=exit_probability,
+                           exit_in_belief=mechanisms.route and mechanisms.route_in_belief)
+
+
+def fit_model(
+    data: TrainingData,
+    base: ModelFile,
+    free: tuple[str, ...] = PAPER_FREE,
+    kind: str = "paper",
+    learn_theta: bool = True,
+    proximity_grid: Sequence[float] = PROXIMITY_GRID,
+    executor: Executor | None = None,
+    progress: Progress = _no_progress,
+    exits: Mapping[str, tuple[PathExit, ...]] | None = None,
+    mechanisms: Mechanisms = SHIPPED_MECHANISMS,
+) -> TrainingResult:
+    """theta (IOC) -> the reaction time or proximity grid -> utilities -> the decision level (and the route
+    model) on extracted data: the part of :func:`train` after the extraction (the nested cross-validation runs
+    it per fold).  ``exits``: zone id -> the circulating path's exits (the route model's and the frames'
+    route cues)."""
+    from cpt_predictor.pair.route_fit import fit_route, route_data
+
+    if kind not in ("paper", "interactive"):
+        raise ValueError(f"kind = {kind!r}: a model is 'paper' or 'interactive'")
+    interactive = kind == "interactive"
+    ex = executor or _Serial()
+    seconds: dict[str, float] = {}
+    t0 = time.perf_counter()
+    utility, ioc = (fit_utility(data.segments, base.utility) if learn_theta else (base.utility, None))
+    seconds["ioc"] = time.perf_counter() - t0
+    t = time.perf_counter()
+    if interactive:
+        utility, proximity_losses = fit_reaction_time(data.frames, interactive_utility(utility), executor=ex)
+        seconds["reaction_time"] = time.perf_counter() - t
+    else:
+        utility = replace(utility, outcomes="paper")
+        utility, proximity_losses = fit_proximity_weight(data.frames, utility, base.cpt, free, proximity_grid,
+                                                         executor=ex)
+        seconds["proximity"] = time.perf_counter() - t
+    progress("proximity", 1, 1)
+    t = time.perf_counter()
+    use_route = interactive and mechanisms.route and data.route_samples is not None and len(data.route_samples) > 0
+    inputs = frame_inputs(data.frames, utility, ex, progress=progress, exits=exits if use_route else None)
+    seconds["utilities"] = time.perf_counter() - t
+    t = time.perf_counter()
+    frames = data.frames
+    ok = inputs.valid
+    if not ok.all():  # frames whose utilities failed are left out of the fit (and of the metrics)
+        inputs = inputs.subset(np.flatnonzero(ok))
+        frames = frames.subset(np.flatnonzero(ok))
+    interaction = route = None
+    if interactive:
+        if use_route:
+            assert data.route_samples is not None
+            route = fit_route(route_data(data.route_samples, exits or {}), in_belief=mechanisms.route_in_belief)
+            seconds["route"] = time.perf_counter() - t
+        ifit = fit_decision(inputs, frames.label_pass, base.cpt, mechanisms,
+                            inputs.exit_probability(route) if route is not None else None)
+        fit = CptFit(ifit.params, ifit.loss, ifit.n_frames, ifit.converged, ifit.message)
+        interaction = ifit.interaction
+        from cpt_predictor.pair.cpt_fit import INTERACTIVE_CPT_FREE
+
+        free = (*INTERACTIVE_CPT_FREE, *mechanisms.extra_free())
+    else:
+        fit = fit_cpt(inputs, frames.label_pass, base.cpt, free=free)
+    seconds["cpt_fit"] = time.perf_counter() - t
+    seconds["fit_total"] = time.perf_counter() - t0
+    labels = frames.label_pass
+    # the training metrics are those of the decision on frames whose I reached the conflict point: no route fold
+    model = ModelFile(cpt=fit.params, utility=utility, provenance=Provenance(), interaction=interaction)
+    metrics = {
+        "cases": float(len(data.cases)),
+        "frames": float(len(frames)),
+        "frames_pass_fraction": float(np.mean(labels)) if len(labels) else 0.0,
+        "segments_used": float(getattr(ioc, "n_demos", 0)),
+        **success_and_log_loss(inputs, labels, model),
+    }
+    if route is not None and data.route_samples is not None:
+        metrics["route_samples"] = float(len(data.route_samples))
+    model = replace(model, route=route)
+    return TrainingResult(model=model, data=replace(data, frames=frames), ioc=ioc, fit=fit, inputs=inputs,
+                          seconds=seconds, metrics=metrics, proximity_losses=proximity_losses, free=free)
+
+
 def train(
     map_path: str,
     track_paths: Sequence[str],
@@ -342,68 +504,33 @@ def train(
     command: str = "",
     progress: Progress = _no_progress,
     params: CaseParams | None = None,
+    mechanisms: Mechanisms = SHIPPED_MECHANISMS,
 ) -> TrainingResult:
     """The whole hierarchy: data -> theta (IOC) -> utilities -> CPT parameters -> a parameter file.
 
     ``kind`` ``paper``: the paper's model, ``free`` its fitted CPT parameters, the proximity weight by grid.
     ``interactive``: the interactive model; ``free`` is ignored: the reaction time by grid
     (:func:`fit_reaction_time`), then the interaction weights, the belief, the ASC, the temperature and
-    alpha, gamma, delta (:func:`cpt_predictor.pair.cpt_fit.fit_interactive`).
+    alpha, gamma, delta and the ``mechanisms``' parameters (:func:`fit_decision`), and the route model on the
+    recorded circulating vehicles (:func:`cpt_predictor.pair.route_fit.fit_route`).
     """
-    from cpt_predictor.pair.cpt_fit import INTERACTIVE_CPT_FREE, fit_interactive
-
+    interactive = kind == "interactive"
     if kind not in ("paper", "interactive"):
         raise ValueError(f"kind = {kind!r}: a model is 'paper' or 'interactive'")
-    interactive = kind == "interactive"
-    seconds: dict[str, float] = {}
     t0 = time.perf_counter()
     executor = make_executor(workers, scheduler)
     try:
-        data = extract_training_data(map_path, track_paths, params, executor, progress)
-        seconds["extract"] = time.perf_counter() - t0
-        t = time.perf_counter()
-        utility, ioc = (fit_utility(data.segments, base.utility) if learn_theta else (base.utility, None))
-        seconds["ioc"] = time.perf_counter() - t
-        t = time.perf_counter()
-        if interactive:
-            utility, proximity_losses = fit_reaction_time(data.frames, interactive_utility(utility), executor=executor)
-            seconds["reaction_time"] = time.perf_counter() - t
-        else:
-            utility = replace(utility, outcomes="paper")
-            utility, proximity_losses = fit_proximity_weight(data.frames, utility, base.cpt, free, proximity_grid,
-                                                             executor=executor)
-            seconds["proximity"] = time.perf_counter() - t
-        progress("proximity", 1, 1)
-        t = time.perf_counter()
-        inputs = frame_inputs(data.frames, utility, executor, progress=progress)
-        seconds["utilities"] = time.perf_counter() - t
+        data = extract_training_data(map_path, track_paths, params, executor, progress,
+                                     routes=interactive and mechanisms.route)
+        t_extract = time.perf_counter() - t0
+        exits = {str(z.id): z.circulating_exits for z in _scene(str(map_path)).zones}
+        result = fit_model(data, base, free, kind, learn_theta, proximity_grid, executor, progress, exits,
+                           mechanisms)
     finally:
         executor.shutdown() if hasattr(executor, "shutdown") else None
-    t = time.perf_counter()
-    ok = inputs.valid
-    if not ok.all():  # frames whose utilities failed are left out of the fit (and of the metrics)
-        inputs = inputs.subset(np.flatnonzero(ok))
-        data.frames = data.frames.subset(np.flatnonzero(ok))
-    interaction = None
-    if interactive:
-        ifit = fit_interactive(inputs, data.frames.label_pass, replace(base.cpt, asc_yield=0.0))
-        fit = CptFit(ifit.params, ifit.loss, ifit.n_frames, ifit.converged, ifit.message)
-        interaction = ifit.interaction
-        free = INTERACTIVE_CPT_FREE
-    else:
-        fit = fit_cpt(inputs, data.frames.label_pass, base.cpt, free=free)
-    seconds["cpt_fit"] = time.perf_counter() - t
-    seconds["total"] = time.perf_counter() - t0
-    labels = data.frames.label_pass
-    model = ModelFile(cpt=fit.params, utility=utility, provenance=Provenance(), interaction=interaction)
-    metrics = {
-        "cases": float(len(data.cases)),
-        "frames": float(len(data.frames)),
-        "frames_pass_fraction": float(np.mean(labels)) if len(labels) else 0.0,
-        "segments_used": float(getattr(ioc, "n_demos", 0)),
-        **success_and_log_loss(inputs, labels, model),
-        "train_seconds": seconds["total"],
-    }
+    data, metrics, free = result.data, result.metrics, result.free
+    seconds = {"extract": t_extract, **result.seconds, "total": time.perf_counter() - t0}
+    metrics["train_seconds"] = seconds["total"]
     names = sorted({Path(p).parent.name for p in track_paths})
     provenance = Provenance(
         data=f"{len(track_paths)} track files of {', '.join(names)} ({data.n_rows} rows; map {Path(map_path).name}); "
@@ -411,11 +538,12 @@ def train(
              f"{metrics['segments_used']:.0f} decision-free merging segments; "
              + ("reaction time by grid search on the logistic loss; " if interactive else
                 "proximity weight by grid search on the logistic loss; ")
-             + f"fitted: {', '.join(free) or 'nothing'}",
+             + f"fitted: {', '.join(free) or 'nothing'}"
+             + (f"; route model on {metrics['route_samples']:.0f} samples of vehicles on the circulating paths"
+                if "route_samples" in metrics else ""),
         date=date.today().isoformat(),
         command=command,
         metrics=metrics,
     )
-    model = replace(model, provenance=provenance)
-    return TrainingResult(model=model, data=data, ioc=ioc, fit=fit, inputs=inputs, seconds=seconds, metrics=metrics,
-                          proximity_losses=proximity_losses)
+    model = replace(result.model, provenance=provenance)
+    return replace(result, model=model, seconds=seconds, metrics=metrics)

@@ -4,6 +4,7 @@ import copy
 import shlex
 import shutil
 import subprocess
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -102,6 +103,7 @@ def test_a_version_1_file_loads_as_the_paper_model(tmp_path):
     for key in ("model",):
         del doc[key]
     del doc["cpt"]["asc_yield"]
+    del doc["cpt"]["lapse"]
     for key in ("reaction_time_s", "lookahead_s"):
         del doc["utility"][key]
     path = tmp_path / "v1.yaml"
@@ -112,6 +114,40 @@ def test_a_version_1_file_loads_as_the_paper_model(tmp_path):
     path.write_text(yaml.safe_dump(doc))
     with pytest.raises(ModelFileError, match="unknown key cpt.asc_yield"):
         load_model(path)
+
+
+def test_a_version_2_file_loads_with_the_keys_of_version_3_at_their_neutral_values(tmp_path):
+    model = load_model(SHIPPED)
+    doc = model_to_dict(replace(model, route=None))
+    doc["version"] = 2
+    del doc["cpt"]["lapse"], doc["route"], doc["interaction"]["belief"]["a_interacting"]
+    del doc["interaction"]["target_zone"], doc["interaction"]["noise_stakes"], doc["interaction"]["inertia"]
+    path = tmp_path / "v2.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    old = load_model(path)
+    assert old.cpt.lapse == 0.0 and old.route is None
+    assert old.interaction.belief_a_interacting == 0.0 and old.interaction.target_zone == "line"
+    assert old.interaction.noise_stakes == 0.0
+    doc["interaction"]["noise_stakes"] = 0.5  # a version-3 key in a version-2 file is unknown there
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ModelFileError, match="unknown key interaction.noise_stakes"):
+        load_model(path)
+
+
+def test_version_3_keys_are_checked(tmp_path):
+    doc = model_to_dict(load_model(SHIPPED))
+    path = tmp_path / "m.yaml"
+    for edit, message in [
+        (lambda d: d["cpt"].update(lapse=0.7), r"cpt\.lapse = 0\.7 is outside its allowed range \[0, 0\.5\]"),
+        (lambda d: d["interaction"].update(target_zone="road"), r"interaction\.target_zone = 'road' is outside"),
+        (lambda d: d["interaction"].update(noise_stakes=-1.0), r"interaction\.noise_stakes = -1\.0 is outside"),
+        (lambda d: d.update(route={"intercept": 1.0}), r"missing key route\.gap"),
+    ]:
+        bad = copy.deepcopy(doc)
+        edit(bad)
+        path.write_text(yaml.safe_dump(bad))
+        with pytest.raises(ModelFileError, match=message):
+            load_model(path)
 
 
 def test_interactive_round_trip_and_its_keys_are_checked(tmp_path):
@@ -190,7 +226,7 @@ def _set(doc, dotted, val):
         ("utility.features", ["speed", "comfort", "jerk", "proximity"], r"utility\.features = .* drawn from"),
         ("utility.features", ["speed", "speed", "jerk", "proximity"], r"names a feature twice"),
         ("schema", "something/else", r"schema = 'something/else', expected 'cpt_predictor/params'"),
-        ("version", 3, r"version = 3 is not supported"),
+        ("version", 4, r"version = 4 is not supported"),
         ("provenance.metrics", [1, 2], r"provenance\.metrics = \[1, 2\] must be a mapping"),
     ],
 )

@@ -59,6 +59,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     ev.add_argument("--cpt-vs-eut", type=int, default=0, metavar="N",
                     help="also compare the interactive CPT with its EUT special case on the main set: likelihood-"
                     "ratio test and N bootstrap-by-target replicates of gamma and delta (0 = skip, the default)")
+    ne = parser.add_argument_group("nested cross-validation by recording file (issue 17's protocol)")
+    ne.add_argument("--nested-by-file", action="store_true",
+                    help="the honest protocol: --folds folds of whole recording files (--map/--tracks), the whole "
+                    "training (theta by IOC, the reaction time, the decision level, the route model) and the "
+                    "logistic regressions fitted inside each fold; tables by time to the first passage, per pair at "
+                    "1-4 s, and on the pairs the node publishes (report.md, frames.csv.gz, node_pairs.csv.gz)")
+    ne.add_argument("--no-node-pairs", action="store_true", help="--nested-by-file without the node's pairs")
+    ne.add_argument("--without", default="", metavar="MECHANISMS",
+                    help="--nested-by-file: comma-separated mechanisms of the interactive model switched off (an "
+                    "ablation): accel_belief, inertia, route")
     tr = parser.add_argument_group("predicted trajectories")
     tr.add_argument("--trajectories", action="store_true",
                     help="also evaluate the model's two modes (pass / yield trajectories) against the targets' "
@@ -169,6 +179,8 @@ def run(args: argparse.Namespace) -> int:
     from cpt_predictor.evaluation.report import write_report
 
     progress = not args.no_progress
+    if args.nested_by_file:
+        return run_nested(args, progress)
     if args.only_trajectories or args.trajectories:
         if args.frames:
             raise EvaluateError("--trajectories needs the recordings (--map/--tracks), not a frames file: "
@@ -304,3 +316,52 @@ def run_trajectories(args: argparse.Namespace, progress: bool, frames_tracks: An
                 f"Command: `{command}` (frames {t1 - t0:.0f} s, modes and errors {t2 - t1:.0f} s)."]
     ev.write(args.out)
     return ev, ev.lines()
+
+
+def run_nested(args: argparse.Namespace, progress: bool) -> int:
+    """``--nested-by-file``: the protocol of :mod:`cpt_predictor.evaluation.nested`, its report in ``--out``."""
+    from dataclasses import replace
+
+    from cpt_predictor.evaluation.nested import nested_cv, report_lines, write_results
+    from cpt_predictor.model.model_file import default_model_path, load_model
+    from cpt_predictor.training import SHIPPED_MECHANISMS, make_executor
+
+    if not args.map or not args.tracks:
+        raise EvaluateError("--nested-by-file needs --map and --tracks (whole recordings: the folds are files)")
+    mechanisms = SHIPPED_MECHANISMS
+    for name in (n.strip() for n in args.without.split(",") if n.strip()):
+        if name not in ("accel_belief", "inertia", "route"):
+            raise EvaluateError(f"--without: {name!r} is not one of accel_belief, inertia, route")
+        mechanisms = replace(mechanisms, **{name: False})
+    base = load_model(args.model or default_model_path())
+    bars: dict[str, Any] = {}
+
+    def bar(step: str, done: int, total: int) -> None:
+        if not progress:
+            return
+        from tqdm import tqdm
+
+        b = bars.get(step) or bars.setdefault(step, tqdm(total=total, desc=step, unit="task", file=sys.stderr))
+        b.update(done - b.n)
+        if done >= total:
+            b.close()
+
+    executor = make_executor(args.workers)
+    load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
+    try:
+        results = nested_cv(args.map, args.tracks, base, k=args.folds, node_pairs=not args.no_node_pairs,
+                            executor=executor, progress=bar, mechanisms=mechanisms)
+    finally:
+        executor.shutdown()
+    end_load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
+    command = _command_line()
+    if len(args.tracks) > 3:
+        first, last = Path(args.tracks[0]), Path(args.tracks[-1])
+        command = command.replace(shlex.join(args.tracks), f"{first.parent}/{{{first.name} .. {last.name}}}")
+    meta = {"command": f"`{command}`", "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+            "mechanisms": ", ".join(f"{k}={v}" for k, v in dataclasses.asdict(mechanisms).items()),
+            "load average (1 min) at start / end": f"{load[0]:.1f} / {end_load[0]:.1f} on {os.cpu_count()} cores"}
+    report = write_results(results, args.out, meta)
+    print("\n".join(report_lines(results, meta)))
+    print(f"wrote {report}")
+    return 0

@@ -34,6 +34,7 @@ from cpt_predictor.data.cases import (
     zone_path_tracks,
 )
 from cpt_predictor.data.frames import WINDOW, FrameSet, frames_from_cases
+from cpt_predictor.data.passages import RouteSamples
 from cpt_predictor.data.segments import HORIZON, Segment, decision_free_segments, stack_segments
 from cpt_predictor.data.splits import (
     case_groups,
@@ -58,6 +59,8 @@ class FileExtraction:
     segments: list[Segment] = field(default_factory=list)
     #: seconds spent reading, assigning tracks to paths, and pairing
     seconds: dict[str, float] = field(default_factory=dict)
+    #: the vehicles on the circulating paths before the CP, the route model's data (``routes=True``)
+    route_samples: RouteSamples | None = None
 
 
 def extract_file(
@@ -66,8 +69,10 @@ def extract_file(
     params: CaseParams | None = None,
     segments: bool = False,
     segment_horizon: int = HORIZON,
+    routes: bool = False,
 ) -> FileExtraction:
-    """Read one track file and extract its interaction cases (and decision-free segments if asked).
+    """Read one track file and extract its interaction cases (and decision-free segments, and the route
+    model's samples, :func:`~cpt_predictor.data.passages.route_samples`, if asked).
 
     Cases are labelled with the file's name (not its directory).
     """
@@ -85,8 +90,15 @@ def extract_file(
         if segments
         else []
     )
+    routes_of_file = None
+    if routes:
+        from cpt_predictor.data.passages import PassageTable, route_samples
+
+        routes_of_file = route_samples(PassageTable.from_tracks(scene, tracks, params, path_tracks_by_zone=by_zone),
+                                       name)
     t3 = time.perf_counter()
-    return FileExtraction(name, len(tracks), cases, counts, segs, {"read": t1 - t0, "assign": t2 - t1, "pair": t3 - t2})
+    return FileExtraction(name, len(tracks), cases, counts, segs, {"read": t1 - t0, "assign": t2 - t1, "pair": t3 - t2},
+                          routes_of_file)
 
 
 def combine_extractions(

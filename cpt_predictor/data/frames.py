@@ -27,7 +27,7 @@ WINDOW = 10
 #: Sampling period of the INTERACTION data (ms).
 DT_MS = 100
 
-_WINDOWED = ("s_T", "v_T", "s_I", "v_I")
+_WINDOWED = ("s_T", "v_T", "s_I", "v_I", "d_I")
 
 
 @dataclass(eq=False)
@@ -42,7 +42,9 @@ class FrameSet:
     * ``time_to_arrival_s (N,) float64``: seconds from the window's last sample until the
       first of the two reaches the conflict point (> 0);
     * ``stop_line_s (N,) float64``: s of the merging path's stop line (nan if none);
-    * ``zone_id, file (N,) str``; ``target_id, interacting_id (N,) int64``.
+    * ``zone_id, file (N,) str``; ``target_id, interacting_id (N,) int64``;
+    * ``d_I (N, W) float64``: I's lateral offset on its path (m, left positive; NaN if unknown), for its
+      route cues (:mod:`cpt_predictor.scene.routes`).
     """
 
     case_index: np.ndarray
@@ -58,10 +60,13 @@ class FrameSet:
     file: np.ndarray
     target_id: np.ndarray
     interacting_id: np.ndarray
+    d_I: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.case_index = np.asarray(self.case_index, dtype=np.int64).reshape(-1)
         n = self.case_index.shape[0]
+        if self.d_I is None:
+            self.d_I = np.full(np.shape(self.s_I), np.nan)
         for name in ("t_ms", "target_id", "interacting_id"):
             setattr(self, name, np.asarray(getattr(self, name), dtype=np.int64).reshape(-1))
         for name in ("time_to_arrival_s", "stop_line_s"):

@@ -56,6 +56,22 @@ def kinematic_features(frames: Any) -> np.ndarray:
     )
 
 
+#: Columns of :func:`gap_features`: the issue-17 peer's inputs.
+GAP_FEATURES: tuple[str, ...] = ("ttc_gap", "s_target", "s_interacting", "speed_target", "speed_interacting")
+
+
+def gap_features(frames: Any) -> np.ndarray:
+    """(N, 5) inputs of the logistic regression on (TTC gap, s_T, s_I, v_T, v_I) at the last sample, columns
+    :data:`GAP_FEATURES` (TTC gap = TTC_I - TTC_T, eq. ``TTC_cal``)."""
+    ttc_t, ttc_i = last_sample_ttcs(frames)
+    return np.column_stack([ttc_i - ttc_t, _last(frames, "s_T"), _last(frames, "s_I"), _last(frames, "v_T"),
+                            _last(frames, "v_I")])
+
+
+#: The logistic regression's feature sets: name -> (N, F) features of a FrameSet (or pair windows).
+FEATURE_SETS = {"kinematic": kinematic_features, "gap": gap_features}
+
+
 def _labels(frames: Any) -> np.ndarray:
     y = np.asarray(frames.label_pass)
     if y.ndim != 1:
@@ -76,18 +92,22 @@ class TtcRuleModel:
 
 
 class LogisticModel:
-    """L2-regularised logistic regression on the standardised :func:`kinematic_features`.
+    """L2-regularised logistic regression on standardised features: :func:`kinematic_features` (default) or,
+    ``features="gap"``, the issue-17 peer's (TTC gap, s_T, s_I, v_T, v_I) (:func:`gap_features`).
 
     Minimises sum_i BCE(y_i, sigmoid(b + x_i . w)) + l2 / 2 |w|^2 (the intercept is not penalised)
     with L-BFGS and the analytic gradient.  A training set with one class only gives the
     constant (Laplace-smoothed) base rate instead of a diverging intercept.
     """
 
-    def __init__(self, l2: float = 1.0) -> None:
-        """``l2``: penalty weight on the standardised coefficients (>= 0)."""
+    def __init__(self, l2: float = 1.0, features: str = "kinematic") -> None:
+        """``l2``: penalty weight on the standardised coefficients (>= 0); ``features``: a :data:`FEATURE_SETS` key."""
         if not l2 >= 0.0:
             raise ValueError(f"l2 must be >= 0, got {l2!r}")
+        if features not in FEATURE_SETS:
+            raise ValueError(f"features must be one of {sorted(FEATURE_SETS)}, got {features!r}")
         self.l2 = float(l2)
+        self.features = FEATURE_SETS[features]
         self.mean_: np.ndarray | None = None
         self.scale_: np.ndarray | None = None
         self.coef_: np.ndarray | None = None
@@ -96,11 +116,11 @@ class LogisticModel:
     def _standardised(self, frames: Any) -> np.ndarray:
         if self.mean_ is None or self.scale_ is None:
             raise RuntimeError("LogisticModel.predict_proba called before fit")
-        return (kinematic_features(frames) - self.mean_) / self.scale_
+        return (self.features(frames) - self.mean_) / self.scale_
 
     def fit(self, frames: Any) -> LogisticModel:
         """Fit mean/scale of the features and the coefficients on ``frames``; returns self."""
-        x_raw = kinematic_features(frames)
+        x_raw = self.features(frames)
         y = _labels(frames)
         if y.size == 0:
             raise ValueError("cannot fit LogisticModel on an empty FrameSet")

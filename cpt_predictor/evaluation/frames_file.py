@@ -37,10 +37,11 @@ def load_frames(path: str | os.PathLike[str]) -> FrameSet:
     try:
         with np.load(path, allow_pickle=False) as data:
             names = [f.name for f in fields(FrameSet)]
-            missing = [n for n in names if PREFIX + n not in data.files]
+            optional = {f.name for f in fields(FrameSet) if f.default is None}  # added later; older files lack them
+            missing = [n for n in names if PREFIX + n not in data.files and n not in optional]
             if missing:
                 raise FramesFileError(f"{path}: not a FrameSet file, missing field(s) {', '.join(missing)}")
-            arrays = {n: data[PREFIX + n] for n in names}
+            arrays = {n: data[PREFIX + n] for n in names if PREFIX + n in data.files}
     except FramesFileError:
         raise
     except (OSError, ValueError) as exc:

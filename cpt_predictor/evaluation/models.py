@@ -47,6 +47,12 @@ def _logistic(seed: int) -> PassYieldModel:
     return LogisticModel()
 
 
+def _logistic_gap(seed: int) -> PassYieldModel:
+    from cpt_predictor.evaluation.baselines import LogisticModel
+
+    return LogisticModel(features="gap")
+
+
 def _lstm(seed: int) -> PassYieldModel:
     from cpt_predictor.evaluation.lstm import LstmModel, require_torch
 
@@ -74,6 +80,7 @@ ABLATIONS = ("no_wait", "no_occupancy", "no_headway", "gap_belief", "ttc_belief"
 MODEL_FACTORIES: dict[str, ModelFactory] = {
     "ttc": _ttc,
     "logistic": _logistic,
+    "logistic_gap": _logistic_gap,
     "lstm": _lstm,
     # CPT and its EUT special case (cpt_predictor/evaluation/cpt_models.py): theta from the shipped
     # parameter file, the CPT parameters fitted per fold by logistic regression.

@@ -13,7 +13,7 @@ Utilities (Assumption 2, computed by :mod:`cpt_predictor.utility`):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import Enum
 
 import numpy as np
@@ -54,6 +54,9 @@ class CptParameters:
     weighting: Weighting = Weighting.RANK_DEPENDENT
     #: alternative-specific constant of yielding, added to V(a_y) (the interactive model; 0 in the paper)
     asc_yield: float = 0.0
+    #: lapse (trembling-hand) rate: with this probability the choice is made at random (1/2 each), so
+    #: Pr(a_p) = lapse / 2 + (1 - lapse) soft-max (Harless & Camerer 1994); 0 in the paper
+    lapse: float = 0.0
 
     @classmethod
     def expected_utility(cls, temperature: float = 1.0) -> CptParameters:
@@ -135,14 +138,18 @@ def value_yield(u_yield: ArrayLike, params: CptParameters) -> FloatArray:
     return value(u_yield, params.u0, params.alpha, params.beta, params.lam)
 
 
-def prob_pass_from_values(v_pass: ArrayLike, v_yield: ArrayLike, temperature: float = 1.0) -> FloatArray:
-    """Pr(a_p) = 1 / (1 + exp((V(a_y) - V(a_p)) / T)), eqs. ``soft-max-1``/``soft-max-2``.
+def prob_pass_from_values(v_pass: ArrayLike, v_yield: ArrayLike, temperature: ArrayLike = 1.0,
+                          lapse: float = 0.0) -> FloatArray:
+    """Pr(a_p) = lapse / 2 + (1 - lapse) / (1 + exp((V(a_y) - V(a_p)) / T)), eqs. ``soft-max-1``/``soft-max-2``.
 
-    The paper's temperature is T = 1.  Numerically stable (``scipy.special.expit``): finite
-    inputs never give NaN, and Pr(a_y) = 1 - Pr(a_p).
+    The paper's temperature is T = 1 and it has no lapse (``lapse`` 0: the plain soft-max).  With a lapse
+    rate the driver picks at random with that probability (a trembling hand), so no prediction is surer
+    than 1 - lapse / 2.  Numerically stable (``scipy.special.expit``): finite inputs never give NaN, and
+    Pr(a_y) = 1 - Pr(a_p).
     """
     diff = np.asarray(v_pass, dtype=float) - np.asarray(v_yield, dtype=float)
-    return expit(diff / temperature)
+    p = expit(diff / temperature)
+    return p if lapse == 0.0 else 0.5 * lapse + (1.0 - lapse) * p
 
 
 @dataclass(frozen=True)
@@ -170,7 +177,7 @@ def decide(
     """Pr(a_p) of the CPT pass/yield model: V(a_p), V(a_y), then the soft-max (section III)."""
     v_p = value_pass(u_pass_yield, u_pass_noyield, p_iy, params)
     v_y = value_yield(u_yield, params)
-    p_pass = prob_pass_from_values(v_p, v_y, params.temperature)
+    p_pass = prob_pass_from_values(v_p, v_y, params.temperature, params.lapse)
     p_iy_arr = np.broadcast_to(np.asarray(p_iy, dtype=float), np.shape(p_pass))
     return PassYieldDecision(p_pass=p_pass, v_pass=v_p, v_yield=v_y, p_interacting_yields=p_iy_arr)
 
@@ -182,6 +189,7 @@ def conditional_p_pass(
     params: CptParameters,
     reference: ArrayLike = 0.0,
     weighting: Weighting | str | None = None,
+    temperature: ArrayLike | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Pr(a_p) with the belief p_Iy fixed to 1 and to 0: (if I yields, if I does not yield).
 
@@ -197,8 +205,11 @@ def conditional_p_pass(
     ``weighting`` None: ``params.weighting`` (the paper's :func:`decide`); the interactive model's
     :func:`decide_outcomes` is rank-dependent whatever ``params.weighting`` says, so it passes
     ``rank_dependent``.  The numbers equal :func:`decide` / :func:`decide_outcomes` with ``p_iy`` 1 and 0
-    (tested); NaN where either passing utility is not finite, as there.
+    (tested); NaN where either passing utility is not finite, as there.  ``temperature``: the soft-max's
+    (per pair: the interactive model's state-dependent noise, :func:`decision_temperature`); None:
+    ``params.temperature``.
     """
+    temperature = params.temperature if temperature is None else temperature
     r = np.asarray(reference, dtype=float)
     u_py = np.asarray(u_pass_yield, dtype=float)
     u_pny = np.asarray(u_pass_noyield, dtype=float)
@@ -208,8 +219,8 @@ def conditional_p_pass(
         v_py, v_pny = v_pny, v_py
     finite = np.isfinite(v_py) & np.isfinite(v_pny)
     v_y = np.asarray(v_yield, dtype=float)
-    yields = prob_pass_from_values(np.where(finite, v_py, np.nan), v_y, params.temperature)
-    continues = prob_pass_from_values(np.where(finite, v_pny, np.nan), v_y, params.temperature)
+    yields = prob_pass_from_values(np.where(finite, v_py, np.nan), v_y, temperature, params.lapse)
+    continues = prob_pass_from_values(np.where(finite, v_pny, np.nan), v_y, temperature, params.lapse)
     return yields, continues
 
 
@@ -238,7 +249,20 @@ class InteractionParameters:
       roundabouts): with the distance to the conflict point the FT-trained belief predicted
       DR_CHN_Roundabout_LN at 90 % (log loss 0.46), with the distance to the line at 100 % (0.008).
       The paper approximates p_Iy by the TTC gap alone (b_gap = 1 on TTCs, eq.
-      probability_approximation) and lists it among the unknowns to learn.
+      probability_approximation) and lists it among the unknowns to learn.  ``belief_a_interacting``
+      weighs I's acceleration (m/s^2, clipped to +-3, the slope of its speed over the window): a driver sees
+      the circulating car slow down to let it in;
+    * ``target_zone``: where T's part of the conflict zone starts: ``line`` (its stop line, where it must
+      stop to yield) or ``conflict`` (the conflict area proper, 3 m before the conflict point, as I's): a
+      failed pass that stops between its line and the conflict area shares no road with I;
+    * ``inertia``: state dependence of the choice (Heckman 1981): utility per m/s^2 of T's own acceleration (the
+      slope of its speed over the window, clipped to +-3) added to V(a_p).  A driver already braking is on its
+      way to yielding, one speeding up on its way to passing; switching plans costs more than the utility's
+      first steps show;
+    * ``noise_stakes`` (>= 0): state-dependent choice noise, the soft-max temperature
+      T + noise_stakes * R with R the range of the three outcome values (contextual utility, Wilcox 2011):
+      the bigger what is at stake, the bigger the noise in weighing it, so large utility differences do
+      not by themselves make a driver certain.
     """
 
     wait_weight: float = -1.0
@@ -251,6 +275,29 @@ class InteractionParameters:
     belief_v_target: float = 0.0
     belief_d_interacting: float = 0.0
     belief_v_interacting: float = 0.0
+    belief_a_interacting: float = 0.0
+    target_zone: str = "line"
+    noise_stakes: float = 0.0
+    inertia: float = 0.0
+
+    def __post_init__(self) -> None:
+        """Reject an unknown ``target_zone``."""
+        if self.target_zone not in TARGET_ZONES:
+            raise ValueError(f"target_zone must be one of {TARGET_ZONES}, got {self.target_zone!r}")
+
+
+#: Where T's part of the conflict zone starts (:class:`InteractionParameters`).
+TARGET_ZONES = ("line", "conflict")
+#: I's acceleration in the belief, and T's in the state dependence, are clipped to this (m/s^2).
+BELIEF_ACCEL_CLIP_MPS2 = 3.0
+
+
+def inertia_bonus(a_target: ArrayLike, params: InteractionParameters) -> FloatArray | float:
+    """The state dependence added to V(a_p): inertia * clip(a_T, +-3) (NaN acceleration counts as 0)."""
+    if params.inertia == 0.0:
+        return 0.0
+    a_t = np.clip(np.nan_to_num(np.asarray(a_target, dtype=float)), -BELIEF_ACCEL_CLIP_MPS2, BELIEF_ACCEL_CLIP_MPS2)
+    return params.inertia * a_t
 
 
 def belief_log_odds(
@@ -261,15 +308,20 @@ def belief_log_odds(
     d_interacting: ArrayLike,
     v_interacting: ArrayLike,
     params: InteractionParameters,
+    a_interacting: ArrayLike = 0.0,
 ) -> FloatArray:
-    """logit(p_Iy) of the interactive model's belief (see :class:`InteractionParameters`)."""
+    """logit(p_Iy) of the interactive model's belief (see :class:`InteractionParameters`); ``a_interacting``
+    I's acceleration (m/s^2; NaN counts as 0)."""
     gap = np.clip(np.asarray(t_interacting, dtype=float) - np.asarray(t_target, dtype=float),
                   -BELIEF_GAP_CLIP_S, BELIEF_GAP_CLIP_S)
+    a_i = np.clip(np.nan_to_num(np.asarray(a_interacting, dtype=float)), -BELIEF_ACCEL_CLIP_MPS2,
+                  BELIEF_ACCEL_CLIP_MPS2)
     return (params.belief_intercept + params.belief_gap * gap
             + params.belief_d_target * np.asarray(d_target, dtype=float) / BELIEF_DIST_SCALE_M
             + params.belief_v_target * np.asarray(v_target, dtype=float) / BELIEF_SPEED_SCALE_MPS
             + params.belief_d_interacting * np.asarray(d_interacting, dtype=float) / BELIEF_DIST_SCALE_M
-            + params.belief_v_interacting * np.asarray(v_interacting, dtype=float) / BELIEF_SPEED_SCALE_MPS)
+            + params.belief_v_interacting * np.asarray(v_interacting, dtype=float) / BELIEF_SPEED_SCALE_MPS
+            + params.belief_a_interacting * a_i)
 
 
 def belief_interacting_yields(
@@ -300,6 +352,18 @@ class ZoneTimes:
     interacting_in: FloatArray
     interacting_out: FloatArray
     lookahead_s: FloatArray | float
+    #: when T enters the conflict area proper (3 m before the conflict point) along the two trajectories
+    #: (``target_zone: conflict``; None: not computed)
+    target_conflict_in: FloatArray | None = None
+    brake_conflict_in: FloatArray | None = None
+
+    def for_target_zone(self, target_zone: str) -> ZoneTimes:
+        """These times with T's zone starting where ``target_zone`` says (``line``: as they are)."""
+        if target_zone == "line":
+            return self
+        if self.target_conflict_in is None or self.brake_conflict_in is None:
+            raise ValueError("target_zone 'conflict' needs the conflict-area entry times (recompute the inputs)")
+        return replace(self, target_in=self.target_conflict_in, brake_in=self.brake_conflict_in)
 
 
 def shared_zone_time(t_in: ArrayLike, t_out: ArrayLike, zones: ZoneTimes, headway_s: float) -> FloatArray:
@@ -337,9 +401,12 @@ def interactive_outcome_utilities(
     u_y = u(xi_T,y) + w_wait wait;  u_ny = max(u(xi_T,brake) + w_wait wait + w_occ shared_brake,
     u(xi*_T,p) + w_occ shared_pass);  u_py = u(xi*_T,p)  (see :mod:`cpt_predictor.utility.outcomes`).
     A failed pass that clears the zone a headway before I arrives shares nothing: it is the passing outcome.
+    The wait runs from T's arrival at its line whatever ``params.target_zone``; only the shared time of the
+    two passing trajectories counts from where T's zone starts (:meth:`ZoneTimes.for_target_zone`).
     """
     u_pass = np.asarray(u_pass, dtype=float)
     wait = params.wait_weight * waiting_time(zones, params.wait_headway_s)
+    zones = zones.for_target_zone(params.target_zone)
     shared_brake = shared_zone_time(zones.brake_in, zones.brake_out, zones, params.headway_s)
     shared_pass = shared_zone_time(zones.target_in, zones.target_out, zones, params.headway_s)
     brake = np.asarray(u_brake_path, dtype=float) + wait + params.occupancy_weight * shared_brake
@@ -351,6 +418,22 @@ def interactive_outcome_utilities(
     )
 
 
+def outcome_value_range(u_pass_yield: ArrayLike, u_pass_noyield: ArrayLike, u_yield: ArrayLike,
+                        params: CptParameters, reference: ArrayLike = 0.0) -> FloatArray:
+    """R = max - min of the three outcome values v(u - r): what is at stake in the choice (Wilcox 2011)."""
+    r = np.asarray(reference, dtype=float)
+    v = [value(np.asarray(u, dtype=float) - r, params.u0, params.alpha, params.beta, params.lam)
+         for u in (u_pass_yield, u_pass_noyield, u_yield)]
+    return np.maximum(np.maximum(v[0], v[1]), v[2]) - np.minimum(np.minimum(v[0], v[1]), v[2])
+
+
+def decision_temperature(params: CptParameters, noise_stakes: float, stakes: ArrayLike) -> FloatArray | float:
+    """The soft-max temperature T + noise_stakes * R (state-dependent noise; T alone for noise_stakes 0)."""
+    if noise_stakes == 0.0:
+        return params.temperature
+    return params.temperature + noise_stakes * np.asarray(stakes, dtype=float)
+
+
 def decide_outcomes(
     u_pass_yield: ArrayLike,
     u_pass_noyield: ArrayLike,
@@ -358,20 +441,26 @@ def decide_outcomes(
     p_iy: ArrayLike,
     params: CptParameters,
     reference: ArrayLike = 0.0,
+    noise_stakes: float = 0.0,
+    pass_bonus: ArrayLike = 0.0,
 ) -> PassYieldDecision:
     """Pr(a_p) with the alternative-specific constant and outcomes measured from ``reference``.
 
     V(a_p) = V{(u_py - r, p_Iy), (u_ny - r, 1 - p_Iy)} (rank-dependent, eq. CPT), V(a_y) = v(u_y - r) + ASC_y,
-    Pr(a_p) = sigmoid((V(a_p) - V(a_y)) / T) (Train 2009, section 2.5, for the constant).  The interactive
-    model's reference r is the free-driving utility u(xi*_T,p): outcomes are gains or losses against
-    driving on as if alone (the status quo), so the value function's u0 is an offset from it.
+    Pr(a_p) = lapse / 2 + (1 - lapse) sigmoid((V(a_p) - V(a_y)) / T') (Train 2009, section 2.5, for the
+    constant), T' = T + noise_stakes * R (:func:`decision_temperature`, :func:`outcome_value_range`).  The
+    interactive model's reference r is the free-driving utility u(xi*_T,p): outcomes are gains or losses
+    against driving on as if alone (the status quo), so the value function's u0 is an offset from it.
+    ``pass_bonus`` is added to V(a_p) (the state dependence of :class:`InteractionParameters`, ``inertia``).
     """
     r = np.asarray(reference, dtype=float)
     p = np.clip(np.asarray(p_iy, dtype=float), 0.0, 1.0)
     v_p = two_outcome_value(np.asarray(u_pass_yield, dtype=float) - r, np.asarray(u_pass_noyield, dtype=float) - r,
                             p, params.u0, params.alpha, params.beta, params.lam, params.gamma, params.delta)
+    v_p = v_p + np.asarray(pass_bonus, dtype=float)
     v_y = value(np.asarray(u_yield, dtype=float) - r, params.u0, params.alpha, params.beta, params.lam)
     v_y = v_y + params.asc_yield
-    p_pass = prob_pass_from_values(v_p, v_y, params.temperature)
+    stakes = outcome_value_range(u_pass_yield, u_pass_noyield, u_yield, params, r) if noise_stakes else 0.0
+    p_pass = prob_pass_from_values(v_p, v_y, decision_temperature(params, noise_stakes, stakes), params.lapse)
     return PassYieldDecision(p_pass=p_pass, v_pass=v_p, v_yield=v_y,
                              p_interacting_yields=np.broadcast_to(p, np.shape(p_pass)))

@@ -1,9 +1,9 @@
 """The CPT parameter file: a versioned YAML schema, its loader/validator and writer.
 
-Layout (schema ``cpt_predictor/params``, version 2)::
+Layout (schema ``cpt_predictor/params``, version 3)::
 
     schema: cpt_predictor/params
-    version: 2
+    version: 3
     model: interactive    # or paper: the paper's exact model (no interaction section)
     cpt:            # eqs. functional_form_v, functional_form_w, soft-max-1/2
       alpha: 0.9827       # (0, 1]   value-function exponent for gains
@@ -15,6 +15,7 @@ Layout (schema ``cpt_predictor/params``, version 2)::
       temperature: 1.0    # > 0      soft-max temperature
       weighting: rank_dependent   # or paper_eq12 (docs/model.md, point 1)
       asc_yield: 0.0      # alternative-specific constant added to V(a_y) (0 in the paper)
+      lapse: 0.0          # [0, 0.5] trembling-hand rate: Pr(a_p) = lapse / 2 + (1 - lapse) soft-max (0 in the paper)
     utility:        # eq. linear_cost and the case study's features
       features: [speed, acceleration, jerk, proximity]
       theta: [...]        # one weight per feature
@@ -30,7 +31,15 @@ Layout (schema ``cpt_predictor/params``, version 2)::
       occupancy_weight: -60.0  # <= 0, utility per second in the zone within headway_s of I
       headway_s: 7.0           # [0, 60] s, critical headway
       wait_headway_s: 7.0      # [-60, 60] s, T goes this long after I has left the zone
-      belief: {intercept: 0, gap: 1, d_target: 0, v_target: 0, d_interacting: 0, v_interacting: 0}
+      belief: {intercept: 0, gap: 1, d_target: 0, v_target: 0, d_interacting: 0, v_interacting: 0,
+               a_interacting: 0}
+      target_zone: line        # line or conflict: where T's part of the conflict zone starts
+      noise_stakes: 0.0        # >= 0, state-dependent noise: temperature T + noise_stakes * (range of outcome values)
+      inertia: 0.0             # state dependence: utility per m/s^2 of T's acceleration added to V(a_p)
+    route:          # interactive only; null: no route model (cpt_predictor.model.route.RouteParameters)
+      intercept: 0.0           # the exit hazard's coefficients: intercept, gap, speed, near, outward, heading,
+      ...                      # between, diverged, passed
+      in_belief: false         # the target's belief sees the exit probability too
     provenance:
       data: ...           # what it was trained on
       date: ...           # ISO date
@@ -38,7 +47,8 @@ Layout (schema ``cpt_predictor/params``, version 2)::
       metrics: {}         # name -> number
 
 Version 1 (no ``model``, ``asc_yield``, ``reaction_time_s``, ``lookahead_s``, ``interaction``) still loads, as
-the paper's model; files are written as version 2.
+the paper's model; version 2 (no ``lapse``, ``a_interacting``, ``target_zone``, ``noise_stakes``, ``inertia``,
+``route``) loads with the values that give its model (0, 0, ``line``, 0, 0, none); files are written as version 3.
 
 Loading uses ``yaml.safe_load``.  Every key is required, unknown keys are rejected (a typo
 must not silently fall back to a default), and each value is checked against its range; the
@@ -58,12 +68,14 @@ from typing import Any
 
 import yaml
 
-from cpt_predictor.model.decision import CptParameters, InteractionParameters, Weighting
+from cpt_predictor.model.decision import TARGET_ZONES, CptParameters, InteractionParameters, Weighting
+from cpt_predictor.model.route import RouteParameters
 
 SCHEMA_NAME = "cpt_predictor/params"
-SCHEMA_VERSION = 2
-#: Versions this build reads (1: the paper's model only, without the keys version 2 added).
-READABLE_VERSIONS = (1, 2)
+SCHEMA_VERSION = 3
+#: Versions this build reads (1: the paper's model only, without the keys version 2 added; 2: without the keys
+#: version 3 added, which then take the values that reproduce version 2's model).
+READABLE_VERSIONS = (1, 2, 3)
 MODEL_KINDS = ("paper", "interactive")
 KNOWN_FEATURES = ("speed", "acceleration", "jerk", "proximity")
 
@@ -114,6 +126,9 @@ class ModelFile:
     utility: UtilityModel
     provenance: Provenance
     interaction: InteractionParameters | None = None
+    #: the interacting vehicle's route model (:mod:`cpt_predictor.model.route`); None: every interacting
+    #: vehicle is taken to reach the conflict point (version 2's model)
+    route: RouteParameters | None = None
 
     @property
     def kind(self) -> str:
@@ -172,6 +187,11 @@ _CPT_KEYS_V2 = (*_CPT_KEYS, "asc_yield")
 _UTILITY_KEYS_V2 = (*_UTILITY_KEYS, "reaction_time_s", "lookahead_s")
 _INTERACTION_KEYS = ("wait_weight", "occupancy_weight", "headway_s", "wait_headway_s", "belief")
 _BELIEF_KEYS = ("intercept", "gap", "d_target", "v_target", "d_interacting", "v_interacting")
+# version 3 adds these (``route`` only for the interactive model; null: no route model)
+_CPT_KEYS_V3 = (*_CPT_KEYS_V2, "lapse")
+_INTERACTION_KEYS_V3 = (*_INTERACTION_KEYS, "target_zone", "noise_stakes", "inertia")
+_BELIEF_KEYS_V3 = (*_BELIEF_KEYS, "a_interacting")
+_ROUTE_KEYS = (*RouteParameters.coefficient_names(), "in_belief")
 
 
 def parse_model(doc: Any) -> ModelFile:
@@ -184,14 +204,16 @@ def parse_model(doc: Any) -> ModelFile:
     if isinstance(version, bool) or version not in READABLE_VERSIONS:
         raise ModelFileError(f"version = {version!r} is not supported (this build reads "
                              f"{', '.join(map(str, READABLE_VERSIONS))})")
-    v2 = version == 2
+    v3 = version == 3
+    v2 = version >= 2
     kind = doc.get("model", "paper") if v2 else "paper"
     if kind not in MODEL_KINDS:
         raise ModelFileError(f"model = {kind!r} is outside its allowed range {{{', '.join(MODEL_KINDS)}}}")
-    top = _TOP_KEYS_V2 + (("interaction",) if kind == "interactive" else ()) if v2 else _TOP_KEYS
+    interactive_keys = ("interaction", "route") if v3 else ("interaction",)
+    top = _TOP_KEYS_V2 + (interactive_keys if kind == "interactive" else ()) if v2 else _TOP_KEYS
     _check_keys(doc, top, "")
 
-    c = _section(doc, "cpt", _CPT_KEYS_V2 if v2 else _CPT_KEYS)
+    c = _section(doc, "cpt", _CPT_KEYS_V3 if v3 else _CPT_KEYS_V2 if v2 else _CPT_KEYS)
     unit = (0.0, 1.0, True, "(0, 1]")
     weighting = c["weighting"]
     if weighting not in {w.value for w in Weighting}:
@@ -209,6 +231,7 @@ def parse_model(doc: Any) -> ModelFile:
         temperature=_in_range(c, "temperature", "cpt", 0.0, None, True, "(0, inf)"),
         weighting=Weighting(weighting),
         asc_yield=_number(c, "asc_yield", "cpt") if v2 else 0.0,
+        lapse=_in_range(c, "lapse", "cpt", 0.0, 0.5, False, "[0, 0.5]") if v3 else 0.0,
     )
 
     u = _section(doc, "utility", _UTILITY_KEYS_V2 if v2 else _UTILITY_KEYS)
@@ -246,7 +269,8 @@ def parse_model(doc: Any) -> ModelFile:
         lookahead_s=_in_range(u, "lookahead_s", "utility", 0.0, 60.0, True, "(0, 60] s") if v2 else 10.0,
         outcomes=kind,
     )
-    interaction = _interaction(doc["interaction"]) if kind == "interactive" else None
+    interaction = _interaction(doc["interaction"], v3) if kind == "interactive" else None
+    route = _route(doc["route"]) if kind == "interactive" and v3 else None
 
     pv = _section(doc, "provenance", _PROVENANCE_KEYS)
     metrics = pv["metrics"]
@@ -258,26 +282,50 @@ def parse_model(doc: Any) -> ModelFile:
         command=str(pv["command"]),
         metrics={str(k): _number(metrics, k, "provenance.metrics") for k in metrics},
     )
-    return ModelFile(cpt=cpt, utility=utility, provenance=provenance, interaction=interaction)
+    return ModelFile(cpt=cpt, utility=utility, provenance=provenance, interaction=interaction, route=route)
 
 
-def _interaction(sec: Any) -> InteractionParameters:
-    """The ``interaction`` section of an interactive model (version 2)."""
+def _interaction(sec: Any, v3: bool = True) -> InteractionParameters:
+    """The ``interaction`` section of an interactive model (version 2, or 3 with its added keys)."""
     if not isinstance(sec, dict):
         raise ModelFileError(f"interaction must be a mapping, got {type(sec).__name__}")
-    _check_keys(sec, _INTERACTION_KEYS, "interaction")
+    _check_keys(sec, _INTERACTION_KEYS_V3 if v3 else _INTERACTION_KEYS, "interaction")
     belief = sec["belief"]
     if not isinstance(belief, dict):
         raise ModelFileError(f"interaction.belief must be a mapping, got {type(belief).__name__}")
-    _check_keys(belief, _BELIEF_KEYS, "interaction.belief")
-    b = {k: _number(belief, k, "interaction.belief") for k in _BELIEF_KEYS}
+    belief_keys = _BELIEF_KEYS_V3 if v3 else _BELIEF_KEYS
+    _check_keys(belief, belief_keys, "interaction.belief")
+    b = {k: _number(belief, k, "interaction.belief") for k in belief_keys}
+    extra: dict[str, Any] = {}
+    if v3:
+        zone = sec["target_zone"]
+        if zone not in TARGET_ZONES:
+            raise ModelFileError(f"interaction.target_zone = {zone!r} is outside its allowed range "
+                                 f"{{{', '.join(TARGET_ZONES)}}}")
+        extra = {"target_zone": zone,
+                 "noise_stakes": _in_range(sec, "noise_stakes", "interaction", 0.0, None, False, "[0, inf)"),
+                 "inertia": _number(sec, "inertia", "interaction")}
     return InteractionParameters(
         wait_weight=_in_range(sec, "wait_weight", "interaction", None, 0.0, False, "(-inf, 0]"),
         occupancy_weight=_in_range(sec, "occupancy_weight", "interaction", None, 0.0, False, "(-inf, 0]"),
         headway_s=_in_range(sec, "headway_s", "interaction", 0.0, 60.0, False, "[0, 60] s"),
         wait_headway_s=_in_range(sec, "wait_headway_s", "interaction", -60.0, 60.0, False, "[-60, 60] s"),
         **{f"belief_{k}": v for k, v in b.items()},
+        **extra,
     )
+
+
+def _route(sec: Any) -> RouteParameters | None:
+    """The ``route`` section (version 3): the exit hazard's coefficients and ``in_belief``; null: none."""
+    if sec is None:
+        return None
+    if not isinstance(sec, dict):
+        raise ModelFileError(f"route must be a mapping or null, got {type(sec).__name__}")
+    _check_keys(sec, _ROUTE_KEYS, "route")
+    if not isinstance(sec["in_belief"], bool):
+        raise ModelFileError(f"route.in_belief = {sec['in_belief']!r} must be true or false")
+    return RouteParameters(**{k: _number(sec, k, "route") for k in RouteParameters.coefficient_names()},
+                           in_belief=sec["in_belief"])
 
 
 def load_model(path: str | Path) -> ModelFile:
@@ -314,6 +362,7 @@ def model_to_dict(model: ModelFile) -> dict[str, Any]:
             "temperature": float(c.temperature),
             "weighting": Weighting(c.weighting).value,
             "asc_yield": float(c.asc_yield),
+            "lapse": float(c.lapse),
         },
         "utility": {
             "features": list(u.features),
@@ -334,8 +383,14 @@ def model_to_dict(model: ModelFile) -> dict[str, Any]:
             "occupancy_weight": float(i.occupancy_weight),
             "headway_s": float(i.headway_s),
             "wait_headway_s": float(i.wait_headway_s),
-            "belief": {k: float(getattr(i, f"belief_{k}")) for k in _BELIEF_KEYS},
+            "belief": {k: float(getattr(i, f"belief_{k}")) for k in _BELIEF_KEYS_V3},
+            "target_zone": str(i.target_zone),
+            "noise_stakes": float(i.noise_stakes),
+            "inertia": float(i.inertia),
         }
+        r = model.route
+        doc["route"] = None if r is None else {**{k: float(getattr(r, k)) for k in RouteParameters.coefficient_names()},
+                                               "in_belief": bool(r.in_belief)}
     doc["provenance"] = {
         "data": pv.data,
         "date": pv.date,

@@ -37,6 +37,7 @@ import numpy as np
 from cpt_predictor.formats.track_messages import ObjectState
 from cpt_predictor.pair.pair_model import PairWindows
 from cpt_predictor.scene.conflicts import DEFAULT_BEFORE_CIRCULATING, DEFAULT_BEFORE_MERGING
+from cpt_predictor.scene.routes import PathExit, route_features
 
 __all__ = ["FrameResult", "ObjectState", "PairKey", "PathTracker", "Predictor", "PredictorConfig", "ZonePaths",
            "value_problem"]
@@ -85,8 +86,9 @@ class PathTracker(Protocol):
     (see :class:`cpt_predictor.scene.assignment.PathTracker` for the single-object version).
     """
 
-    def update(self, ids: list[str], xy: np.ndarray, heading: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(on (n,), s (n,)) for the next sample of each object in ``ids``."""
+    def update(self, ids: list[str], xy: np.ndarray, heading: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(on (n,), s (n,)) or (on, s, d (n,)) for the next sample of each object in ``ids`` (d: the lateral
+        offset, m, left positive; without it the route cues of the interacting vehicle are unknown)."""
         ...
 
     def forget(self, object_id: str) -> None:
@@ -106,6 +108,8 @@ class ZonePaths:
     merging_key: str
     circulating_key: str
     stop_line_s: float
+    #: the circulating path's exits before the conflict point (:func:`cpt_predictor.scene.routes.scene_exits`)
+    exits: tuple[PathExit, ...] = ()
 
 
 @dataclass
@@ -137,6 +141,8 @@ class _Track:
     #: Per path the object is on now: s of the current run of on-path samples (latest last).
     #: A path the object is not on has no entry: an off-path sample ends the run.
     s: dict[str, deque[float]]
+    #: ... and its lateral offset d on the path (NaN where the tracker gave none)
+    d: dict[str, deque[float]]
     #: Per path: how many of the latest samples in a row are on the path (0 if absent).
     on_run: dict[str, int]
     #: The object's id.
@@ -184,6 +190,7 @@ class Predictor:
             speeds=deque(maxlen=n),
             xy=deque(maxlen=n),
             s={},
+            d={},
             on_run={},
             object_id=object_id,
         )
@@ -245,13 +252,13 @@ class Predictor:
         self,
         states: Iterable[ObjectState],
         counts: Counter[str] | None = None,
-        on_paths: Iterable[dict[str, float]] | None = None,
+        on_paths: Iterable[dict[str, float | tuple[float, float]]] | None = None,
     ) -> int:
         """Add the observations of one frame; returns how many were accepted (rejections counted).
 
         The path trackers run once per path over all accepted objects (vectorized).
-        ``on_paths`` (per state: {path key: s} of the paths it is on) supplies the assignment precomputed
-        offline by the time-series version of the trackers instead (identical results).
+        ``on_paths`` (per state: {path key: s or (s, d)} of the paths it is on) supplies the assignment
+        precomputed offline by the time-series version of the trackers instead (identical results).
         """
         counts = counts if counts is not None else Counter()
         states = list(states)
@@ -275,45 +282,61 @@ class Predictor:
         ids = [st.object_id for st, _, _ in accepted]
         xy = np.array([(st.x, st.y) for st, _, _ in accepted], dtype=float)
         heading = np.array([st.heading for st, _, _ in accepted], dtype=float)
-        now: list[dict[str, float]] = [{} for _ in accepted]
-        grouped: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        now: list[dict[str, float | tuple[float, float]]] = [{} for _ in accepted]
+        grouped: dict[str, tuple[np.ndarray, ...]] = {}
         for group in self._groups:
             grouped.update(group.update(ids, xy, heading))
         for key, tracker in self.trackers.items():
-            on, s = grouped[key] if key in grouped else tracker.update(ids, xy, heading)
-            for i, s_i in zip(np.flatnonzero(on).tolist(), s[on].tolist(), strict=True):
-                now[i][key] = s_i
+            res = grouped[key] if key in grouped else tracker.update(ids, xy, heading)
+            on, s = res[0], res[1]
+            rows = np.flatnonzero(on).tolist()
+            if len(res) > 2:
+                for i, s_i, d_i in zip(rows, s[on].tolist(), res[2][on].tolist(), strict=True):
+                    now[i][key] = (s_i, d_i)
+            else:
+                for i, s_i in zip(rows, s[on].tolist(), strict=True):
+                    now[i][key] = s_i
         for (_, track, _), op in zip(accepted, now, strict=True):
             self._append_paths(track, op)
         return len(accepted)
 
-    def _append_paths(self, track: _Track, on_paths: dict[str, float]) -> None:
-        """Extend the on-path runs of the paths in ``on_paths``; end the others."""
-        runs = track.s
+    def _append_paths(self, track: _Track, on_paths: dict[str, float | tuple[float, float]]) -> None:
+        """Extend the on-path runs of the paths in ``on_paths`` (s, or (s, d)); end the others."""
+        runs, lateral = track.s, track.d
         if runs:
             for key in [k for k in runs if k not in on_paths]:
                 del runs[key]
+                del lateral[key]
                 del track.on_run[key]
                 self._on_path[key].pop(track.object_id, None)
+        nan = math.nan
         for key, s in on_paths.items():
             run = runs.get(key)
             if run is None:
                 run = runs[key] = deque(maxlen=self.history_len)
+                lateral[key] = deque(maxlen=self.history_len)
                 track.on_run[key] = 0
                 self._on_path.setdefault(key, {})[track.object_id] = track
-            run.append(s)
+            if isinstance(s, tuple):
+                run.append(s[0])
+                lateral[key].append(s[1])
+            else:
+                run.append(s)
+                lateral[key].append(nan)
             track.on_run[key] += 1
 
     # -- frames -----------------------------------------------------------------------------
 
-    def _window(self, track: _Track, key: str, t_ms: int) -> tuple[Sequence[float], Sequence[float]] | None:
-        """(s, v) on the window grid ending at ``t_ms``, or None if the window is incomplete.
+    def _window(self, track: _Track, key: str, t_ms: int) -> tuple[Sequence[float], ...] | None:
+        """(s, v, d) on the window grid ending at ``t_ms``, or None if the window is incomplete.
 
         The grid is ``t_ms - dt * (W-1 .. 0)``; values are linearly interpolated between samples
         (exact at samples, so regular 10 Hz data is taken as it is).  Incomplete: the object is not
         current (last sample older than ``sync_tol_ms``), its history does not reach the grid's
         start, a gap inside exceeds ``max_gap_ms``, or it was off the path at any sample inside.
-        Lists of floats in the common case of regular sampling (they are stacked per frame), arrays else.
+        ``d``, the lateral offset on the path, may be NaN (a tracker that gives none); it does not make a
+        window incomplete.  Lists of floats in the common case of regular sampling (they are stacked per
+        frame), arrays else.
         """
         cfg = self.config
         W, times = cfg.window, track.times
@@ -326,12 +349,15 @@ class Predictor:
         if run is None:
             return None
         m = len(run)
+        lateral = track.d[key]
         if last == t_ms and track.regular_run >= W and track.on_run[key] >= W and times[n - W] == start:
             # Regular sampling (the common case): the last W samples are the grid.
             s = list(islice(run, m - W, m))
             v = list(islice(track.speeds, n - W, n))
             isfinite = math.isfinite
-            return (s, v) if all(map(isfinite, s)) and all(map(isfinite, v)) else None
+            if not (all(map(isfinite, s)) and all(map(isfinite, v))):
+                return None
+            return s, v, list(islice(lateral, m - W, m))
         times_a = np.fromiter(times, dtype=np.int64, count=n)
         grid = np.minimum(start + cfg.dt_ms * np.arange(W), last)  # within sync_tol of the last sample: use it
         first = int(np.searchsorted(times_a, grid[0], side="right")) - 1
@@ -344,13 +370,14 @@ class Predictor:
         v = np.interp(grid, span, np.fromiter(track.speeds, dtype=float, count=n)[first:])
         if not (np.isfinite(s).all() and np.isfinite(v).all()):
             return None
-        return s, v
+        d = np.interp(grid, span, np.fromiter(lateral, dtype=float, count=m)[m - (n - first):])
+        return s, v, d
 
     def step(
         self,
         t_ms: int,
         states: Iterable[ObjectState],
-        on_paths: Iterable[dict[str, float]] | None = None,
+        on_paths: Iterable[dict[str, float | tuple[float, float]]] | None = None,
     ) -> FrameResult:
         """Add the states of one frame (stamp ``t_ms``) and return the frame's active pairs.
 
@@ -373,9 +400,11 @@ class Predictor:
         keys: list[PairKey] = []
         cols: dict[str, list[Sequence[float]]] = {"s_T": [], "v_T": [], "s_I": [], "v_I": []}
         stops: list[float] = []
-        cache: dict[tuple[str, str], tuple[Sequence[float], Sequence[float]] | None] = {}
+        gaps: list[np.ndarray] = []
+        cues: list[np.ndarray] = []
+        cache: dict[tuple[str, str], tuple[Sequence[float], ...] | None] = {}
 
-        def candidates(key: str, max_dist: float) -> list[tuple[str, tuple[Sequence[float], Sequence[float]]]]:
+        def candidates(key: str, max_dist: float) -> list[tuple[str, tuple[Sequence[float], ...]]]:
             found = []
             members = self._on_path.get(key)
             if not members:
@@ -396,10 +425,16 @@ class Predictor:
             if not targets:
                 continue
             others = candidates(zone.circulating_key, cfg.max_interacting_dist_m)
+            if not others:
+                continue
             t_int = int(t_ms)
             s_T, v_T, s_I, v_I = cols["s_T"], cols["v_T"], cols["s_I"], cols["v_I"]
-            for tid, (sT, vT) in targets:
-                for iid, (sI, vI) in others:
+            # I against its path's exits, once per interacting vehicle of the zone
+            route = route_features(zone.exits, [w[0] for _, w in others], [w[2] for _, w in others],
+                                   [w[1] for _, w in others])
+            exit_cues = np.column_stack([route.outward, route.heading, route.between])
+            for tid, (sT, vT, _) in targets:
+                for j, (iid, (sI, vI, _)) in enumerate(others):
                     if iid == tid:
                         continue
                     keys.append(PairKey(zone.zone_id, tid, iid, t_int))
@@ -408,9 +443,12 @@ class Predictor:
                     s_I.append(sI)
                     v_I.append(vI)
                     stops.append(zone.stop_line_s)
+                    gaps.append(route.gap[j])
+                    cues.append(exit_cues[j])
         windows = None
         if keys:
             windows = PairWindows(**{k: np.array(v, dtype=float) for k, v in cols.items()},
-                                  stop_line_s=np.array(stops, dtype=float))
+                                  stop_line_s=np.array(stops, dtype=float), exit_gap=np.array(gaps),
+                                  exit_cues=np.array(cues))
         return FrameResult(t_ms=int(t_ms), keys=keys, windows=windows, n_objects=len(self.tracks),
                            rejected=counts if counts is not None else Counter())

@@ -35,14 +35,14 @@ class BatchPathTracker:
         #: The :class:`PathGroup` this tracker is updated with (None: on its own).
         self.group: PathGroup | None = None
 
-    def update(self, ids: list[str], xy: np.ndarray, heading: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(on, s) for the next sample of each object."""
-        enter, stay, s, _ = assignment_conditions(self.path, xy, heading, self.params)
+    def update(self, ids: list[str], xy: np.ndarray, heading: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(on, s, d) for the next sample of each object."""
+        enter, stay, s, d = assignment_conditions(self.path, xy, heading, self.params)
         was = np.fromiter((self.on.get(i, False) for i in ids), dtype=bool, count=len(ids))
         on = enter | (was & stay)
         for i, o in zip(ids, on, strict=True):
             self.on[i] = bool(o)
-        return on, s
+        return on, s, d
 
     def forget(self, object_id: str) -> None:
         """Drop one object's state."""
@@ -95,12 +95,14 @@ class PathGroup:
         self._bounded = [bool(np.isfinite(r)) for r in radius]
         self._trees: list | None = None
 
-    def update(self, ids: list[str], xy: np.ndarray, heading: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        """Per path key: (on (n,), s (n,)) for the next sample of each object, as each tracker's ``update``."""
+    def update(self, ids: list[str], xy: np.ndarray, heading: np.ndarray
+               ) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Per path key: (on (n,), s (n,), d (n,)) for the next sample of each object, as each tracker's ``update``."""
         n_paths, n = len(self.keys), len(ids)
         flat = np.asarray(xy, dtype=float).reshape(-1, 2)
         h = np.asarray(heading, dtype=float)
         s = np.full((n_paths, n), np.nan)
+        d = np.full((n_paths, n), np.nan)
         enter = np.zeros((n_paths, n), dtype=bool)
         stay = np.zeros((n_paths, n), dtype=bool)
         if self._trees is None:
@@ -127,6 +129,7 @@ class PathGroup:
                     pk, pj, vert = cand_k[near], cand_j[near], np.concatenate(v_parts)[near]
                     sk, dk, hk = self._project_near(pk, flat[pj], vert)
                     s[pk, pj] = sk
+                    d[pk, pj] = dk
                     dh = np.abs(wrap_angle(h[pj] - hk))
                     ad = np.abs(dk)
                     tol = self._tol
@@ -138,7 +141,7 @@ class PathGroup:
         on = enter | (was & stay)
         for tr, on_k in zip(self.trackers, on.tolist(), strict=True):
             tr.on.update(zip(ids, on_k, strict=True))
-        return {key: (on[k], s[k]) for k, key in enumerate(self.keys)}
+        return {key: (on[k], s[k], d[k]) for k, key in enumerate(self.keys)}
 
     def _project_near(self, pk: np.ndarray, p: np.ndarray, vert: np.ndarray) -> tuple[np.ndarray, ...]:
         """:meth:`ReferencePath._project_near` of points ``p`` on paths ``pk`` (local vertex ``vert``), all at once."""
@@ -154,13 +157,14 @@ class PathGroup:
 
 
 def zone_paths(zones: Sequence[ConflictZone]) -> list[ZonePaths]:
-    """The predictor's view of each zone."""
+    """The predictor's view of each zone (with its circulating path's exits, for the route cues)."""
     return [
         ZonePaths(
             zone_id=z.id,
             merging_key=path_key(z.id, "merging"),
             circulating_key=path_key(z.id, "circulating"),
             stop_line_s=float("nan") if z.stop_line_s is None else float(z.stop_line_s),
+            exits=tuple(z.circulating_exits),
         )
         for z in zones
     ]
@@ -195,8 +199,8 @@ def predictor_for_zones(
 
 def track_assignments(
     zones: Sequence[ConflictZone], tracks: TrackTable, assignment: AssignmentParams | None = None
-) -> list[dict[str, float]]:
-    """Per row of ``tracks``: {path key: s} of the paths the object is on at that sample.
+) -> list[dict[str, tuple[float, float]]]:
+    """Per row of ``tracks``: {path key: (s, d)} of the paths the object is on at that sample.
 
     The same Schmitt trigger as :func:`~cpt_predictor.scene.assignment.assign_along_track` run
     on each track's samples in time order (so identical to feeding the rows frame by frame to
@@ -204,7 +208,7 @@ def track_assignments(
     rows of all tracks at once: one projection per path, and a segmented trigger.
     """
     n = len(tracks)
-    out: list[dict[str, float]] = [{} for _ in range(n)]
+    out: list[dict[str, tuple[float, float]]] = [{} for _ in range(n)]
     if n == 0:
         return out
     order = np.lexsort((tracks.timestamp_ms, tracks.track_id))
@@ -215,11 +219,11 @@ def track_assignments(
     for z in zones:
         for role in ROLES:
             key = path_key(z.id, role)
-            enter, stay, s, _ = assignment_conditions(z.path(role), xy, psi, assignment_for(role, assignment))
+            enter, stay, s, d = assignment_conditions(z.path(role), xy, psi, assignment_for(role, assignment))
             stay = stay | enter
             last_enter = np.maximum.accumulate(np.where(enter, k, -1))
             last_drop = np.maximum.accumulate(np.where(~stay, k, -1))
             on = (last_enter >= seg_start) & (last_enter > last_drop)
-            for row, s_row in zip(order[on].tolist(), s[on].tolist(), strict=True):
-                out[row][key] = s_row
+            for row, s_row, d_row in zip(order[on].tolist(), s[on].tolist(), d[on].tolist(), strict=True):
+                out[row][key] = (s_row, d_row)
     return out

@@ -51,16 +51,27 @@ class CptFit:
 def mean_log_loss(inputs: PairInputs, label_pass: np.ndarray, cpt: CptParameters,
                   interaction: InteractionParameters | None = None) -> float:
     """Mean binary cross-entropy of Pr(a_p), eq. regression (computed from the soft-max margin, stably);
-    ``interaction``: the interactive model's (None: the paper's)."""
+    ``interaction``: the interactive model's (None: the paper's).  With a lapse rate the loss is that of
+    lapse / 2 + (1 - lapse) sigmoid(margin); the margin divides by the decision's temperature (with the
+    interactive model's state-dependent noise)."""
+    from cpt_predictor.model.decision import decision_temperature, outcome_value_range
+
     pred = predict_from_inputs(inputs, cpt, interaction)
-    return cross_entropy((pred.v_pass - pred.v_yield) / cpt.temperature, label_pass)
+    temperature = cpt.temperature
+    if interaction is not None and interaction.noise_stakes:
+        stakes = outcome_value_range(pred.u_pass_yield, pred.u_pass_noyield, pred.u_yield, cpt, pred.u_pass_yield)
+        temperature = decision_temperature(cpt, interaction.noise_stakes, stakes)
+    return cross_entropy((pred.v_pass - pred.v_yield) / temperature, label_pass, cpt.lapse)
 
 
-def cross_entropy(margin: np.ndarray, label_pass: np.ndarray) -> float:
-    """Mean binary cross-entropy of sigmoid(margin) against the labels, computed stably."""
+def cross_entropy(margin: np.ndarray, label_pass: np.ndarray, lapse: float = 0.0) -> float:
+    """Mean binary cross-entropy of lapse / 2 + (1 - lapse) sigmoid(margin) against the labels, computed stably."""
     y = np.asarray(label_pass, dtype=bool)
     # -log sigmoid(m) = log(1 + exp(-m)); -log(1 - sigmoid(m)) = log(1 + exp(m))
-    return float(np.mean(np.where(y, np.logaddexp(0.0, -margin), np.logaddexp(0.0, margin))))
+    nll = np.where(y, np.logaddexp(0.0, -margin), np.logaddexp(0.0, margin))
+    if lapse:
+        nll = -np.logaddexp(np.log(0.5 * lapse), np.log1p(-lapse) - nll)
+    return float(np.mean(nll))
 
 
 def fit_cpt(
@@ -116,6 +127,9 @@ def fit_cpt(
 #: ASC and the temperature (stage 1, expected utility), then alpha, gamma and delta (stage 2).
 BELIEF_FREE = ("belief_intercept", "belief_gap", "belief_d_target", "belief_v_target", "belief_d_interacting",
                "belief_v_interacting")
+#: The belief's coefficient on I's acceleration (a variant's extra free parameter, :func:`variant_stages`).
+BELIEF_ACCEL = "belief_a_interacting"
+ALL_BELIEF = (*BELIEF_FREE, BELIEF_ACCEL)
 INTERACTION_FREE = ("wait_weight", "occupancy_weight", "headway_s", "wait_headway_s", *BELIEF_FREE)
 INTERACTIVE_EUT_FREE = (*INTERACTION_FREE, "asc_yield", "temperature")
 INTERACTIVE_CPT_FREE = (*INTERACTIVE_EUT_FREE, "alpha", "beta", "gamma", "delta", "u0")
@@ -130,7 +144,10 @@ INTERACTIVE_BOUNDS: dict[str, tuple[float, float]] = {
     "occupancy_weight": (-1000.0, 0.0),
     "headway_s": (0.0, 10.0),
     "wait_headway_s": (-5.0, 10.0),
-    **{k: (-100.0, 100.0) for k in INTERACTION_FREE if k.startswith("belief_")},
+    **{k: (-100.0, 100.0) for k in ALL_BELIEF},
+    "lapse": (1e-6, 0.2),
+    "noise_stakes": (0.0, 2.0),
+    "inertia": (-200.0, 200.0),
 }
 
 
@@ -158,7 +175,7 @@ class InteractiveFit:
 def belief_prior_penalty(values: np.ndarray, names: Sequence[str], n_frames: int, sd: float | None) -> float:
     """The Gaussian prior of the belief's coefficients among ``names`` around the default (the paper's TTC-like)
     belief, as a term of the mean log loss: sum ((b - b_prior) / sd)^2 / (2 n_frames); 0 without ``sd``."""
-    idx = [i for i, k in enumerate(names) if k in BELIEF_FREE]
+    idx = [i for i, k in enumerate(names) if k in ALL_BELIEF]
     if not sd or not idx:
         return 0.0
     prior = np.array([float(getattr(InteractionParameters(), names[i])) for i in idx])
@@ -175,6 +192,8 @@ def fit_interactive(
     start_belief: bool = True,
     belief_prior_sd: float | None = BELIEF_PRIOR_SD,
     scale_prior_sd: float | None = SCALE_PRIOR_SD,
+    exit_probability: np.ndarray | None = None,
+    exit_in_belief: bool = False,
 ) -> InteractiveFit:
     """Minimise :func:`mean_log_loss` by L-BFGS-B, stage by stage, each from the previous optimum.
 
@@ -189,7 +208,13 @@ def fit_interactive(
     prior N(0, sd^2) on the inverse temperature 1 / T (log-odds per utility unit), likewise divided by the
     frames: a few pairs are often perfectly separable, and without it 1 / T runs off to make every
     prediction 0 or 1 (on 10 training pairs: log loss 2.6 on the other pairs).
+
+    The objective and its exact gradient come from :func:`cpt_predictor.pair.loss_graph.interactive_loss`.
+    ``exit_probability`` with ``exit_in_belief``: the belief is q + (1 - q) p_Iy (the route model folded into
+    the belief, :mod:`cpt_predictor.model.route`).
     """
+    from cpt_predictor.pair.loss_graph import interactive_loss
+
     cpt = base or CptParameters()
     inter = interaction or InteractionParameters()
     y = np.asarray(label_pass, dtype=bool)
@@ -198,7 +223,7 @@ def fit_interactive(
     if len(y) == 0:
         raise ValueError("cannot fit the interactive model on zero frames")
     if start_belief:
-        free_belief = tuple(k for k in BELIEF_FREE if any(k in st for st in stages))
+        free_belief = tuple(k for k in ALL_BELIEF if any(k in st for st in stages))
         inter = fit_belief(inputs, y, inter, free_belief, belief_prior_sd)
     inter_names = {f.name for f in fields(InteractionParameters)}
     cpt_names = {f.name for f in fields(CptParameters)} - {"weighting"}
@@ -219,12 +244,18 @@ def fit_interactive(
         t_idx = stage.index("temperature") if (scale_prior_sd and "temperature" in stage) else -1
         t_w = 0.5 / (len(y) * float(scale_prior_sd or 1.0) ** 2)
 
-        def objective(x: np.ndarray, split=split, stage=stage, ti=t_idx, tw=t_w) -> float:
-            penalty = belief_prior_penalty(x, stage, len(y), belief_prior_sd)
+        def penalty(x, names, ti=t_idx, tw=t_w):
+            out = 0.0
+            if belief_prior_sd:
+                default = InteractionParameters()
+                for i, k in enumerate(names):
+                    if k in ALL_BELIEF:
+                        out = out + (x[i] - float(getattr(default, k))) ** 2 * (0.5 / (len(y) * belief_prior_sd**2))
             if ti >= 0:  # the inverse temperature's prior
-                penalty += tw / float(x[ti]) ** 2
-            return mean_log_loss(inputs, y, *split(x)) + penalty
+                out = out + tw / x[ti] ** 2
+            return out
 
+        objective = interactive_loss(inputs, y, stage, cpt, inter, exit_probability, exit_in_belief, penalty)
         x0 = np.array([float(getattr(cpt if k in cpt_names else inter, k)) for k in stage])
         starts = [x0]
         if any(k in _SHAPE_START for k in stage):
@@ -234,7 +265,7 @@ def fit_interactive(
         res = None
         for start in starts:
             start = np.clip(start, [b[0] for b in bounds], [b[1] for b in bounds])
-            r = minimize(objective, start, method="L-BFGS-B", bounds=bounds, options={"maxiter": max_iter})
+            r = minimize(objective, start, jac=True, method="L-BFGS-B", bounds=bounds, options={"maxiter": max_iter})
             if res is None or r.fun < res.fun:
                 res = r
         cpt, inter = split(res.x)

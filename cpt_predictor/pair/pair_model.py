@@ -18,6 +18,7 @@ from dataclasses import dataclass, fields
 from typing import TypeVar
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.special import expit
 
 from cpt_predictor.model.decision import (
@@ -29,12 +30,17 @@ from cpt_predictor.model.decision import (
     conditional_p_pass,
     decide,
     decide_outcomes,
+    decision_temperature,
+    inertia_bonus,
     interactive_outcome_utilities,
+    outcome_value_range,
     prob_interacting_yields,
     time_to_conflict,
 )
 from cpt_predictor.model.model_file import ModelFile, UtilityModel
 from cpt_predictor.model.prospect import FloatArray
+from cpt_predictor.model.route import CUE_COLUMNS, RouteParameters, exit_probability, fold_route
+from cpt_predictor.scene.routes import MAX_EXITS
 
 _Batch = TypeVar("_Batch", bound="PairBatch")
 
@@ -57,7 +63,9 @@ class PairWindows(PairBatch):
     """Trailing history of B pairs, W samples each at the model's dt, oldest first.
 
     ``s_*`` are Frenet coordinates relative to the conflict point (negative before it),
-    ``v_*`` speeds along the path, ``stop_line_s`` the target's stop line (nan: none).
+    ``v_*`` speeds along the path, ``stop_line_s`` the target's stop line (nan: none).  ``exit_gap``
+    (B, :data:`~cpt_predictor.scene.routes.MAX_EXITS`) and ``exit_cues`` (B, 3): I against the exits of its
+    path ahead (:func:`cpt_predictor.scene.routes.route_features`; left out: no exits, inf and NaN).
     """
 
     s_T: FloatArray
@@ -65,6 +73,8 @@ class PairWindows(PairBatch):
     s_I: FloatArray
     v_I: FloatArray
     stop_line_s: FloatArray
+    exit_gap: FloatArray | None = None
+    exit_cues: FloatArray | None = None
 
     def __post_init__(self) -> None:
         """Coerce to 2-D float arrays of one shape; reject anything else."""
@@ -81,6 +91,7 @@ class PairWindows(PairBatch):
         if shape[-1] < 3:
             raise ValueError(f"a window needs at least 3 samples for backward differences, got {shape[-1]}")
         arrs["stop_line_s"] = np.broadcast_to(arrs["stop_line_s"], shape[:1]).copy()
+        arrs["exit_gap"], arrs["exit_cues"] = exit_columns(self.exit_gap, self.exit_cues, shape[0])
         setattr_ = object.__setattr__
         for name, a in arrs.items():
             setattr_(self, name, a)
@@ -94,6 +105,24 @@ class PairWindows(PairBatch):
 #: The fields of :class:`PairWindows`: the four series (B, W), then the stop lines (B,).
 _SERIES_FIELDS = ("s_T", "v_T", "s_I", "v_I")
 _WINDOW_FIELDS = (*_SERIES_FIELDS, "stop_line_s")
+
+
+def exit_columns(exit_gap: ArrayLike | None, exit_cues: ArrayLike | None, n: int) -> tuple[FloatArray, FloatArray]:
+    """(exit_gap (n, MAX_EXITS), exit_cues (n, 3)) as float arrays; None: no exits (inf gaps, NaN cues)."""
+    gap = np.full((n, MAX_EXITS), np.inf) if exit_gap is None else np.asarray(exit_gap, dtype=float).reshape(n, -1)
+    cues = (np.full((n, len(CUE_COLUMNS)), np.nan) if exit_cues is None
+            else np.asarray(exit_cues, dtype=float).reshape(n, len(CUE_COLUMNS)))
+    if gap.shape[1] != MAX_EXITS:
+        raise ValueError(f"exit_gap has {gap.shape[1]} columns, expected {MAX_EXITS}")
+    return gap, cues
+
+
+def speed_slope(v: FloatArray, dt: float) -> FloatArray:
+    """(B,) the least-squares slope of each window's speeds (m/s^2): the acceleration over the window."""
+    v = np.atleast_2d(np.asarray(v, dtype=float))
+    t = (np.arange(v.shape[1]) - 0.5 * (v.shape[1] - 1)) * dt
+    denom = float(np.sum(t * t))
+    return (v @ t) / denom if denom > 0 else np.zeros(v.shape[0])
 
 
 @dataclass(frozen=True)
@@ -127,6 +156,16 @@ class PairInputs(PairBatch):
     t_interacting_out: FloatArray | None = None
     lookahead_s: FloatArray | None = None
     bound_s: FloatArray | None = None
+    #: I's acceleration over the window (m/s^2, :func:`speed_slope`), the belief's cue that it slows
+    a_interacting: FloatArray | None = None
+    #: T's acceleration over the window (m/s^2): the state dependence of its choice
+    a_target: FloatArray | None = None
+    #: when T enters the conflict area proper along its passing / commit-then-brake trajectories
+    t_target_conflict_in: FloatArray | None = None
+    t_brake_conflict_in: FloatArray | None = None
+    #: I against its path's exits (:class:`PairWindows`)
+    exit_gap: FloatArray | None = None
+    exit_cues: FloatArray | None = None
     #: (B, N) T's trajectories of the two decisions (:data:`MODE_FIELDS`, see :class:`PairPrediction`);
     #: (B, 0) where not computed
     s_pass: FloatArray | None = None
@@ -141,17 +180,25 @@ class PairInputs(PairBatch):
         for name in MODE_FIELDS:
             if getattr(self, name) is None:
                 object.__setattr__(self, name, np.empty((n, 0)))
+        gap, cues = exit_columns(self.exit_gap, self.exit_cues, n)
+        object.__setattr__(self, "exit_gap", gap)
+        object.__setattr__(self, "exit_cues", cues)
 
     def zone_times(self) -> ZoneTimes:
         """When T and I enter and leave the conflict zone (the interactive model's inputs)."""
         return ZoneTimes(target_in=self.t_target_in, target_out=self.t_target_out, brake_in=self.t_brake_in,
                          brake_out=self.t_brake_out, interacting_in=self.t_interacting_in,
-                         interacting_out=self.t_interacting_out, lookahead_s=self.lookahead_s)
+                         interacting_out=self.t_interacting_out, lookahead_s=self.lookahead_s,
+                         target_conflict_in=self.t_target_conflict_in, brake_conflict_in=self.t_brake_conflict_in)
 
     def belief_log_odds(self, interaction: InteractionParameters) -> FloatArray:
         """logit(p_Iy) of the interactive model's belief: T's distance to its line, I's to the conflict point."""
         return belief_log_odds(self.t_target, self.t_interacting, self.bound_s - self.s_target, self.v_target,
-                               -self.s_interacting, self.v_interacting, interaction)
+                               -self.s_interacting, self.v_interacting, interaction, self.a_interacting)
+
+    def exit_probability(self, route: RouteParameters | None) -> FloatArray:
+        """q, the probability that I leaves its path before the conflict point (0 without a route model)."""
+        return exit_probability(self.exit_gap, self.exit_cues, self.v_interacting, route)
 
     @property
     def valid(self) -> np.ndarray:
@@ -162,7 +209,8 @@ class PairInputs(PairBatch):
 
 #: The fields of :class:`PairInputs` only the interactive model needs.
 _ZONE_TIMES = ("t_target_in", "t_target_out", "t_brake_in", "t_brake_out", "t_interacting_in", "t_interacting_out")
-_OPTIONAL_INPUTS = ("v_target", "v_interacting", "t_target", "t_interacting", *_ZONE_TIMES, "lookahead_s", "bound_s")
+_OPTIONAL_INPUTS = ("v_target", "v_interacting", "t_target", "t_interacting", *_ZONE_TIMES, "lookahead_s", "bound_s",
+                    "a_interacting", "a_target", "t_target_conflict_in", "t_brake_conflict_in")
 #: The two modes of a pair (:class:`PairPrediction`): T's arc length along its path on the decision's
 #: trajectory, (B, N) per batch.  Not values of a row: no ``row()``, no CSV column, no document field.
 MODE_FIELDS = ("s_pass", "s_yield")
@@ -211,12 +259,17 @@ class PairPrediction(PairBatch):
     u_yield: FloatArray
     p_pass_if_ego_yields: FloatArray
     p_pass_if_ego_continues: FloatArray
+    #: q, the probability that I leaves its path before the conflict point (:mod:`cpt_predictor.model.route`;
+    #: 0 without a route model)
+    p_interacting_exits: FloatArray | None = None
     s_pass: FloatArray | None = None
     s_yield: FloatArray | None = None
 
     def __post_init__(self) -> None:
-        """Modes left out have no steps: shape (P, 0)."""
+        """Modes left out have no steps: shape (P, 0); no exit probability: 0."""
         n = len(self)
+        if self.p_interacting_exits is None:
+            object.__setattr__(self, "p_interacting_exits", np.zeros(n))
         for name in MODE_FIELDS:
             if getattr(self, name) is None:
                 object.__setattr__(self, name, np.empty((n, 0)))
@@ -301,12 +354,17 @@ def pair_inputs(windows: PairWindows, utility: UtilityModel) -> PairInputs:
         s_interacting=s_I_now.copy(),
         v_target=windows.v_T[:, -1].copy(),
         v_interacting=v_I_now.copy(),
+        a_interacting=speed_slope(windows.v_I, utility.dt),
+        a_target=speed_slope(windows.v_T, utility.dt),
+        exit_gap=windows.exit_gap.copy(),
+        exit_cues=windows.exit_cues.copy(),
         **cols,
     )
 
 
 _PAPER_COLUMNS = ("u_pass_yield", "u_pass_noyield", "u_yield")
-_INTERACTIVE_COLUMNS = (*_PAPER_COLUMNS, "t_target", "t_interacting", *_ZONE_TIMES, "lookahead_s", "bound_s")
+_INTERACTIVE_COLUMNS = (*_PAPER_COLUMNS, "t_target", "t_interacting", *_ZONE_TIMES, "lookahead_s", "bound_s",
+                        "t_target_conflict_in", "t_brake_conflict_in")
 
 
 def _paper_columns(s_hist: FloatArray, s_I: FloatArray, v_I: FloatArray, stop_line_s: FloatArray,
@@ -335,7 +393,8 @@ def _outcome_columns(s_hist: FloatArray, s_I: FloatArray, v_I: FloatArray, stop_
     o = pair_outcomes(s_hist, s_I, v_I, stop_line_s, utility)
     return {
         "u_pass_yield": o.u_pass, "u_pass_noyield": o.u_brake_path, "u_yield": o.u_yield_path,
-        **{k: getattr(o, k) for k in ("t_target", "t_interacting", *_ZONE_TIMES)},
+        **{k: getattr(o, k) for k in ("t_target", "t_interacting", *_ZONE_TIMES, "t_target_conflict_in",
+                                      "t_brake_conflict_in")},
         "lookahead_s": np.full(len(o.u_pass), o.lookahead_s),
         "bound_s": o.bound_s,
         **_modes(o.pass_trajectory, o.yield_trajectory, len(o.u_pass), utility),
@@ -343,7 +402,8 @@ def _outcome_columns(s_hist: FloatArray, s_I: FloatArray, v_I: FloatArray, stop_
 
 
 def predict_from_inputs(
-    inputs: PairInputs, cpt: CptParameters, interaction: InteractionParameters | None = None
+    inputs: PairInputs, cpt: CptParameters, interaction: InteractionParameters | None = None,
+    route: RouteParameters | None = None,
 ) -> PairPrediction:
     """Pr(a_p) of the CPT model on precomputed inputs (eqs. decision_making_formulation_1/2, soft-max-1).
 
@@ -353,7 +413,14 @@ def predict_from_inputs(
     (:func:`~cpt_predictor.model.decision.decide_outcomes`); the prediction reports those outcome utilities.
     Both kinds also give Pr(a_p) with p_Iy fixed to 1 and 0 (``p_pass_if_ego_yields`` / ``_continues``:
     :func:`~cpt_predictor.model.decision.conditional_p_pass` on the same outcomes and V(a_y)).
+
+    ``route``: the interacting vehicle's route model (:mod:`cpt_predictor.model.route`).  q, the probability
+    that I leaves its path before the conflict point, is folded in: ``p_pass`` is Pr(T reaches the conflict
+    point first) = q + (1 - q) Pr(a_p) (an I that leaves counts like one that yields), and with
+    ``route.in_belief`` T's belief is q + (1 - q) p_Iy.  The conditional predictions take I's intention as
+    given (the ego's route is its own), so q does not enter them.  None: q = 0 (the model as without routes).
     """
+    q = inputs.exit_probability(route)
     if interaction is None:
         u_py, u_pny, u_y, p_iy = inputs.u_pass_yield, inputs.u_pass_noyield, inputs.u_yield, inputs.p_interacting_yields
         d = decide(u_py, u_pny, u_y, p_iy, cpt)
@@ -363,12 +430,21 @@ def predict_from_inputs(
                                             inputs.zone_times(), interaction)
         u_py, u_pny, u_y = out.pass_yield, out.pass_noyield, out.yield_
         p_iy = expit(inputs.belief_log_odds(interaction))
-        d = decide_outcomes(u_py, u_pny, u_y, p_iy, cpt, reference=u_py)
-        if_yields, if_continues = conditional_p_pass(u_py, u_pny, d.v_yield, cpt, reference=u_py,
-                                                     weighting=Weighting.RANK_DEPENDENT)
+        if route is not None and route.in_belief:
+            p_iy = fold_route(p_iy, q)
+        bonus = inertia_bonus(inputs.a_target, interaction)
+        d = decide_outcomes(u_py, u_pny, u_y, p_iy, cpt, reference=u_py, noise_stakes=interaction.noise_stakes,
+                            pass_bonus=bonus)
+        temperature = decision_temperature(cpt, interaction.noise_stakes,
+                                           outcome_value_range(u_py, u_pny, u_y, cpt, u_py)
+                                           if interaction.noise_stakes else 0.0)
+        # V(a_p) carries the state dependence: against V(a_y) less it, the conditionals compare the same
+        if_yields, if_continues = conditional_p_pass(u_py, u_pny, d.v_yield - bonus, cpt, reference=u_py,
+                                                     weighting=Weighting.RANK_DEPENDENT, temperature=temperature)
+    p_pass = fold_route(d.p_pass, q) if route is not None else d.p_pass
     return PairPrediction(
-        p_pass=d.p_pass,
-        p_yield=d.p_yield,
+        p_pass=p_pass,
+        p_yield=1.0 - p_pass,
         v_pass=d.v_pass,
         v_yield=d.v_yield,
         p_interacting_yields=np.asarray(p_iy, dtype=float),
@@ -381,6 +457,7 @@ def predict_from_inputs(
         u_yield=np.asarray(u_y, dtype=float),
         p_pass_if_ego_yields=np.asarray(if_yields, dtype=float),
         p_pass_if_ego_continues=np.asarray(if_continues, dtype=float),
+        p_interacting_exits=np.asarray(q, dtype=float),
         s_pass=inputs.s_pass,
         s_yield=inputs.s_yield,
     )
@@ -388,7 +465,7 @@ def predict_from_inputs(
 
 def predict_windows(windows: PairWindows, model: ModelFile) -> PairPrediction:
     """The full prediction of B pairs from their history windows and a parameter file."""
-    return predict_from_inputs(pair_inputs(windows, model.utility), model.cpt, model.interaction)
+    return predict_from_inputs(pair_inputs(windows, model.utility), model.cpt, model.interaction, model.route)
 
 
 def explain(row: dict[str, float], target_id: object = "target", interacting_id: object = "other") -> str:

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from cpt_predictor.scene.reference_path import ReferencePath
+from cpt_predictor.scene.routes import PathExit
 
 Role = Literal["merging", "circulating"]
 #: The two paths of a zone, in the order the scene lists them.
@@ -74,6 +75,8 @@ class ConflictZone:
         point: (2,) conflict point.
         stop_line_s: signed s (<= 0) of the stop line on the merging path, if known.
         rule_id: id of the RightOfWay regulatory element the zone comes from, if any.
+        circulating_exits: where the circulating path can be left before the conflict point
+            (:func:`cpt_predictor.scene.routes.scene_exits`; set by :meth:`Scene.from_map`).
 
     """
 
@@ -83,6 +86,7 @@ class ConflictZone:
     point: np.ndarray
     stop_line_s: float | None = None
     rule_id: int | None = None
+    circulating_exits: tuple[PathExit, ...] = ()
 
     def __post_init__(self) -> None:
         pt = np.asarray(self.point, dtype=float).reshape(-1)

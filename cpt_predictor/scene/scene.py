@@ -14,7 +14,7 @@ from __future__ import annotations
 import functools
 import os
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +31,7 @@ from cpt_predictor.scene.conflicts import (
     path_key,
 )
 from cpt_predictor.scene.reference_path import ReferencePath
+from cpt_predictor.scene.routes import scene_exits
 
 
 @dataclass(frozen=True)
@@ -41,6 +42,15 @@ class Membership:
     role: Role
     s: float
     d: float
+
+
+def with_exits(zones: Iterable[ConflictZone], lanelet_map) -> list[ConflictZone]:
+    """``zones`` with their circulating paths' exits from the map (:func:`cpt_predictor.scene.routes.scene_exits`)."""
+    zones = list(zones)
+    if lanelet_map is None:
+        return zones
+    exits = scene_exits(zones, lanelet_map)
+    return [replace(z, circulating_exits=exits[str(z.id)]) for z in zones]
 
 
 class Scene:
@@ -81,7 +91,7 @@ class Scene:
         zones = conflicts_from_map(lanelet_map, **options)
         if not zones:
             raise ConflictError(f"{osm_path}: no conflict zones found (no usable RightOfWay regulatory elements)")
-        return cls(zones, lanelet_map, source=str(osm_path))
+        return cls(with_exits(zones, lanelet_map), lanelet_map, source=str(osm_path))
 
     @classmethod
     def from_yaml(
@@ -118,7 +128,7 @@ class Scene:
             origin = (float(o[0]), float(o[1]))
         if map_path is not None:
             lanelet_map = load_lanelet_map(map_path, origin or (0.0, 0.0))
-        return cls(conflicts_from_yaml(p, lanelet_map), lanelet_map, source=str(p))
+        return cls(with_exits(conflicts_from_yaml(p, lanelet_map), lanelet_map), lanelet_map, source=str(p))
 
     # ------------------------------------------------------------------ access
     def zone(self, zone_id: str) -> ConflictZone:

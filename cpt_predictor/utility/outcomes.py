@@ -65,6 +65,10 @@ class PairOutcomes:
     t_interacting_in: FloatArray
     t_interacting_out: FloatArray
     converged: NDArray[np.bool_]
+    #: when T enters the conflict area proper (-margin, as I) along the passing and the commit-then-brake
+    #: trajectories (the interactive decision's ``target_zone: conflict``)
+    t_target_conflict_in: FloatArray
+    t_brake_conflict_in: FloatArray
     lookahead_s: float  # the cap of every time above (s): the model's lookahead rounded to its dt
     bound_s: FloatArray  # T's bound: its stop line, or the conflict point minus the margin without one
     #: (B, N) T's positions s_1..s_N (the model's horizon and dt) of the two decisions' trajectories: the
@@ -76,7 +80,8 @@ class PairOutcomes:
         """The zone entry and exit times, as the interactive decision takes them."""
         return ZoneTimes(target_in=self.t_target_in, target_out=self.t_target_out, brake_in=self.t_brake_in,
                          brake_out=self.t_brake_out, interacting_in=self.t_interacting_in,
-                         interacting_out=self.t_interacting_out, lookahead_s=self.lookahead_s)
+                         interacting_out=self.t_interacting_out, lookahead_s=self.lookahead_s,
+                         target_conflict_in=self.t_target_conflict_in, brake_conflict_in=self.t_brake_conflict_in)
 
 
 def crossing_times(s0: FloatArray, x: FloatArray, level: ArrayLike, dt: float) -> FloatArray:
@@ -184,6 +189,8 @@ def pair_outcomes(
         t_interacting_in=t_I_in,
         t_interacting_out=t_I_out,
         converged=u.converged,
+        t_target_conflict_in=crossing_times(s0, x_ext, -float(margin), dt),
+        t_brake_conflict_in=crossing_times(s0, x_brake, -float(margin), dt),
         lookahead_s=look,
         bound_s=np.asarray(bound, dtype=float),
         pass_trajectory=u.pass_trajectory,

@@ -1,0 +1,182 @@
+"""Where the interacting vehicle can leave its path before the conflict point: the map's exits, and I's motion.
+
+The circulating path of a zone runs along the ring (or the priority road) through the conflict point (CP).
+A vehicle on it may leave before the CP: a roundabout exit, a turn off the priority road.  Such a vehicle
+never contests the CP, so for the target it counts like one that yields (the pair model folds the
+probability in: :mod:`cpt_predictor.model.route`).  This module holds the map-derived part, pure (no ROS):
+
+* :func:`path_exits`: the branches of a path's lanelets onto lanelets off the path that do not lead back onto
+  it within :data:`REJOIN_M` (so a ring's parallel lanelet is not an exit), each with its branch point ``s``
+  on the path (signed like the path, negative before the CP) and the branch's centerline in the path's
+  Frenet frame (``s``, ``d``), from which the side of the exit and its lateral offset at any ``s`` follow;
+* :func:`scene_exits`: the exits of every zone's circulating path up to :data:`EXIT_AHEAD_M` past the CP
+  (a vehicle turning off right after the CP may cut the corner and leave the path before it);
+* :func:`route_features`: what a driver sees of I relative to the exits ahead, from I's trailing window on
+  the path (``s``, ``d`` and speed): the distance to each exit's branch point (nearest first), I's lateral
+  position toward the nearest exit's side (m), its lateral heading toward it (rad, from the window's last
+  0.3 s), and where it sits between the path and the exit's centerline (1 on the path, 0 on the exit;
+  defined once the exit has diverged by :data:`DIVERGED_M`).
+
+An exit stays a candidate until I is :data:`EXIT_BEHIND_M` past its branch point: a leaving vehicle
+diverges gradually, and the path assignment keeps it on the path for a few metres more.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from cpt_predictor.scene.reference_path import ReferencePath
+
+FloatArray = NDArray[np.float64]
+
+#: Branches up to this far (m) past the conflict point are exits "before" it (see the module docstring).
+EXIT_AHEAD_M = 5.0
+#: An exit is a candidate until the vehicle is this far (m) past its branch point.
+EXIT_BEHIND_M = 8.0
+#: A branch whose lanelets lead back onto the path within this many metres is not an exit (a parallel lane).
+REJOIN_M = 30.0
+#: The exit's centerline must be this far (m) off the path before "between the path and the exit" is defined.
+DIVERGED_M = 0.5
+#: Exits per vehicle the features keep (the nearest ones ahead).
+MAX_EXITS = 4
+#: Lateral heading from the window's last this many samples.
+HEADING_SAMPLES = 3
+
+
+@dataclass(frozen=True, eq=False)
+class PathExit:
+    """One exit of a path: its branch point and the branch's centerline in the path's Frenet frame."""
+
+    s: float  # branch point (m, signed on the path: negative before the conflict point)
+    lanelet_id: int  # the first lanelet off the path (-1: given as a polyline)
+    s_profile: FloatArray = field(repr=False)  # the branch centerline's s (increasing) ...
+    d_profile: FloatArray = field(repr=False)  # ... and d (m, left of the path positive)
+
+    @property
+    def side(self) -> float:
+        """+1 if the exit leaves to the left of the path, -1 to the right."""
+        return 1.0 if float(self.d_profile[-1]) >= 0.0 else -1.0
+
+    def lateral_at(self, s: ArrayLike) -> FloatArray:
+        """The branch centerline's d at ``s`` (0 before its branch point, its last value beyond it)."""
+        return np.interp(np.asarray(s, dtype=float), self.s_profile, self.d_profile, left=0.0)
+
+
+def exit_from_polyline(path: ReferencePath, xy: ArrayLike, lanelet_id: int = -1) -> PathExit:
+    """The exit whose centerline (driving order, starting at the branch point) is the polyline ``xy``."""
+    s, d = path.frenet(np.asarray(xy, dtype=float).reshape(-1, 2))
+    keep = np.isfinite(s) & np.isfinite(d)
+    s, d = s[keep], d[keep]
+    if s.size == 0:
+        raise ValueError(f"exit {lanelet_id}: its centerline does not project onto path {path.name}")
+    # the profile as a function of s: keep it increasing (the projection of a branch bending away may stall)
+    inc = np.concatenate([[True], np.diff(np.maximum.accumulate(s)) > 1e-6])
+    return PathExit(float(s[0]), int(lanelet_id), s[inc], d[inc])
+
+
+def path_exits(path: ReferencePath, topology, rejoin_m: float = REJOIN_M) -> tuple[PathExit, ...]:
+    """The exits of a path built from lanelets (``path.lanelet_ids``), sorted by branch point.
+
+    ``topology``: a :class:`cpt_predictor.scene.lanelet_paths.LaneletTopology` of the path's map.  A path
+    without lanelet ids has no exits.
+    """
+    from cpt_predictor.scene.lanelet_paths import centerline_xy
+
+    ids = set(path.lanelet_ids)
+    if not ids:
+        return ()
+    layer = topology.lanelet_map.laneletLayer
+    found: dict[int, PathExit] = {}
+    for lid in path.lanelet_ids:
+        for nxt in topology.following(layer[lid]):
+            if nxt.id in ids or nxt.id in found:
+                continue
+            chains = topology.forward_tree(nxt, rejoin_m)
+            if any(ll.id in ids for chain in chains for ll in chain):
+                continue  # it leads back onto the path: a parallel lane, not an exit
+            try:
+                found[nxt.id] = exit_from_polyline(path, centerline_xy(nxt), nxt.id)
+            except ValueError:
+                continue
+    return tuple(sorted(found.values(), key=lambda e: (e.s, e.lanelet_id)))
+
+
+def scene_exits(zones, lanelet_map, ahead_m: float = EXIT_AHEAD_M) -> dict[str, tuple[PathExit, ...]]:
+    """Zone id -> the exits of its circulating path before ``ahead_m`` past the CP (empty without a map).
+
+    ``zones``: :class:`cpt_predictor.scene.conflicts.ConflictZone` s built from ``lanelet_map``.
+    """
+    if lanelet_map is None:
+        return {str(z.id): () for z in zones}
+    from cpt_predictor.scene.lanelet_paths import LaneletTopology
+
+    topology = LaneletTopology(lanelet_map)
+    return {str(z.id): tuple(e for e in path_exits(z.circulating, topology) if e.s < ahead_m) for z in zones}
+
+
+@dataclass(frozen=True)
+class RouteFeatures:
+    """I's situation against the exits ahead, for B pair-frames (see :func:`route_features`).
+
+    ``gap`` (B, K): metres from I to each candidate exit's branch point, nearest first (inf: no such exit;
+    negative: I is past the branch point); ``outward``: I's lateral offset toward the nearest exit's side
+    (m); ``heading``: I's lateral heading toward it (rad); ``between``: where I sits between the exit's
+    centerline (0) and the path (1), NaN before the exit has diverged; ``speed``: I's speed (m/s).
+    """
+
+    gap: FloatArray
+    outward: FloatArray
+    heading: FloatArray
+    between: FloatArray
+    speed: FloatArray
+
+    @property
+    def has_exit(self) -> np.ndarray:
+        """(B,) some exit is still ahead of I before the CP."""
+        return np.isfinite(self.gap[:, 0])
+
+
+def route_features(exits: Sequence[PathExit], s_I: ArrayLike, d_I: ArrayLike, v_I: ArrayLike,
+                   behind_m: float = EXIT_BEHIND_M, max_exits: int = MAX_EXITS) -> RouteFeatures:
+    """:class:`RouteFeatures` of B interacting vehicles on one path with ``exits``, from their windows.
+
+    ``s_I``, ``d_I``, ``v_I``: (B, W) I's arc length, lateral offset and speed on the path, oldest first
+    (W >= 1; the heading needs W > :data:`HEADING_SAMPLES`, else 0).  NaN offsets give 0 outward / heading.
+    """
+    s = np.atleast_2d(np.asarray(s_I, dtype=float))
+    d = np.atleast_2d(np.asarray(d_I, dtype=float))
+    v = np.atleast_2d(np.asarray(v_I, dtype=float))
+    B = s.shape[0]
+    s_now, d_now = s[:, -1], np.nan_to_num(d[:, -1])
+    gap = np.full((B, max_exits), np.inf)
+    outward = np.zeros(B)
+    heading = np.zeros(B)
+    between = np.full(B, np.nan)
+    if exits and B:
+        branch = np.array([e.s for e in exits])
+        g = branch[None, :] - s_now[:, None]
+        g = np.where(g > -behind_m, g, np.inf)
+        order = np.argsort(g, axis=1, kind="stable")
+        g = np.take_along_axis(g, order, axis=1)
+        k = min(max_exits, g.shape[1])
+        gap[:, :k] = g[:, :k]
+        near = order[:, 0]
+        has = np.isfinite(gap[:, 0])
+        lag = HEADING_SAMPLES if s.shape[1] > HEADING_SAMPLES else 0
+        ds = s[:, -1] - s[:, -1 - lag]
+        dd = np.nan_to_num(d[:, -1] - d[:, -1 - lag])
+        lateral_heading = np.arctan2(dd, np.maximum(ds, 0.05)) if lag else np.zeros(B)
+        for j, e in enumerate(exits):
+            rows = np.flatnonzero(has & (near == j))
+            if rows.size == 0:
+                continue
+            outward[rows] = e.side * d_now[rows]
+            heading[rows] = e.side * lateral_heading[rows]
+            d_exit = e.lateral_at(s_now[rows])
+            diverged = np.abs(d_exit) > DIVERGED_M
+            between[rows[diverged]] = (d_now[rows[diverged]] - d_exit[diverged]) / (-d_exit[diverged])
+    return RouteFeatures(gap=gap, outward=outward, heading=heading, between=between, speed=v[:, -1].copy())
