@@ -27,16 +27,20 @@ document has them or ``"none"``.
 Real-valued fields are numbers, or ``null`` where a value is not finite. Readers ignore keys they do
 not know (later versions may add some).
 
+Optional per pair (``publish_explanations``): ``explanation``, one line a person can read (:func:`explanation`:
+the two prospects, p_Iy and what decided), e.g. ``PASS 0.57: V(pass) 12.74 [13.10 if I yields
+(p_Iy 0.04), 12.70 if not] > V(yield) 12.47; passing is better even if I does not yield``.
+
 Version 2 (this writer) adds to version 1: ``modes`` per pair, the target's two predicted
 trajectories (``decision``, ``probability``, ``dt`` and per step k = 1..N at t + k dt the map
-``x``, ``y`` and the path's ``s``; :mod:`cpt_predictor.online.modes`), the ego fields and
+``x``, ``y`` and the path's ``s``; :mod:`cpt_predictor.formats.modes`), the ego fields and
 ``"none"`` above, and string ids.  This reader reads both versions.  A version-1 reader (one that
 checks ``version == 1``, as this module did) refuses a version-2 document with "unsupported version
 2"; one that does not check the version sees every version-1 key with its old meaning and ignores
 the new ones.
 
-No ROS import: the node builds its rows with :func:`prediction_rows` and the document with
-:func:`predictions_document`; ``cpt-predictor echo`` and tests read them with
+No ROS import: the node builds its rows with :func:`~cpt_predictor.formats.prediction_rows.prediction_rows`
+and the document with :func:`predictions_document`; ``cpt-predictor echo`` and tests read them with
 :func:`parse_predictions_document`.
 """
 
@@ -45,11 +49,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, Any
-
-if TYPE_CHECKING:
-    from cpt_predictor.online.predictor import PairKey
-    from cpt_predictor.pair.pair_model import PairPrediction
+from typing import Any
 
 SCHEMA = "cpt_predictor/predictions"
 VERSION = 2
@@ -92,36 +92,6 @@ def decision_label(decision: str) -> str:
     return decision.upper() if decision == "pass" else decision
 
 
-def prediction_rows(keys: Sequence[PairKey], prediction: PairPrediction | None,
-                    ego_id: str = "") -> list[dict[str, Any]]:
-    """One row (dict) per pair of a batch: every :class:`~cpt_predictor.pair.pair_model.PairPrediction` value
-    field (not the modes ``s_pass`` / ``s_yield``), then ``zone_id``, ``target_id``, ``interacting_id``,
-    ``timestamp_ms`` of its key and the ``decision``.
-
-    Values are plain Python numbers (``float`` fields, ``int`` stamp), ids as the keys hold them;
-    a row has every :data:`PAIR_FIELDS` key, so a cycle's rows are what :func:`predictions_document`
-    takes (which writes ids of decimal digits as integers).  ``keys[i]`` is the key of the prediction's pair ``i``.
-    The conditional probabilities (:data:`EGO_FIELDS`) stay only in the rows whose interacting vehicle
-    is ``ego_id`` (none without an ego): they are what the ego's planner asks, meaningless for others.
-    """
-    if prediction is None or not keys:
-        return []
-    from cpt_predictor.pair.pair_model import value_fields  # the modes (2-D) are not row values
-
-    names = value_fields(prediction)
-    columns = [getattr(prediction, name).tolist() for name in names]  # converted once per column
-    rows = []
-    for key, values in zip(keys, zip(*columns, strict=True), strict=True):
-        row = dict(zip(names, values, strict=True))
-        row.update(zone_id=key.zone_id, target_id=key.target_id, interacting_id=key.interacting_id,
-                   timestamp_ms=key.t_ms, decision=decision_of(row["p_pass"]))
-        if not ego_id or key.interacting_id != ego_id:
-            for k in EGO_FIELDS:
-                row.pop(k, None)
-        rows.append(row)
-    return rows
-
-
 class PredictionDocumentError(ValueError):
     """A predictions document that does not follow the schema (the message names the key)."""
 
@@ -153,13 +123,15 @@ def predictions_document(stamp: float, pairs: Sequence[Mapping[str, Any]], frame
             item.update({k: _number_or_null(pair[k]) for k in EGO_FIELDS})
         if pair.get("modes"):
             item["modes"] = [_mode_item(m) for m in pair["modes"]]
+        if pair.get("explanation"):
+            item["explanation"] = str(pair["explanation"])
         out.append(item)
     doc = {"schema": SCHEMA, "version": VERSION, "stamp": float(stamp), "frame_id": str(frame_id), "pairs": out}
     return json.dumps(doc, separators=(",", ":"), allow_nan=False)
 
 
 def _mode_item(mode: Any) -> dict[str, Any]:
-    """A mode (:class:`~cpt_predictor.online.modes.Mode` or its dict) as the document writes it."""
+    """A mode (:class:`~cpt_predictor.formats.modes.Mode` or its dict) as the document writes it."""
     m = mode.document() if hasattr(mode, "document") else dict(mode)
     return {"decision": str(m["decision"]), "probability": _number_or_null(m["probability"]),
             "dt": float(m["dt"]), **{k: [float(v) for v in m[k]] for k in ("x", "y", "s")}}
@@ -242,6 +214,8 @@ def parse_predictions_document(text: str | bytes) -> dict[str, Any]:
         for k in EGO_FIELDS:
             if k in pair and pair[k] is not None and not _is_number(pair[k]):
                 raise PredictionDocumentError(f"pairs[{i}].{k} must be a number or null, got {pair[k]!r}")
+        if "explanation" in pair and not isinstance(pair["explanation"], str):
+            raise PredictionDocumentError(f"pairs[{i}].explanation must be a string, got {pair['explanation']!r}")
         modes = pair.get("modes", [])
         if not isinstance(modes, list):
             raise PredictionDocumentError(f"pairs[{i}].modes must be a list, got {type(modes).__name__}")
@@ -274,12 +248,52 @@ _COLUMNS = (
 )
 
 
-def predictions_table(doc: Mapping[str, Any]) -> list[str]:
-    """Readable lines of a parsed document: a title line, a header, one row per pair (by zone, target)."""
-    pairs = sorted(doc["pairs"], key=lambda p: (str(p["zone_id"]), p["target_id"], p["interacting_id"]))
+def predictions_table(doc: Mapping[str, Any], explain: bool = False) -> list[str]:
+    """Readable lines of a parsed document: a title line, a header, one row per pair (by zone, target).
+
+    ``explain``: under each row its ``explanation`` (the document's, else made from the row's values).
+    """
+    pairs = sorted(doc["pairs"], key=lambda p: (str(p["zone_id"]), str(p["target_id"]), str(p["interacting_id"])))
     n = len(pairs)
     lines = [f"stamp {doc['stamp']:.3f} s  frame {doc['frame_id']}  {n} pair{'s' if n != 1 else ''}"]
     if pairs:
         lines.append("  ".join(h.rjust(w) for h, w, _ in _COLUMNS))
-        lines.extend("  ".join(f(p).rjust(w) for _, w, f in _COLUMNS) for p in pairs)
+        for p in pairs:
+            lines.append("  ".join(f(p).rjust(w) for _, w, f in _COLUMNS))
+            if explain:
+                lines.append(f"    {p['target_id']} vs {p['interacting_id']}: {p.get('explanation') or explanation(p)}")
     return lines
+
+
+def _num(v: Any) -> float:
+    return float(v) if v is not None else math.nan
+
+
+def explanation(row: Mapping[str, Any]) -> str:
+    """One line on why a pair's prediction is what it is: the two prospects, p_Iy, and what decided.
+
+    The prospect values V(pass), V(yield) (eq. CPT) give P(pass) (eqs. soft-max-1/2) with the belief
+    p_Iy that I yields (eq. probability_approximation).  What decided is read from P(pass) with that
+    belief fixed to 1 and to 0 (``p_pass_if_ego_yields`` / ``p_pass_if_ego_continues``, which the
+    model computes for every pair: :func:`~cpt_predictor.model.decision.conditional_p_pass`): if both
+    are on the same side of 1/2, the outcomes decided (T passes, or yields, whatever I does); if not,
+    the belief p_Iy did.  A row without them (a document's pair) names the values only; a pair whose
+    target is the ego with its decision not predicted says so.
+    """
+    p = _num(row.get("p_pass"))
+    p_iy = _num(row.get("p_interacting_yields"))
+    if not math.isfinite(p):
+        return f"the target's own decision is not predicted (p_Iy {p_iy:.2f})"
+    v_pass, v_yield = _num(row.get("v_pass")), _num(row.get("v_yield"))
+    rel = ">" if v_pass > v_yield else "<" if v_pass < v_yield else "="
+    text = (f"{decision_label(decision_of(p))} {p:.2f}: V(pass) {v_pass:.2f} {rel} V(yield) {v_yield:.2f}, "
+            f"p_Iy {p_iy:.2f}")
+    if_yields, if_not = _num(row.get("p_pass_if_ego_yields")), _num(row.get("p_pass_if_ego_continues"))
+    if not (math.isfinite(if_yields) and math.isfinite(if_not)):
+        return text
+    given = f"P(pass) {if_yields:.2f} if I yields, {if_not:.2f} if not"
+    if if_yields >= 0.5 and if_not >= 0.5:
+        return f"{text}; it passes whatever I does ({given}): the outcomes decided"
+    if if_yields < 0.5 and if_not < 0.5:
+        return f"{text}; it yields whatever I does ({given}): the outcomes decided"
+    return f"{text}; it passes only if I yields ({given}): the belief p_Iy decided"

@@ -15,14 +15,28 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from scipy.optimize import minimize
 from scipy.special import expit
 
-from cpt_predictor.data.passages import RouteSamples
 from cpt_predictor.model.route import RouteParameters, hazard_design
 from cpt_predictor.scene.routes import PathExit, route_features
+
+
+class RouteSamples(Protocol):
+    """What the fit reads of :class:`cpt_predictor.data.passages.RouteSamples`."""
+
+    zone_id: np.ndarray
+    s: np.ndarray
+    d: np.ndarray
+    v: np.ndarray
+    leaves: np.ndarray
+    s_leave: np.ndarray
+
+    def __len__(self) -> int: ...
+
 
 #: A leaving vehicle took the exit whose branch point lies at most this far (m) past where it left the path.
 TAKEN_TOLERANCE_M = 3.0

@@ -2,7 +2,7 @@
 
 Every field of a pair of the JSON document (ids as strings), the two conditional probabilities
 (NaN unless the interacting vehicle is the ego) and the predicted modes
-(:mod:`cpt_predictor.online.modes`).  The message
+(:mod:`cpt_predictor.formats.modes`).  The message
 classes come from the interface package the bootstrap builds (``msgs/cpt_predictor_msgs``); a node
 whose environment lacks it warns once and publishes the JSON document only.
 """
@@ -13,7 +13,7 @@ import math
 from typing import Any
 
 #: The node-relative topic of the typed output.
-TOPIC = "~/pair_predictions"
+TOPIC = "~/output/pairs"
 _FLOATS = ("p_pass", "p_yield", "v_pass", "v_yield", "p_interacting_yields", "ttc_target", "ttc_interacting",
            "s_target", "s_interacting", "p_pass_if_ego_yields", "p_pass_if_ego_continues")
 
