@@ -367,7 +367,8 @@ class Mechanisms:
     * ``noise_stakes``: state-dependent noise (``noise_stakes`` fitted);
     * ``lapse``: a trembling-hand rate (``lapse`` fitted);
     * ``route``: the interacting vehicle's route model (:mod:`cpt_predictor.model.route`), fitted on the
-      recorded circulating vehicles; ``route_in_belief``: T's belief sees the exit probability too.
+      recorded circulating vehicles; ``route_fold``: how its exit probability enters the prediction
+      (:class:`cpt_predictor.model.route.RouteParameters`).
     """
 
     accel_belief: bool = True
@@ -376,7 +377,7 @@ class Mechanisms:
     noise_stakes: bool = False
     lapse: bool = False
     route: bool = True
-    route_in_belief: bool = False
+    route_fold: str = "belief"
 
     def extra_free(self) -> tuple[str, ...]:
         """The decision-level parameters these mechanisms add to the fit."""
@@ -408,7 +409,7 @@ def fit_decision(inputs: PairInputs, label_pass: np.ndarray, base: Any, mechanis
     inter = InteractionParameters(target_zone=mechanisms.target_zone,
                                   noise_stakes=1e-3 if mechanisms.noise_stakes else 0.0)
     return fit_interactive(inputs, label_pass, cpt, inter, stages=stages, exit_probability=exit_probability,
-                           exit_in_belief=mechanisms.route and mechanisms.route_in_belief)
+                           exit_in_belief=mechanisms.route and mechanisms.route_fold == "belief")
 
 
 def fit_model(
@@ -461,7 +462,7 @@ def fit_model(
     if interactive:
         if use_route:
             assert data.route_samples is not None
-            route = fit_route(route_data(data.route_samples, exits or {}), in_belief=mechanisms.route_in_belief)
+            route = fit_route(route_data(data.route_samples, exits or {}), fold=mechanisms.route_fold)
             seconds["route"] = time.perf_counter() - t
         ifit = fit_decision(inputs, frames.label_pass, base.cpt, mechanisms,
                             inputs.exit_probability(route) if route is not None else None)

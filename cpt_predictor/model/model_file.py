@@ -39,7 +39,7 @@ Layout (schema ``cpt_predictor/params``, version 3)::
     route:          # interactive only; null: no route model (cpt_predictor.model.route.RouteParameters)
       intercept: 0.0           # the exit hazard's coefficients: intercept, gap, speed, near, outward, heading,
       ...                      # between, diverged, passed
-      in_belief: false         # the target's belief sees the exit probability too
+      fold: belief             # belief (T's belief: q + (1 - q) p_Iy) or outcome (Pr = q + (1 - q) Pr(a_p))
     provenance:
       data: ...           # what it was trained on
       date: ...           # ISO date
@@ -66,7 +66,7 @@ from typing import Any
 import yaml
 
 from cpt_predictor.model.decision import TARGET_ZONES, CptParameters, InteractionParameters, Weighting
-from cpt_predictor.model.route import RouteParameters
+from cpt_predictor.model.route import ROUTE_FOLDS, RouteParameters
 
 SCHEMA_NAME = "cpt_predictor/params"
 SCHEMA_VERSION = 3
@@ -188,7 +188,7 @@ _BELIEF_KEYS = ("intercept", "gap", "d_target", "v_target", "d_interacting", "v_
 _CPT_KEYS_V3 = (*_CPT_KEYS_V2, "lapse")
 _INTERACTION_KEYS_V3 = (*_INTERACTION_KEYS, "target_zone", "noise_stakes", "inertia")
 _BELIEF_KEYS_V3 = (*_BELIEF_KEYS, "a_interacting")
-_ROUTE_KEYS = (*RouteParameters.coefficient_names(), "in_belief")
+_ROUTE_KEYS = (*RouteParameters.coefficient_names(), "fold")
 
 
 def parse_model(doc: Any) -> ModelFile:
@@ -313,16 +313,16 @@ def _interaction(sec: Any, v3: bool = True) -> InteractionParameters:
 
 
 def _route(sec: Any) -> RouteParameters | None:
-    """The ``route`` section (version 3): the exit hazard's coefficients and ``in_belief``; null: none."""
+    """The ``route`` section (version 3): the exit hazard's coefficients and ``fold``; null: none."""
     if sec is None:
         return None
     if not isinstance(sec, dict):
         raise ModelFileError(f"route must be a mapping or null, got {type(sec).__name__}")
     _check_keys(sec, _ROUTE_KEYS, "route")
-    if not isinstance(sec["in_belief"], bool):
-        raise ModelFileError(f"route.in_belief = {sec['in_belief']!r} must be true or false")
+    if sec["fold"] not in ROUTE_FOLDS:
+        raise ModelFileError(f"route.fold = {sec['fold']!r} is outside its allowed range {{{', '.join(ROUTE_FOLDS)}}}")
     return RouteParameters(**{k: _number(sec, k, "route") for k in RouteParameters.coefficient_names()},
-                           in_belief=sec["in_belief"])
+                           fold=sec["fold"])
 
 
 def load_model(path: str | Path) -> ModelFile:
@@ -387,7 +387,7 @@ def model_to_dict(model: ModelFile) -> dict[str, Any]:
         }
         r = model.route
         doc["route"] = None if r is None else {**{k: float(getattr(r, k)) for k in RouteParameters.coefficient_names()},
-                                               "in_belief": bool(r.in_belief)}
+                                               "fold": str(r.fold)}
     doc["provenance"] = {
         "data": pv.data,
         "date": pv.date,

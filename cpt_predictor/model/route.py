@@ -20,9 +20,12 @@ the exit's centerline (0) and the path (1), b (clipped to [-1, 2]; 0 while undef
     q = P(I leaves before the conflict point) = 1 - prod_k (1 - h_k),        (no exit ahead: q = 0)
 
 fitted by maximum likelihood on every sample of the recorded vehicles on the circulating paths
-(:func:`cpt_predictor.pair.route_fit.fit_route`).  The prediction folds q in (:func:`fold_route`): T goes
-first if I leaves, or if it stays and T passes, Pr(T first) = q + (1 - q) Pr(a_p); with ``in_belief`` the
-target's belief that I does not take the conflict point first is q + (1 - q) p_Iy as well.
+(:func:`cpt_predictor.pair.route_fit.fit_route`).  The prediction folds q in (:func:`fold_route`), one of two
+ways (``fold``): ``belief``, the target's belief that I does not take the conflict point before it is
+q + (1 - q) p_Iy (an I that leaves counts like one that yields, in what T expects; the decision is fitted with
+it); ``outcome``, Pr(T first) = q + (1 - q) Pr(a_p) (T goes first if I leaves, or if it stays and T passes).
+On the evaluation's frames, whose I did reach the conflict point, the outcome fold costs what q puts on
+the exit (docs/evaluation.md): the belief fold is the shipped one.
 """
 
 from __future__ import annotations
@@ -43,6 +46,8 @@ OUTWARD_SCALE_M = 2.0
 HEADING_SCALE_RAD = 0.2
 BETWEEN_CLIP = (-1.0, 2.0)
 PASSED_SCALE_M = 5.0
+#: How q enters the prediction (:class:`RouteParameters`).
+ROUTE_FOLDS = ("belief", "outcome")
 #: The columns of the route cues (``exit_cues``): outward offset, lateral heading, position between.
 CUE_COLUMNS = ("outward", "heading", "between")
 
@@ -60,12 +65,17 @@ class RouteParameters:
     between: float = 0.0
     diverged: float = 0.0
     passed: float = 0.0
-    in_belief: bool = False
+    fold: str = "belief"
+
+    def __post_init__(self) -> None:
+        """Reject an unknown ``fold``."""
+        if self.fold not in ROUTE_FOLDS:
+            raise ValueError(f"fold must be one of {ROUTE_FOLDS}, got {self.fold!r}")
 
     @classmethod
     def coefficient_names(cls) -> tuple[str, ...]:
-        """The hazard's coefficients, in order (every field but ``in_belief``)."""
-        return tuple(f.name for f in fields(cls) if f.name != "in_belief")
+        """The hazard's coefficients, in order (every field but ``fold``)."""
+        return tuple(f.name for f in fields(cls) if f.name != "fold")
 
     def coefficients(self) -> FloatArray:
         """The coefficients as a vector (:meth:`coefficient_names` order)."""

@@ -415,10 +415,10 @@ def predict_from_inputs(
     :func:`~cpt_predictor.model.decision.conditional_p_pass` on the same outcomes and V(a_y)).
 
     ``route``: the interacting vehicle's route model (:mod:`cpt_predictor.model.route`).  q, the probability
-    that I leaves its path before the conflict point, is folded in: ``p_pass`` is Pr(T reaches the conflict
-    point first) = q + (1 - q) Pr(a_p) (an I that leaves counts like one that yields), and with
-    ``route.in_belief`` T's belief is q + (1 - q) p_Iy.  The conditional predictions take I's intention as
-    given (the ego's route is its own), so q does not enter them.  None: q = 0 (the model as without routes).
+    that I leaves its path before the conflict point, is folded in (an I that leaves counts like one that
+    yields): ``route.fold`` ``belief``, T's belief is q + (1 - q) p_Iy; ``outcome``, ``p_pass`` is Pr(T reaches
+    the conflict point first) = q + (1 - q) Pr(a_p).  The conditional predictions take I's intention as given
+    (the ego's route is its own), so q does not enter them.  None: q = 0 (the model as without routes).
     """
     q = inputs.exit_probability(route)
     if interaction is None:
@@ -430,7 +430,7 @@ def predict_from_inputs(
                                             inputs.zone_times(), interaction)
         u_py, u_pny, u_y = out.pass_yield, out.pass_noyield, out.yield_
         p_iy = expit(inputs.belief_log_odds(interaction))
-        if route is not None and route.in_belief:
+        if route is not None and route.fold == "belief":
             p_iy = fold_route(p_iy, q)
         bonus = inertia_bonus(inputs.a_target, interaction)
         d = decide_outcomes(u_py, u_pny, u_y, p_iy, cpt, reference=u_py, noise_stakes=interaction.noise_stakes,
@@ -441,7 +441,8 @@ def predict_from_inputs(
         # V(a_p) carries the state dependence: against V(a_y) less it, the conditionals compare the same
         if_yields, if_continues = conditional_p_pass(u_py, u_pny, d.v_yield - bonus, cpt, reference=u_py,
                                                      weighting=Weighting.RANK_DEPENDENT, temperature=temperature)
-    p_pass = fold_route(d.p_pass, q) if route is not None else d.p_pass
+    p_pass = fold_route(d.p_pass, q) if route is not None and (route.fold == "outcome" or interaction is None) \
+        else d.p_pass
     return PairPrediction(
         p_pass=p_pass,
         p_yield=1.0 - p_pass,

@@ -113,11 +113,11 @@ def route_nll(coef: np.ndarray, data: RouteData, prior_sd: float | None = PRIOR_
     return float(loss), grad
 
 
-def fit_route(data: RouteData, in_belief: bool = False, prior_sd: float | None = PRIOR_SD) -> RouteParameters:
+def fit_route(data: RouteData, fold: str = "belief", prior_sd: float | None = PRIOR_SD) -> RouteParameters:
     """The hazard's coefficients by maximum likelihood (L-BFGS with the analytic gradient)."""
     names = RouteParameters.coefficient_names()
     if len(data) == 0 or not data.at_risk.any():
-        return RouteParameters(in_belief=in_belief)
+        return RouteParameters(fold=fold)
     res = minimize(route_nll, np.zeros(len(names)), args=(data, prior_sd), jac=True, method="L-BFGS-B",
                    options={"maxiter": 500})
-    return RouteParameters(**dict(zip(names, (float(v) for v in res.x), strict=True)), in_belief=in_belief)
+    return RouteParameters(**dict(zip(names, (float(v) for v in res.x), strict=True)), fold=fold)
