@@ -34,9 +34,10 @@ from cpt_predictor.data import CaseParams, FileExtraction, FrameSet, Segment, co
 from cpt_predictor.data.passages import RouteSamples
 from cpt_predictor.data.segments import stack_segments
 from cpt_predictor.model.model_file import ModelFile, Provenance, UtilityModel
+from cpt_predictor.model.route import MAX_EXITS
 from cpt_predictor.pair.cpt_fit import PAPER_FREE, CptFit, fit_cpt
 from cpt_predictor.pair.pair_model import PairInputs, PairWindows, pair_inputs, predict_from_inputs
-from cpt_predictor.scene.routes import MAX_EXITS, PathExit, route_features
+from cpt_predictor.scene.routes import PathExit, route_features
 
 #: Frames per utility task (a task is one batched solver call).
 CHUNK = 2000
@@ -428,7 +429,8 @@ def fit_model(
     model) on extracted data: the part of :func:`train` after the extraction (the nested cross-validation runs
     it per fold).  ``exits``: zone id -> the circulating path's exits (the route model's and the frames'
     route cues)."""
-    from cpt_predictor.pair.route_fit import fit_route, route_data
+    from cpt_predictor.data.passages import route_model_data
+    from cpt_predictor.pair.route_fit import fit_route
 
     if kind not in ("paper", "interactive"):
         raise ValueError(f"kind = {kind!r}: a model is 'paper' or 'interactive'")
@@ -462,7 +464,7 @@ def fit_model(
     if interactive:
         if use_route:
             assert data.route_samples is not None
-            route = fit_route(route_data(data.route_samples, exits or {}), fold=mechanisms.route_fold)
+            route = fit_route(route_model_data(data.route_samples, exits or {}), fold=mechanisms.route_fold)
             seconds["route"] = time.perf_counter() - t
         ifit = fit_decision(inputs, frames.label_pass, base.cpt, mechanisms,
                             inputs.exit_probability(route) if route is not None else None)

@@ -166,7 +166,7 @@ def test_a_model_returning_garbage_is_named():
 
 
 def test_registry_names_and_cpt_models():
-    assert list(MODEL_FACTORIES) == ["ttc", "logistic", "lstm", "cpt", "eut_interactive",
+    assert list(MODEL_FACTORIES) == ["ttc", "logistic", "logistic_gap", "lstm", "cpt", "eut_interactive",
                                      *(f"ablation_{a}" for a in ABLATIONS), "eut", "cpt_rank", "cpt_eq12", "cpt_full"]
     assert not any(m.startswith("ablation_") for m in DEFAULT_MODELS)
     with pytest.raises(ValueError, match="unknown model 'cpt_interactive'"):

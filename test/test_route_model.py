@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
+from cpt_predictor.data.passages import route_model_data
 from cpt_predictor.model.route import RouteParameters, exit_probability, fold_route, hazard_design
-from cpt_predictor.pair.route_fit import fit_route, route_data, route_nll
+from cpt_predictor.pair.route_fit import fit_route, route_nll
 from cpt_predictor.scene.reference_path import ReferencePath
 from cpt_predictor.scene.routes import MAX_EXITS, exit_from_polyline, route_features
 
@@ -71,7 +72,7 @@ class Samples:
 
 
 def test_the_fit_learns_the_lateral_cues_and_its_gradient_is_exact():
-    data = route_data(Samples(), {"z": (EXIT,)})
+    data = route_model_data(Samples(), {"z": (EXIT,)})
     assert data.taken[data.leaves].any(axis=1).all()
     params = fit_route(data)
     assert params.outward > 0.5  # drivers who hold to the exit's side take it

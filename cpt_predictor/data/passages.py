@@ -21,13 +21,16 @@ pair that is a case gets the case's label.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from cpt_predictor.data.cases import CaseParams, PathTrack, bridge_off_path, zone_path_tracks
 from cpt_predictor.data.tracks import TrackTable
+from cpt_predictor.model.route import CUE_COLUMNS, MAX_EXITS
+from cpt_predictor.pair.route_fit import RouteData, route_data
+from cpt_predictor.scene.routes import PathExit, route_features
 
 #: How a run of on-path samples before the CP ends (codes of :attr:`PathRuns.end`).
 REACHES, LEAVES, ENDS = 0, 1, 2
@@ -277,3 +280,23 @@ def route_samples(table: PassageTable, file: str, window: int = 10, stride: int 
         return RouteSamples.concat([], window)
     n = sum(a.size for a in parts["t_ms"])
     return RouteSamples(file=np.full(n, file), **{k: np.concatenate(v) for k, v in parts.items()})
+
+
+def route_columns(samples: RouteSamples, exits: Mapping[str, tuple[PathExit, ...]]) -> tuple[np.ndarray, ...]:
+    """(exit_gap (N, K), exit_cues (N, 3), speed (N,)) of route samples, zone by zone (``exits``: zone id ->
+    the zone's circulating path's exits, :attr:`cpt_predictor.scene.conflicts.ConflictZone.circulating_exits`)."""
+    n = len(samples)
+    gap = np.full((n, MAX_EXITS), np.inf)
+    cues = np.full((n, len(CUE_COLUMNS)), np.nan)
+    for zone in np.unique(samples.zone_id):
+        rows = np.flatnonzero(samples.zone_id == zone)
+        f = route_features(exits.get(str(zone), ()), samples.s[rows], samples.d[rows], samples.v[rows])
+        gap[rows] = f.gap
+        cues[rows] = np.column_stack([f.outward, f.heading, f.between])
+    return gap, cues, samples.v[:, -1].copy()
+
+
+def route_model_data(samples: RouteSamples, exits: Mapping[str, tuple[PathExit, ...]]) -> RouteData:
+    """The route model's data (:func:`cpt_predictor.pair.route_fit.route_data`) of route samples."""
+    gap, cues, speed = route_columns(samples, exits)
+    return route_data(gap, cues, speed, samples.s[:, -1], samples.leaves, samples.s_leave)

@@ -72,10 +72,16 @@ def node_pairs_of_file(scene: Any, track_path: str) -> NodePairs:
     """Replay one track file through the node's core; every published pair-frame with its passage label."""
     from cpt_predictor.data import read_tracks
     from cpt_predictor.data.passages import PassageTable, pair_passages
-    from cpt_predictor.online.offline import replay_tracks, track_file_name
+    from cpt_predictor.online.offline import replayed_frames, track_file_name
+    from cpt_predictor.online.scene_predictor import predictor_for_zones
 
     tracks = read_tracks(track_path)
-    keys, windows, _, _ = replay_tracks(scene.zones, tracks)
+    keys, parts = [], []
+    for _, frame_keys, frame_windows in replayed_frames(predictor_for_zones(scene.zones), scene.zones, tracks):
+        if frame_windows is not None:
+            keys.extend(frame_keys)
+            parts.append(frame_windows)
+    windows = PairWindows.concat(parts) if parts else None
     labels = pair_passages(PassageTable.from_tracks(scene, tracks), [k.zone_id for k in keys],
                            [k.target_id for k in keys], [k.interacting_id for k in keys], [k.t_ms for k in keys])
     return NodePairs(track_file_name(track_path) + ".csv", np.array([k.zone_id for k in keys], dtype=str),
@@ -162,10 +168,10 @@ def nested_cv(
     from cpt_predictor.data.frames import FrameSet
     from cpt_predictor.evaluation.baselines import LogisticModel, TtcRuleModel
     from cpt_predictor.scene.scene import Scene
-    from cpt_predictor.training import SHIPPED_MECHANISMS, _Serial, fit_model, frame_windows, training_data
+    from cpt_predictor.training import SHIPPED_MECHANISMS, fit_model, frame_windows, make_executor, training_data
 
     mechanisms = mechanisms or SHIPPED_MECHANISMS
-    ex = executor or _Serial()
+    ex = executor or make_executor(1)
     seconds: dict[str, float] = {}
     t0 = time.perf_counter()
     paths = sorted(str(p) for p in track_paths)

@@ -38,6 +38,8 @@ from scipy.special import log_expit
 
 FloatArray = NDArray[np.float64]
 
+#: Candidate exits per vehicle (the nearest ones ahead; :func:`cpt_predictor.scene.routes.route_features`).
+MAX_EXITS = 4
 #: Scales and clips of the hazard's inputs (m, m/s, m, rad).
 GAP_SCALE_M = 10.0
 GAP_CLIP_M = (-8.0, 40.0)

@@ -39,8 +39,7 @@ from cpt_predictor.model.decision import (
 )
 from cpt_predictor.model.model_file import ModelFile, UtilityModel
 from cpt_predictor.model.prospect import FloatArray
-from cpt_predictor.model.route import CUE_COLUMNS, RouteParameters, exit_probability, fold_route
-from cpt_predictor.scene.routes import MAX_EXITS
+from cpt_predictor.model.route import CUE_COLUMNS, MAX_EXITS, RouteParameters, exit_probability, fold_route
 
 _Batch = TypeVar("_Batch", bound="PairBatch")
 
@@ -64,7 +63,7 @@ class PairWindows(PairBatch):
 
     ``s_*`` are Frenet coordinates relative to the conflict point (negative before it),
     ``v_*`` speeds along the path, ``stop_line_s`` the target's stop line (nan: none).  ``exit_gap``
-    (B, :data:`~cpt_predictor.scene.routes.MAX_EXITS`) and ``exit_cues`` (B, 3): I against the exits of its
+    (B, :data:`~cpt_predictor.model.route.MAX_EXITS`) and ``exit_cues`` (B, 3): I against the exits of its
     path ahead (:func:`cpt_predictor.scene.routes.route_features`; left out: no exits, inf and NaN).
     """
 
@@ -477,7 +476,9 @@ def explain(row: dict[str, float], target_id: object = "target", interacting_id:
         f"Vehicle {target_id} is predicted to {verdict} vehicle {interacting_id}: P(pass) = {p:.2f}. "
         f"It is {-row['s_target']:.1f} m and {row['ttc_target']:.1f} s from the conflict point; "
         f"{interacting_id} is {-row['s_interacting']:.1f} m and {row['ttc_interacting']:.1f} s away, "
-        f"so the chance that {interacting_id} yields is taken as {row['p_interacting_yields']:.2f}. "
+        + (f"may leave its path before the conflict point ({row['p_interacting_exits']:.2f}), "
+           if row.get("p_interacting_exits", 0.0) > 0.005 else "")
+        + f"so the chance that {interacting_id} yields is taken as {row['p_interacting_yields']:.2f}. "
         f"Passing is worth {row['u_pass_yield']:.1f} if it yields and {row['u_pass_noyield']:.1f} if it "
         f"does not (it must brake, or share the conflict zone); yielding is worth {row['u_yield']:.1f}. "
         f"With the driver's "

@@ -13,30 +13,13 @@ the number of samples) keeps a map with few samples from extremes.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 from scipy.optimize import minimize
 from scipy.special import expit
 
 from cpt_predictor.model.route import RouteParameters, hazard_design
-from cpt_predictor.scene.routes import PathExit, route_features
-
-
-class RouteSamples(Protocol):
-    """What the fit reads of :class:`cpt_predictor.data.passages.RouteSamples`."""
-
-    zone_id: np.ndarray
-    s: np.ndarray
-    d: np.ndarray
-    v: np.ndarray
-    leaves: np.ndarray
-    s_leave: np.ndarray
-
-    def __len__(self) -> int: ...
-
 
 #: A leaving vehicle took the exit whose branch point lies at most this far (m) past where it left the path.
 TAKEN_TOLERANCE_M = 3.0
@@ -60,39 +43,30 @@ class RouteData:
         return int(self.leaves.shape[0])
 
 
-def route_columns(samples: RouteSamples, exits: Mapping[str, tuple[PathExit, ...]]) -> tuple[np.ndarray, ...]:
-    """(exit_gap (N, K), exit_cues (N, 3), speed (N,)) of the samples, zone by zone (``exits``: zone id -> exits)."""
-    from cpt_predictor.scene.routes import MAX_EXITS
-
-    n = len(samples)
-    gap = np.full((n, MAX_EXITS), np.inf)
-    cues = np.full((n, 3), np.nan)
-    for zone in np.unique(samples.zone_id):
-        rows = np.flatnonzero(samples.zone_id == zone)
-        f = route_features(exits.get(str(zone), ()), samples.s[rows], samples.d[rows], samples.v[rows])
-        gap[rows] = f.gap
-        cues[rows] = np.column_stack([f.outward, f.heading, f.between])
-    return gap, cues, samples.v[:, -1].copy()
-
-
-def route_data(samples: RouteSamples, exits: Mapping[str, tuple[PathExit, ...]]) -> RouteData:
-    """The design and the competing-exits labels of the samples."""
-    gap, cues, speed = route_columns(samples, exits)
+def route_data(exit_gap: np.ndarray, exit_cues: np.ndarray, speed: np.ndarray, s_now: np.ndarray,
+               leaves: np.ndarray, s_leave: np.ndarray) -> RouteData:
+    """The design and the competing-exits labels of N samples: their route cues (``exit_gap``, ``exit_cues``,
+    ``speed``; :func:`cpt_predictor.data.passages.route_columns`), arc lengths now, whether they leave the
+    path before the conflict point and where they were last on it."""
+    gap = np.asarray(exit_gap, dtype=float)
+    leaves = np.asarray(leaves, dtype=bool)
+    s_leave = np.asarray(s_leave, dtype=float)
     candidate = np.isfinite(gap)
-    branch = gap + samples.s[:, -1][:, None]  # the candidates' branch points on the path
+    branch = gap + np.asarray(s_now, dtype=float)[:, None]  # the candidates' branch points on the path
     taken = np.zeros(gap.shape, dtype=bool)
-    leaving = np.flatnonzero(samples.leaves)
+    leaving = np.flatnonzero(leaves)
     if leaving.size:
-        ok = candidate[leaving] & (branch[leaving] <= samples.s_leave[leaving][:, None] + TAKEN_TOLERANCE_M)
+        ok = candidate[leaving] & (branch[leaving] <= s_leave[leaving][:, None] + TAKEN_TOLERANCE_M)
         pick = np.where(ok, branch[leaving], -np.inf).argmax(axis=1)
         has = ok.any(axis=1)
         taken[leaving[has], pick[has]] = True
     # at risk: every candidate up to (and including) the one taken; all of them for a vehicle that stays
     taken_branch = np.where(taken.any(axis=1), np.where(taken, branch, -np.inf).max(axis=1), np.inf)
-    unknown = samples.leaves & ~taken.any(axis=1)  # left before any candidate: only the exits it passed
-    limit = np.where(unknown, samples.s_leave - TAKEN_TOLERANCE_M, taken_branch)
+    unknown = leaves & ~taken.any(axis=1)  # left before any candidate: only the exits it passed
+    limit = np.where(unknown, s_leave - TAKEN_TOLERANCE_M, taken_branch)
     at_risk = candidate & (branch <= limit[:, None])
-    return RouteData(hazard_design(gap, cues, speed), at_risk, taken, samples.leaves.copy(), gap, cues, speed)
+    return RouteData(hazard_design(gap, exit_cues, speed), at_risk, taken, leaves.copy(), gap,
+                     np.asarray(exit_cues, dtype=float), np.asarray(speed, dtype=float))
 
 
 def route_nll(coef: np.ndarray, data: RouteData, prior_sd: float | None = PRIOR_SD) -> tuple[float, np.ndarray]:

@@ -29,7 +29,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from cpt_predictor.model.route import MAX_EXITS
 from cpt_predictor.scene.reference_path import ReferencePath
+
+__all__ = ["MAX_EXITS", "PathExit", "RouteFeatures", "exit_from_polyline", "path_exits", "route_features",
+           "scene_exits"]
 
 FloatArray = NDArray[np.float64]
 
@@ -41,8 +45,6 @@ EXIT_BEHIND_M = 8.0
 REJOIN_M = 30.0
 #: The exit's centerline must be this far (m) off the path before "between the path and the exit" is defined.
 DIVERGED_M = 0.5
-#: Exits per vehicle the features keep (the nearest ones ahead).
-MAX_EXITS = 4
 #: Lateral heading from the window's last this many samples.
 HEADING_SAMPLES = 3
 
