@@ -315,7 +315,7 @@ def fit_proximity_weight(
 
 def success_and_log_loss(inputs: PairInputs, label_pass: np.ndarray, model: ModelFile) -> dict[str, float]:
     """Training-set success rate and mean log loss of a model on precomputed inputs."""
-    p = np.clip(predict_from_inputs(inputs, model.cpt, model.interaction).p_pass, 1e-15, 1 - 1e-15)
+    p = np.clip(predict_from_inputs(inputs, model.cpt, model.interaction, model.route).p_pass, 1e-15, 1 - 1e-15)
     y = np.asarray(label_pass, dtype=bool)
     return {
         "train_success_rate": float(np.mean((p > 0.5) == y)),
@@ -478,18 +478,18 @@ def fit_model(
     seconds["cpt_fit"] = time.perf_counter() - t
     seconds["fit_total"] = time.perf_counter() - t0
     labels = frames.label_pass
-    # the training metrics are those of the decision on frames whose I reached the conflict point: no route fold
-    model = ModelFile(cpt=fit.params, utility=utility, provenance=Provenance(), interaction=interaction)
+    model = ModelFile(cpt=fit.params, utility=utility, provenance=Provenance(), interaction=interaction, route=route)
+    # the training frames' I reached the conflict point: an outcome fold of the route is left out of their metrics
+    scored = replace(model, route=None) if route is not None and route.fold == "outcome" else model
     metrics = {
         "cases": float(len(data.cases)),
         "frames": float(len(frames)),
         "frames_pass_fraction": float(np.mean(labels)) if len(labels) else 0.0,
         "segments_used": float(getattr(ioc, "n_demos", 0)),
-        **success_and_log_loss(inputs, labels, model),
+        **success_and_log_loss(inputs, labels, scored),
     }
     if route is not None and data.route_samples is not None:
         metrics["route_samples"] = float(len(data.route_samples))
-    model = replace(model, route=route)
     return TrainingResult(model=model, data=replace(data, frames=frames), ioc=ioc, fit=fit, inputs=inputs,
                           seconds=seconds, metrics=metrics, proximity_losses=proximity_losses, free=free)
 

@@ -41,3 +41,34 @@ def test_folds_need_two_to_n_files(k):
     with pytest.raises(ValueError, match="folds need"):
         file_folds(30, k)
     assert [f.tolist() for f in file_folds(5, 2)] == [[0, 2, 4], [1, 3]]
+
+
+def test_the_nested_report_has_every_table_and_writes_the_predictions(tmp_path):
+    import gzip
+
+    from cpt_predictor.data.passages import PairPassages
+    from cpt_predictor.evaluation.nested import NestedResults, NodePairs, report_lines, write_results
+    from cpt_predictor.pair.pair_model import PairWindows
+    from evaluation_synthetic import synthetic_frames
+
+    frames = synthetic_frames(n_pairs=12)
+    n = len(frames)
+    rng = np.random.default_rng(0)
+    preds = {"cpt": rng.uniform(0, 1, n), "logistic": rng.uniform(0, 1, n), "always_yield": np.zeros(n)}
+    m = 40
+    w = PairWindows(frames.s_T[:m], frames.v_T[:m], frames.s_I[:m], frames.v_I[:m], frames.stop_line_s[:m])
+    cat = np.where(np.arange(m) % 2 == 0, "both_reach", "interacting_leaves")
+    passages = PairPassages(np.ones(m, bool), np.arange(m) % 3 == 0, np.zeros(m), frames.time_to_arrival_s[:m], cat,
+                            np.zeros(m), np.zeros(m))
+    node = NodePairs("f.csv", frames.zone_id[:m], frames.target_id[:m], frames.interacting_id[:m], frames.t_ms[:m],
+                     w, passages)
+    results = NestedResults(frames, preds, np.arange(n) % 2, node, {k: v[:m] for k, v in preds.items()},
+                            np.full(m, 0.1), 2)
+    text = "\n".join(report_lines(results, {"command": "`test`"}))
+    for expected in ("| all |", ">= 2 s, T before its line", "| 4-6 s |", "| 1 s |", "interacting_leaves",
+                     "logistic", "always_yield"):
+        assert expected in text
+    write_results(results, tmp_path)
+    with gzip.open(tmp_path / "frames.csv.gz", "rt") as f:
+        assert len(f.read().splitlines()) == n + 1
+    assert (tmp_path / "report.md").read_text().startswith("# Nested cross-validation by recording file (2 folds)")

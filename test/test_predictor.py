@@ -129,3 +129,28 @@ def test_heading_decides_membership():
 def test_missing_tracker_is_a_clear_error():
     with pytest.raises(ValueError, match="no path tracker for path 'ring'"):
         Predictor([ZonePaths("z", "merge", "ring", 0.0)], {"merge": AxisTracker("x")})
+
+
+class LateralAxisTracker(AxisTracker):
+    """AxisTracker that also gives the lateral offset d (the coordinate across the axis)."""
+
+    def update(self, ids, xy, heading):
+        on, s = super().update(ids, xy, heading)
+        return on, s, (xy[:, 0] if self.axis == "y" else xy[:, 1])
+
+
+def test_the_interacting_vehicles_route_cues_come_with_the_windows():
+    from cpt_predictor.scene.reference_path import ReferencePath
+    from cpt_predictor.scene.routes import exit_from_polyline
+
+    ring = ReferencePath(np.column_stack([np.zeros(81), np.linspace(0.0, 80.0, 81)]), s_origin=50.0)
+    # an exit to the right of the ring (x > 0 is the right of a path heading +y) branching off at s = -20
+    exit_ = exit_from_polyline(ring, np.column_stack([np.linspace(0.0, 8.0, 9), np.linspace(30.0, 40.0, 9)]))
+    zones = [ZonePaths("z", "merge", "ring", -2.0, exits=(exit_,))]
+    pred = Predictor(zones, {"merge": AxisTracker("x"), "ring": LateralAxisTracker("y")}, PredictorConfig())
+    res = run(pred, 10, start_T=15.0, start_I=0.0)[-1]
+    w = res.windows
+    assert w.exit_gap.shape == (1, 4) and w.exit_gap[0, 0] == pytest.approx(-20.0 - w.s_I[0, -1])
+    assert w.exit_cues[0, 0] == pytest.approx(0.0)  # I on the ring's centerline
+    plain = run(make_predictor(), 10, start_T=15.0, start_I=0.0)[-1].windows
+    assert np.isinf(plain.exit_gap).all()  # no exits: no candidates

@@ -300,10 +300,22 @@ def report_lines(results: NestedResults, meta: dict[str, str] | None = None) -> 
         out += ["", "## The pairs the node publishes (`predict`), labelled by who reaches the conflict point first",
                 "", f"{len(ny)} labelled pair-frames of {len(np.unique(node_file(node)))} files; categories: "
                 + ", ".join(f"{c} {int(np.sum(cat == c))}" for c in np.unique(cat)) + ".", ""]
-        crow = [(c, cat == c) for c in np.unique(cat)] + [("all", np.ones(len(ny), bool))]
+        w = node.windows
+        n_before = np.zeros(len(ny), bool)
+        if w is not None:
+            n_line = np.where(np.isnan(w.stop_line_s), -3.0, w.stop_line_s)
+            n_before = (ntta >= 2.0) & (w.s_T[:, -1] < n_line)
+        crow = [(c, cat == c) for c in np.unique(cat)] + [("all", np.ones(len(ny), bool)),
+                                                        (">= 2 s, T before its line", n_before)]
         out += score_table(ny, results.node_predictions, crow, "category")
         out += ["", "By time to the first passage (all labelled pairs):", ""]
         out += score_table(ny, results.node_predictions, lead_time_rows(ntta), "time to the first passage")
+        pair = np.unique(np.column_stack([np.unique(node_file(node), return_inverse=True)[1].reshape(-1),
+                                          np.unique(node.zone_id, return_inverse=True)[1].reshape(-1),
+                                          node.target_id, node.interacting_id]), axis=0, return_inverse=True)[1]
+        out += ["", "One pair-frame per pair (closest to the lead time, within 0.05 s) [95 % bootstrap over pairs]:",
+                ""]
+        out += per_pair_table(ny, results.node_predictions, pair.reshape(-1), ntta)
         leaves = cat == INTERACTING_LEAVES
         out += ["", "The interacting vehicle leaves its path before the conflict point, by time to the target's "
                 "passage:", ""]
@@ -337,11 +349,14 @@ def write_results(results: NestedResults, out_dir: str | Path, meta: dict[str, s
         p = node.passages
         q = results.node_exit_probability
         with gzip.open(out / "node_pairs.csv.gz", "wt", encoding="utf-8") as f:
+            w = node.windows
             f.write("file,zone_id,target_id,interacting_id,timestamp_ms,category,label_pass,time_to_passage_s,"
-                    "p_interacting_exits," + ",".join(names) + "\n")
+                    "s_target,stop_line_s,p_interacting_exits," + ",".join(names) + "\n")
             for i in range(len(node)):
                 f.write(f"{files[i]},{node.zone_id[i]},{node.target_id[i]},{node.interacting_id[i]},{node.t_ms[i]},"
                         f"{p.category[i]},{int(p.label_pass[i])},{p.time_to_passage_s[i]:.1f},"
+                        f"{(w.s_T[i, -1] if w is not None else float('nan')):.3f},"
+                        f"{(w.stop_line_s[i] if w is not None else float('nan')):.3f},"
                         f"{(q[i] if q is not None else float('nan')):.6g},"
                         + ",".join(f"{results.node_predictions[n][i]:.6g}" for n in names) + "\n")
     return report

@@ -158,7 +158,7 @@ def predict_tracks(
     prediction = None
     if results:
         inputs = PairInputs.concat([r.result() if isinstance(r, Future) else r for r in results])
-        prediction = predict_from_inputs(inputs, model.cpt, model.interaction)
+        prediction = predict_from_inputs(inputs, model.cpt, model.interaction, model.route)
         ok = np.isfinite(prediction.p_pass)
         if not ok.all():
             rejected["utility_failed"] += int((~ok).sum())

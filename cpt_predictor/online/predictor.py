@@ -39,7 +39,7 @@ from cpt_predictor.formats.track_messages import ObjectState
 from cpt_predictor.pair.pair_model import PairWindows
 from cpt_predictor.pair.window import DT_MS, WINDOW
 from cpt_predictor.scene.conflicts import DEFAULT_BEFORE_CIRCULATING, DEFAULT_BEFORE_MERGING
-from cpt_predictor.scene.routes import PathExit, route_features
+from cpt_predictor.scene.routes import ExitSet, PathExit, exit_set, route_features
 
 __all__ = ["FrameResult", "ObjectState", "PairKey", "PathTracker", "Predictor", "PredictorConfig", "ZonePaths",
            "value_problem"]
@@ -102,6 +102,11 @@ class ZonePaths:
     stop_line_s: float
     #: the circulating path's exits before the conflict point (:func:`cpt_predictor.scene.routes.scene_exits`)
     exits: tuple[PathExit, ...] = ()
+
+    @property
+    def exit_table(self) -> ExitSet:
+        """The exits as arrays (:func:`cpt_predictor.scene.routes.exit_set`, built once)."""
+        return exit_set(self.exits)
 
 
 @dataclass
@@ -422,7 +427,7 @@ class Predictor:
             t_int = int(t_ms)
             s_T, v_T, s_I, v_I = cols["s_T"], cols["v_T"], cols["s_I"], cols["v_I"]
             # I against its path's exits, once per interacting vehicle of the zone
-            route = route_features(zone.exits, [w[0] for _, w in others], [w[2] for _, w in others],
+            route = route_features(zone.exit_table, [w[0] for _, w in others], [w[2] for _, w in others],
                                    [w[1] for _, w in others])
             exit_cues = np.column_stack([route.outward, route.heading, route.between])
             for tid, (sT, vT, _) in targets:

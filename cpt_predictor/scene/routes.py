@@ -23,6 +23,7 @@ diverges gradually, and the path assignment keeps it on the path for a few metre
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -32,8 +33,8 @@ from numpy.typing import ArrayLike, NDArray
 from cpt_predictor.model.route import MAX_EXITS
 from cpt_predictor.scene.reference_path import ReferencePath
 
-__all__ = ["MAX_EXITS", "PathExit", "RouteFeatures", "exit_from_polyline", "path_exits", "route_features",
-           "scene_exits"]
+__all__ = ["MAX_EXITS", "ExitSet", "PathExit", "RouteFeatures", "exit_from_polyline", "exit_set", "path_exits",
+           "route_features", "scene_exits"]
 
 FloatArray = NDArray[np.float64]
 
@@ -142,43 +143,80 @@ class RouteFeatures:
         return np.isfinite(self.gap[:, 0])
 
 
-def route_features(exits: Sequence[PathExit], s_I: ArrayLike, d_I: ArrayLike, v_I: ArrayLike,
+@dataclass(frozen=True, eq=False)
+class ExitSet:
+    """The exits of one path as arrays, for :func:`route_features` (built once per path: :func:`exit_set`).
+
+    ``branch`` (K,) and ``side`` (K,); ``lateral`` (K, M): each exit's centerline offset d on a grid of s
+    from ``s0`` every ``ds`` metres (0 before its branch point, its last value beyond its end).
+    """
+
+    branch: FloatArray
+    side: FloatArray
+    s0: float
+    ds: float
+    lateral: FloatArray
+
+    def __len__(self) -> int:
+        return int(self.branch.shape[0])
+
+
+#: Grid step (m) of :attr:`ExitSet.lateral`.
+LATERAL_GRID_M = 0.25
+
+
+@functools.lru_cache(maxsize=256)
+def exit_set(exits: tuple[PathExit, ...]) -> ExitSet:
+    """The :class:`ExitSet` of a tuple of exits (cached: a zone's exits are built once)."""
+    if not exits:
+        return ExitSet(np.empty(0), np.empty(0), 0.0, LATERAL_GRID_M, np.zeros((0, 1)))
+    lo = min(float(e.s_profile[0]) for e in exits) - LATERAL_GRID_M
+    hi = max(float(e.s_profile[-1]) for e in exits) + LATERAL_GRID_M
+    grid = np.arange(lo, hi + LATERAL_GRID_M, LATERAL_GRID_M)
+    return ExitSet(np.array([e.s for e in exits]), np.array([e.side for e in exits]), lo, LATERAL_GRID_M,
+                   np.stack([e.lateral_at(grid) for e in exits]))
+
+
+def route_features(exits: Sequence[PathExit] | ExitSet, s_I: ArrayLike, d_I: ArrayLike, v_I: ArrayLike,
                    behind_m: float = EXIT_BEHIND_M, max_exits: int = MAX_EXITS) -> RouteFeatures:
     """:class:`RouteFeatures` of B interacting vehicles on one path with ``exits``, from their windows.
 
     ``s_I``, ``d_I``, ``v_I``: (B, W) I's arc length, lateral offset and speed on the path, oldest first
     (W >= 1; the heading needs W > :data:`HEADING_SAMPLES`, else 0).  NaN offsets give 0 outward / heading.
+    ``exits``: a tuple of :class:`PathExit` or its :class:`ExitSet` (the node builds it once per zone).
     """
+    table = exits if isinstance(exits, ExitSet) else exit_set(tuple(exits))
     s = np.atleast_2d(np.asarray(s_I, dtype=float))
+    B = s.shape[0]
+    gap = np.full((B, max_exits), np.inf)
+    if len(table) == 0 or B == 0:
+        return RouteFeatures(gap=gap, outward=np.zeros(B), heading=np.zeros(B), between=np.full(B, np.nan),
+                             speed=np.atleast_2d(np.asarray(v_I, dtype=float))[:, -1].copy())
     d = np.atleast_2d(np.asarray(d_I, dtype=float))
     v = np.atleast_2d(np.asarray(v_I, dtype=float))
-    B = s.shape[0]
-    s_now, d_now = s[:, -1], np.nan_to_num(d[:, -1])
-    gap = np.full((B, max_exits), np.inf)
-    outward = np.zeros(B)
-    heading = np.zeros(B)
+    s_now = s[:, -1]
+    d_now = d[:, -1]
+    d_now = np.where(d_now == d_now, d_now, 0.0)  # NaN (no lateral offset known): on the path
+    g = table.branch[None, :] - s_now[:, None]
+    g = np.where(g > -behind_m, g, np.inf)
+    order = np.argsort(g, axis=1, kind="stable")
+    g = np.take_along_axis(g, order, axis=1)
+    k = min(max_exits, g.shape[1])
+    gap[:, :k] = g[:, :k]
+    near = order[:, 0]
+    has = np.isfinite(gap[:, 0])
+    lag = HEADING_SAMPLES if s.shape[1] > HEADING_SAMPLES else 0
+    if lag:
+        dd = d[:, -1] - d[:, -1 - lag]
+        dd = np.where(dd == dd, dd, 0.0)
+        lateral_heading = np.arctan2(dd, np.maximum(s[:, -1] - s[:, -1 - lag], 0.05))
+    else:
+        lateral_heading = np.zeros(B)
+    side = np.where(has, table.side[near], 0.0)
+    cell = np.minimum(np.maximum(((s_now - table.s0) / table.ds + 0.5).astype(np.int64), 0), table.lateral.shape[1] - 1)
+    d_exit = np.where(has, table.lateral[near, cell], 0.0)
+    diverged = has & (np.abs(d_exit) > DIVERGED_M)
     between = np.full(B, np.nan)
-    if exits and B:
-        branch = np.array([e.s for e in exits])
-        g = branch[None, :] - s_now[:, None]
-        g = np.where(g > -behind_m, g, np.inf)
-        order = np.argsort(g, axis=1, kind="stable")
-        g = np.take_along_axis(g, order, axis=1)
-        k = min(max_exits, g.shape[1])
-        gap[:, :k] = g[:, :k]
-        near = order[:, 0]
-        has = np.isfinite(gap[:, 0])
-        lag = HEADING_SAMPLES if s.shape[1] > HEADING_SAMPLES else 0
-        ds = s[:, -1] - s[:, -1 - lag]
-        dd = np.nan_to_num(d[:, -1] - d[:, -1 - lag])
-        lateral_heading = np.arctan2(dd, np.maximum(ds, 0.05)) if lag else np.zeros(B)
-        for j, e in enumerate(exits):
-            rows = np.flatnonzero(has & (near == j))
-            if rows.size == 0:
-                continue
-            outward[rows] = e.side * d_now[rows]
-            heading[rows] = e.side * lateral_heading[rows]
-            d_exit = e.lateral_at(s_now[rows])
-            diverged = np.abs(d_exit) > DIVERGED_M
-            between[rows[diverged]] = (d_now[rows[diverged]] - d_exit[diverged]) / (-d_exit[diverged])
-    return RouteFeatures(gap=gap, outward=outward, heading=heading, between=between, speed=v[:, -1].copy())
+    between[diverged] = (d_now[diverged] - d_exit[diverged]) / (-d_exit[diverged])
+    return RouteFeatures(gap=gap, outward=side * d_now, heading=side * lateral_heading, between=between,
+                         speed=v[:, -1].copy())
