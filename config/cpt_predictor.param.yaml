@@ -18,6 +18,8 @@
     ego_reliability: "reliable"
     predict_ego_decision: false
     publish_modes: true
+    mode_horizon_s: 15.0
+    mode_step_s: 0.5
     publish_explanations: true
     publish_predicted_objects: true
     publish_typed: true
@@ -32,6 +34,7 @@
     max_interacting_dist_m: 60.0
     stale_timeout_s: 1.0
     frame_quiet_ms: 10
+    max_frame_lag_ms: 300
     time_jump_ms: 1000
     jump_confirm_ms: 300
     max_stamp_ahead_ms: 1000

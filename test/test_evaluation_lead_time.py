@@ -46,10 +46,11 @@ def test_folds_need_two_to_n_files(k):
 def test_the_nested_report_has_every_table_and_writes_the_predictions(tmp_path):
     import gzip
 
+    from evaluation_synthetic import synthetic_frames
+
     from cpt_predictor.data.passages import PairPassages
     from cpt_predictor.evaluation.nested import NestedResults, NodePairs, report_lines, write_results
     from cpt_predictor.pair.pair_model import PairWindows
-    from evaluation_synthetic import synthetic_frames
 
     frames = synthetic_frames(n_pairs=12)
     n = len(frames)

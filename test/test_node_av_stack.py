@@ -181,7 +181,8 @@ def test_autoware_tracked_objects_in_give_the_predictions_of_predict_and_the_typ
             assert set(modes) == {"pass", "yield"}, p
             assert modes["pass"]["probability"] == pytest.approx(p["p_pass"], abs=1e-12)
             assert modes["yield"]["probability"] == pytest.approx(p["p_yield"], abs=1e-12)
-            assert all(len(m["x"]) == len(m["y"]) == len(m["s"]) == 30 and m["dt"] == pytest.approx(0.1)
+            # the default mode output: Autoware's 15 s at 0.5 s
+            assert all(len(m["x"]) == len(m["y"]) == len(m["s"]) == 30 and m["dt"] == pytest.approx(0.5)
                        for m in modes.values())
             assert all(b >= a - 1e-2 for m in modes.values() for a, b in zip(m["s"], m["s"][1:], strict=False))
             # (forwards: the optimum never reverses by more than a centimetre)
@@ -204,7 +205,9 @@ def test_autoware_tracked_objects_in_give_the_predictions_of_predict_and_the_typ
                 p_pass[p["target_id"]] = (p["p_pass"], ttc)
         for o in objs:
             paths = o.kinematics.predicted_paths
-            assert all(len(pp.path) == 30 for pp in paths)
+            # the default mode output, Autoware's 15 s at 0.5 s, for the targets' modes and everyone else's path
+            assert all(len(pp.path) == 30 and (pp.time_step.sec, pp.time_step.nanosec) == (0, 500_000_000)
+                       for pp in paths)
             uid = bytes(o.object_id.uuid).hex()
             if uid in p_pass:
                 assert [pp.confidence for pp in paths] == pytest.approx([p_pass[uid][0], 1 - p_pass[uid][0]], abs=1e-6)

@@ -65,6 +65,10 @@ def test_node_settings_work_out_the_units_and_the_ego_once():
                                 publish_modes=False))
     assert ego.ego_id == ego.assembler.ego_id == ego.row_options([]).ego_id == "av"
     assert ego.row_options([]).predict_ego_decision and ego.row_options([]).mode_paths is None
+    # the modes: Autoware's 15 s at 0.5 s unless set
+    assert (s.mode_output.horizon_s, s.mode_output.step_s, s.mode_output.steps) == (15.0, 0.5, 30)
+    assert s.row_options([]).mode_output == s.mode_output and s.row_options([]).mode_paths == {}
+    assert node_settings(_values(mode_horizon_s=3.0, mode_step_s=0.1)).mode_output.steps == 30
 
 
 def test_the_parameters_module_needs_no_rclpy():
@@ -82,3 +86,5 @@ def test_node_settings_name_what_is_wrong():
         node_settings(_values(input_style="udp"))
     with pytest.raises(ValueError, match="map_file is empty"):
         node_settings(_values(map_file=""))
+    with pytest.raises(ValueError, match="mode_horizon_s / mode_step_s: mode horizon 2 s must be a whole number"):
+        node_settings(_values(mode_horizon_s=2.0, mode_step_s=0.3))

@@ -23,12 +23,12 @@ import pytest
 from ros_tools_support import free_domain
 
 from cpt_predictor.data.tracks import read_tracks
+from cpt_predictor.formats.modes import forecast_modes, forecast_paths
 from cpt_predictor.formats.prediction_document import EGO_FIELDS, FLOAT_FIELDS, NO_DECISION, predictions_document
 from cpt_predictor.formats.prediction_rows import RowOptions, prediction_rows
 from cpt_predictor.formats.track_messages import stamp_ns
 from cpt_predictor.model.model_file import default_model_path, load_model
 from cpt_predictor.online.offline import predict_tracks, write_predictions_csv
-from cpt_predictor.pair.pair_model import mode_dt
 from cpt_predictor.scene.scene import Scene
 from cpt_predictor.simulate import ScenarioConfig, simulate_scenario, write_scenario
 
@@ -101,10 +101,16 @@ def _node_documents(files, tracks, ego: str) -> list[str]:
 def test_the_node_publishes_predicts_rows_with_the_ego_and_the_modes(scenario):
     files, tracks, offline, ego = scenario
     docs = _node_documents(files, tracks, ego)
-    zones = Scene.from_map(files["map"]).zones
-    options = RowOptions(ego_id=ego, predict_ego_decision=False, mode_paths={z.id: z.path("merging") for z in zones},
-                         explanations=True)
-    rows = prediction_rows(offline.keys, offline.prediction, options, mode_dt(load_model(default_model_path())))
+    scene = Scene.from_map(files["map"])
+    options = RowOptions(ego_id=ego, predict_ego_decision=False,
+                         mode_paths=forecast_paths(scene.zones, scene.lanelet_map), explanations=True)
+    # the modes: forecast from the same windows, from each target's position in the track file
+    where = {(str(i), int(t)): (x, y) for i, t, x, y in zip(tracks.track_id, tracks.timestamp_ms, tracks.x, tracks.y,
+                                                              strict=True)}
+    xy = np.array([where[(k.target_id, int(k.t_ms))] for k in offline.keys])
+    modes = forecast_modes(offline.windows, load_model(default_model_path()), options.mode_output, options.mode_paths,
+                           [k.zone_id for k in offline.keys], xy)
+    rows = prediction_rows(offline.keys, offline.prediction, options, modes)
     by_stamp: dict[int, list[dict]] = defaultdict(list)
     for row in rows:
         by_stamp[row["timestamp_ms"]].append(row)

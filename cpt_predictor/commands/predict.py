@@ -24,7 +24,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.epilog = " ".join(__doc__.split("\n", 2)[2].replace("``", "").split())  # one or many files
     parser.add_argument("--map", required=True, help="Lanelet2 map (.osm); conflict zones from its RightOfWay rules")
     parser.add_argument("--tracks", required=True, nargs="+", help="INTERACTION-format track files")
-    parser.add_argument("--model", help="CPT parameter file (default: the shipped config/cpt_params.yaml)")
+    parser.add_argument("--model", help="CPT parameter file (default: the shipped one for the map's kind: "
+                        "config/cpt_params.yaml at roundabouts, config/cpt_params_junction.yaml at junctions)")
     parser.add_argument("--paths", help="reference-path YAML file (lanelet sequences or polylines) instead of the "
                         "map's RightOfWay rules")
     parser.add_argument("--out", required=True, help="one track file: the predictions CSV to write; several (or "
@@ -45,8 +46,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="several files: no progress bar")
     parser.add_argument("--trajectories", metavar="FILE",
                         help="one track file: also write each pair-frame's two modes (T's passing and yielding "
-                        "trajectories, s along its path every model dt) to this CSV: file, timestamp_ms, target_id, "
-                        "interacting_id, decision, probability, k, t_s, s (the --out CSV is unchanged)")
+                        "forecasts, as the node publishes them) to this CSV: file, timestamp_ms, target_id, "
+                        "interacting_id, decision, probability, k, t_s, s, x, y (the --out CSV is unchanged)")
+    from cpt_predictor.formats.modes import ModeOutput
+
+    out = ModeOutput()
+    parser.add_argument("--mode-horizon", type=float, default=out.horizon_s, metavar="S",
+                        help=f"--trajectories: the modes' horizon (s, at most 30; default {out.horizon_s:g}, the "
+                        "node's mode_horizon_s)")
+    parser.add_argument("--mode-step", type=float, default=out.step_s, metavar="S",
+                        help=f"--trajectories: the modes' step (s; the horizon a whole number of them; default "
+                        f"{out.step_s:g}, the node's mode_step_s)")
     from cpt_predictor.online.predictor import PredictorConfig
 
     defaults = PredictorConfig()
@@ -72,18 +82,21 @@ def run(args: argparse.Namespace) -> int:
         if args.trajectories:
             raise ValueError("--trajectories takes one --tracks file (and --out a CSV file)")
         return run_many(args)
+    from cpt_predictor.formats.modes import ModeOutput
+
+    output = ModeOutput(args.mode_horizon, args.mode_step)  # a bad horizon or step: refused before any work
     from cpt_predictor.data.tracks import read_tracks
     from cpt_predictor.model.model_file import default_model_path, load_model
     from cpt_predictor.online.offline import predict_tracks, track_file_name, write_predictions_csv
     from cpt_predictor.online.predictor import PredictorConfig
     from cpt_predictor.scene.scene import Scene
 
-    model = load_model(args.model or default_model_path())
     scene = Scene.from_yaml(args.paths, map_path=args.map) if args.paths else Scene.from_map(args.map)
+    model = load_model(args.model or default_model_path(scene.kind))  # the map's kind picks the shipped model
     config = PredictorConfig(max_target_dist_m=args.max_target_dist, max_interacting_dist_m=args.max_interacting_dist)
     executor = None  # --workers 1: in this process (no need to import the trainer's executors)
     if args.workers != 1 or args.scheduler:
-        from cpt_predictor.training import make_executor
+        from cpt_predictor.executors import make_executor
 
         executor = make_executor(args.workers, args.scheduler)
     tables = []
@@ -103,15 +116,33 @@ def run(args: argparse.Namespace) -> int:
         executor.shutdown()
     n = write_predictions_csv(tables, args.out, args.ego_id)
     if args.trajectories:
+        from cpt_predictor.formats.modes import forecast_paths
         from cpt_predictor.online.offline import write_trajectories_csv
-        from cpt_predictor.pair.pair_model import mode_dt
 
-        m = write_trajectories_csv(tables, args.trajectories, mode_dt(model))
-        print(f"wrote {m} trajectory rows (two modes per pair-frame) to {args.trajectories}", file=sys.stderr)
+        t_modes = time.perf_counter()
+        positions = {(i, t): (x, y) for i, t, x, y in zip(tracks.track_id.astype(str).tolist(),
+                                                            tracks.timestamp_ms.tolist(), tracks.x.tolist(),
+                                                            tracks.y.tolist(), strict=True)}
+        m = write_trajectories_csv(tables, args.trajectories, model, output,
+                                   forecast_paths(scene.zones, scene.lanelet_map), positions)
+        print(f"wrote {m} trajectory rows (two modes of {output.steps} steps of {output.step_s:g} s per pair-frame) "
+              f"to {args.trajectories} in {time.perf_counter() - t_modes:.2f} s", file=sys.stderr)
     total = time.perf_counter() - t0
     print(f"wrote {n} rows to {args.out}; {recorded_s:.0f} s of traffic in {total:.2f} s "
           f"({recorded_s / total if total > 0 else float('inf'):.0f}x real time, reading included)")
     return 0
+
+
+def _map_kind(args: argparse.Namespace) -> str:
+    """The kind of scene of ``--map`` (or ``--paths``): which shipped model predicts it without ``--model``."""
+    if args.paths:
+        from cpt_predictor.scene.scene import Scene
+
+        return Scene.from_yaml(args.paths, map_path=args.map).kind
+    from cpt_predictor.scene.junction_zones import map_kind
+    from cpt_predictor.scene.map_loading import load_lanelet_map
+
+    return map_kind(load_lanelet_map(args.map))
 
 
 def run_many(args: argparse.Namespace) -> int:
@@ -123,12 +154,12 @@ def run_many(args: argparse.Namespace) -> int:
     from cpt_predictor.online.predictor import PredictorConfig
 
     output_paths(args.out, args.tracks)  # two inputs of the same name: refused before any work
-    model = load_model(args.model or default_model_path())
+    model = load_model(args.model or default_model_path(_map_kind(args)))
     config = PredictorConfig(max_target_dist_m=args.max_target_dist, max_interacting_dist_m=args.max_interacting_dist)
     job = FleetJob(map_path=str(args.map), model=model, config=config, paths=args.paths, ego_id=args.ego_id)
     executor = None  # --workers 1: every file in this process, in order
     if args.workers != 1 or args.scheduler:
-        from cpt_predictor.training import make_executor
+        from cpt_predictor.executors import make_executor
 
         executor = make_executor(args.workers, args.scheduler)
     t0 = time.perf_counter()

@@ -55,7 +55,7 @@ from __future__ import annotations
 import math
 from collections import Counter
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -149,7 +149,9 @@ class InteractionCase:
 
     ``s_*`` (m, negative before the CP) and ``d_*`` (m, left positive) on the vehicle's own path,
     ``v_*`` speed hypot(vx, vy) (m/s).  ``t_arrive_*_ms`` are interpolated arrival times at the
-    CP (float ms).  ``stop_line_s`` is the merging path's stop line (nan if none).
+    CP (float ms).  ``stop_line_s`` is where the model holds a yielding target, the zone's
+    :attr:`~cpt_predictor.scene.conflicts.ConflictZone.yield_line_s` (its stop line at a roundabout; nan if
+    none, and at a junction).
     """
 
     file: str
@@ -449,6 +451,33 @@ def zone_path_tracks(
     )
 
 
+def zones_path_tracks(
+    zones: Sequence[Any], tracks: TrackTable, params: CaseParams | None = None
+) -> dict[str, tuple[list[PathTrack], list[PathTrack]]]:
+    """:func:`zone_path_tracks` of every zone, by zone id.
+
+    Paths with the same polyline, lane width and tolerances (a junction's zones share their routes'
+    polylines, :mod:`cpt_predictor.scene.junction_zones`) are assigned once; the others get the
+    same tracks with s shifted to their own conflict point.
+    """
+    params = params or CaseParams()
+    done: dict[tuple, tuple[float, list[PathTrack]]] = {}
+    out: dict[str, tuple[list[PathTrack], list[PathTrack]]] = {}
+    for zone in zones:
+        pair = []
+        for role in ("merging", "circulating"):
+            path = zone.merging if role == "merging" else zone.circulating
+            assignment = params.assignment(role)
+            key = (path.xy.shape, path.xy.tobytes(), path.half_width, assignment)
+            if key not in done:
+                done[key] = (path.s_origin, path_tracks(path, tracks, assignment))
+            origin, pts = done[key]
+            offset = path.s_origin - origin
+            pair.append(pts if offset == 0 else [replace(pt, s=pt.s - offset) for pt in pts])
+        out[str(zone.id)] = (pair[0], pair[1])
+    return out
+
+
 def extract_cases(
     scene: Any,
     tracks: TrackTable,
@@ -460,7 +489,7 @@ def extract_cases(
     """Interaction cases of every conflict zone of ``scene`` in one track file.
 
     ``scene.zones`` are :class:`cpt_predictor.scene.ConflictZone` (``id``, ``merging``,
-    ``circulating``, ``stop_line_s``).  ``file_name`` labels the cases (e.g. the CSV's name).
+    ``circulating``, ``yield_line_s``).  ``file_name`` labels the cases (e.g. the CSV's name).
     Drops are added to ``counts`` by reason (:data:`DROP_REASONS`).  ``path_tracks_by_zone``
     (zone id -> :func:`zone_path_tracks`) reuses path assignments computed before.
     """
@@ -471,7 +500,7 @@ def extract_cases(
             m, c = path_tracks_by_zone[str(zone.id)]
         else:
             m, c = zone_path_tracks(zone, tracks, params)
-        out.extend(cases_from_path_tracks(m, c, str(zone.id), file_name, zone.stop_line_s, params, counts))
+        out.extend(cases_from_path_tracks(m, c, str(zone.id), file_name, zone.yield_line_s, params, counts))
     return drop_duplicate_pairs(out, counts)
 
 

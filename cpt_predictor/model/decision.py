@@ -18,9 +18,8 @@ from enum import Enum
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.special import expit
 
-from cpt_predictor.model.prospect import FloatArray, prospect_value, two_outcome_value, value, weight
+from cpt_predictor.model.prospect import FloatArray, expit, prospect_value, two_outcome_value, value, weight
 
 #: A TTC is capped at this many seconds: a stopped (or reversing) vehicle never arrives.
 TTC_MAX_S = 60.0
@@ -144,7 +143,7 @@ def prob_pass_from_values(v_pass: ArrayLike, v_yield: ArrayLike, temperature: Ar
 
     The paper's temperature is T = 1 and it has no lapse (``lapse`` 0: the plain soft-max).  With a lapse
     rate the driver picks at random with that probability (a trembling hand), so no prediction is surer
-    than 1 - lapse / 2.  Numerically stable (``scipy.special.expit``): finite inputs never give NaN, and
+    than 1 - lapse / 2.  Numerically stable (:func:`.prospect.expit`): finite inputs never give NaN, and
     Pr(a_y) = 1 - Pr(a_p).
     """
     diff = np.asarray(v_pass, dtype=float) - np.asarray(v_yield, dtype=float)

@@ -40,6 +40,14 @@ Layout (schema ``cpt_predictor/params``, version 3)::
       intercept: 0.0           # the exit hazard's coefficients: intercept, gap, speed, near, outward, heading,
       ...                      # between, diverged, passed
       fold: belief             # belief (T's belief: q + (1 - q) p_Iy) or outcome (Pr = q + (1 - q) Pr(a_p))
+    modes:          # optional (versions 2, 3): the mode forecast's drivers (cpt_predictor.model.mode_parameters)
+      pass: {desired_speed: 7.4, max_accel: 1.3, relax_time_s: 1.8}
+      yield: {desired_speed: 5.6, max_accel: 1.3, relax_time_s: 1.1, comfort_decel: 1.5, time_headway_s: 5.4,
+              jam_gap_m: 25.4}
+      obstacle_s: 24.9         # the yield mode's virtual obstacle (m from the conflict point)
+      release_headway_s: -1.7  # it stands until this long after I has left the zone
+      max_decel: 8.0
+      provenance: {data: ..., date: ..., command: ..., metrics: {}}
     provenance:
       data: ...           # what it was trained on
       date: ...           # ISO date
@@ -50,6 +58,9 @@ Layout (schema ``cpt_predictor/params``, version 3)::
 Version 1 (no ``model``, ``asc_yield``, ``reaction_time_s``, ``lookahead_s``, ``interaction``) still loads, as
 the paper's model; version 2 (no ``lapse``, ``a_interacting``, ``target_zone``, ``noise_stakes``, ``inertia``,
 ``route``) loads with the values that give its model (0, 0, ``line``, 0, 0, none); files are written as version 3.
+``modes`` is optional in versions 2 and 3 (a file without it forecasts with
+:data:`~cpt_predictor.model.mode_parameters.DEFAULT_MODES`, :func:`mode_parameters`) and is written only when the
+model has it.
 
 Loading uses ``yaml.safe_load``.  Every key is required, unknown keys are rejected (a typo
 must not silently fall back to a default), and each value is checked against its range; the
@@ -59,13 +70,22 @@ error names the key, the value and the allowed range.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import yaml
 
 from cpt_predictor.model.decision import TARGET_ZONES, CptParameters, InteractionParameters, Weighting
+from cpt_predictor.model.mode_parameters import (
+    DEFAULT_MODES,
+    PASS_KEYS,
+    RANGES,
+    YIELD_KEYS,
+    DriverParameters,
+    ModeParameters,
+    Provenance,
+)
 from cpt_predictor.model.route import ROUTE_FOLDS, RouteParameters
 
 SCHEMA_NAME = "cpt_predictor/params"
@@ -102,16 +122,6 @@ class UtilityModel:
 
 
 @dataclass(frozen=True)
-class Provenance:
-    """Where a parameter file came from."""
-
-    data: str = ""
-    date: str = ""
-    command: str = ""
-    metrics: dict[str, float] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
 class ModelFile:
     """A loaded, validated parameter file.
 
@@ -126,6 +136,8 @@ class ModelFile:
     #: the interacting vehicle's route model (:mod:`cpt_predictor.model.route`); None: every interacting
     #: vehicle is taken to reach the conflict point (version 2's model)
     route: RouteParameters | None = None
+    #: the mode forecast's parameters (the optional ``modes`` section; None: not in the file)
+    modes: ModeParameters | None = None
 
     @property
     def kind(self) -> str:
@@ -208,7 +220,7 @@ def parse_model(doc: Any) -> ModelFile:
         raise ModelFileError(f"model = {kind!r} is outside its allowed range {{{', '.join(MODEL_KINDS)}}}")
     interactive_keys = ("interaction", "route") if v3 else ("interaction",)
     top = _TOP_KEYS_V2 + (interactive_keys if kind == "interactive" else ()) if v2 else _TOP_KEYS
-    _check_keys(doc, top, "")
+    _check_keys({k: v for k, v in doc.items() if not (v2 and k == "modes")}, top, "")
 
     c = _section(doc, "cpt", _CPT_KEYS_V3 if v3 else _CPT_KEYS_V2 if v2 else _CPT_KEYS)
     unit = (0.0, 1.0, True, "(0, 1]")
@@ -279,7 +291,71 @@ def parse_model(doc: Any) -> ModelFile:
         command=str(pv["command"]),
         metrics={str(k): _number(metrics, k, "provenance.metrics") for k in metrics},
     )
-    return ModelFile(cpt=cpt, utility=utility, provenance=provenance, interaction=interaction, route=route)
+    modes = _modes(doc["modes"]) if v2 and "modes" in doc else None
+    return ModelFile(cpt=cpt, utility=utility, provenance=provenance, interaction=interaction, route=route,
+                     modes=modes)
+
+
+_MODES_KEYS = ("pass", "yield", "obstacle_s", "release_headway_s", "max_decel", "provenance")
+
+
+def _range_text(key: str) -> str:
+    lo, hi = RANGES[key]
+    return f"[{lo:g}, {hi:g}]"
+
+
+def _modes(sec: Any) -> ModeParameters:
+    """The optional ``modes`` section (versions 2, 3): :class:`~cpt_predictor.model.mode_parameters.ModeParameters`."""
+    if not isinstance(sec, dict):
+        raise ModelFileError(f"modes must be a mapping, got {type(sec).__name__}")
+    _check_keys(sec, _MODES_KEYS, "modes")
+
+    def ranged(section: dict[str, Any], key: str, where: str) -> float:
+        lo, hi = RANGES[key]
+        return _in_range(section, key, where, lo, hi, False, _range_text(key))
+
+    drivers = {}
+    for name, keys in (("pass", PASS_KEYS), ("yield", YIELD_KEYS)):
+        d = sec[name]
+        if not isinstance(d, dict):
+            raise ModelFileError(f"modes.{name} must be a mapping, got {type(d).__name__}")
+        _check_keys(d, keys, f"modes.{name}")
+        drivers[name] = DriverParameters(**{k: ranged(d, k, f"modes.{name}") for k in keys})
+    pv = sec["provenance"]
+    if not isinstance(pv, dict):
+        raise ModelFileError(f"modes.provenance must be a mapping, got {type(pv).__name__}")
+    _check_keys(pv, _PROVENANCE_KEYS, "modes.provenance")
+    metrics = pv["metrics"]
+    if not isinstance(metrics, dict):
+        raise ModelFileError(f"modes.provenance.metrics = {metrics!r} must be a mapping of name -> number")
+    return ModeParameters(
+        pass_driver=drivers["pass"],
+        yield_driver=drivers["yield"],
+        obstacle_s=ranged(sec, "obstacle_s", "modes"),
+        release_headway_s=ranged(sec, "release_headway_s", "modes"),
+        max_decel=ranged(sec, "max_decel", "modes"),
+        provenance=Provenance(data=str(pv["data"]), date=str(pv["date"]), command=str(pv["command"]),
+                                  metrics={str(k): _number(metrics, k, "modes.provenance.metrics") for k in metrics}),
+    )
+
+
+def mode_parameters(model: ModelFile) -> ModeParameters:
+    """The mode forecast's parameters of ``model``: its ``modes`` section, or the shipped fit without one."""
+    return model.modes if model.modes is not None else DEFAULT_MODES
+
+
+def modes_to_dict(modes: ModeParameters) -> dict[str, Any]:
+    """The ``modes`` section of a parameter file (the inverse of the loader's)."""
+    pv = modes.provenance
+    return {
+        "pass": {k: float(getattr(modes.pass_driver, k)) for k in PASS_KEYS},
+        "yield": {k: float(getattr(modes.yield_driver, k)) for k in YIELD_KEYS},
+        "obstacle_s": float(modes.obstacle_s),
+        "release_headway_s": float(modes.release_headway_s),
+        "max_decel": float(modes.max_decel),
+        "provenance": {"data": pv.data, "date": pv.date, "command": pv.command,
+                       "metrics": {k: float(v) for k, v in pv.metrics.items()}},
+    }
 
 
 def _interaction(sec: Any, v3: bool = True) -> InteractionParameters:
@@ -388,6 +464,8 @@ def model_to_dict(model: ModelFile) -> dict[str, Any]:
         r = model.route
         doc["route"] = None if r is None else {**{k: float(getattr(r, k)) for k in RouteParameters.coefficient_names()},
                                                "fold": str(r.fold)}
+    if model.modes is not None:
+        doc["modes"] = modes_to_dict(model.modes)
     doc["provenance"] = {
         "data": pv.data,
         "date": pv.date,
@@ -404,9 +482,16 @@ def save_model(model: ModelFile, path: str | Path) -> None:
     Path(path).write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
 
 
-def default_model_path() -> Path:
-    """The shipped parameter file: ``config/cpt_params.yaml`` (source tree or installed share/)."""
-    return _shipped("cpt_params.yaml")
+#: The shipped parameter file of each kind of scene (``ConflictZone.kind``; a map of both kinds: the roundabouts').
+SHIPPED_BY_KIND = {"roundabout": "cpt_params.yaml", "junction": "cpt_params_junction.yaml", "mixed": "cpt_params.yaml"}
+
+
+def default_model_path(kind: str = "roundabout") -> Path:
+    """The shipped parameter file for a scene of ``kind``: ``config/cpt_params.yaml`` for roundabouts (and a map of
+    both kinds), ``config/cpt_params_junction.yaml`` for junctions (source tree or installed share/)."""
+    if kind not in SHIPPED_BY_KIND:
+        raise ModelFileError(f"no shipped model for scenes of kind {kind!r} (kinds: {', '.join(SHIPPED_BY_KIND)})")
+    return _shipped(SHIPPED_BY_KIND[kind])
 
 
 def paper_model_path() -> Path:

@@ -16,7 +16,8 @@ Per frame (:meth:`Predictor.step`):
    path at most ``max_interacting_dist_m`` before it, neither past it, both seen at this frame
    and with a complete trailing window (``window`` samples at ``dt_ms`` spacing, 1 s by default);
 4. the windows of all active pairs are returned together (:class:`FrameResult`), ready for
-   :func:`cpt_predictor.pair.pair_model.predict_windows`.
+   :class:`cpt_predictor.online.warm_starts.StreamPredictor` (the node, ``predict``) or
+   :func:`cpt_predictor.pair.pair_model.predict_windows` (one frame on its own, cold).
 
 The predictor trusts the order of the frames it is given: which stamps form a frame, and when time
 jumps (a looped bag), is the frame assembler's business (:mod:`cpt_predictor.online.frame_assembler`), which
@@ -94,13 +95,21 @@ class PathTracker(Protocol):
 
 @dataclass(frozen=True)
 class ZonePaths:
-    """What the predictor needs of a conflict zone."""
+    """What the predictor needs of a conflict zone.
+
+    ``merging_key`` / ``circulating_key`` name the trackers of its two paths; zones whose paths share
+    a polyline share its tracker, and the zone's s is the tracker's s minus ``*_offset`` (the
+    difference of the two paths' conflict points along the polyline).
+    """
 
     zone_id: str
     merging_key: str
     circulating_key: str
     stop_line_s: float
-    #: the circulating path's exits before the conflict point (:func:`cpt_predictor.scene.routes.scene_exits`)
+    merging_offset: float = 0.0
+    circulating_offset: float = 0.0
+    #: the circulating path's exits before the conflict point (:func:`cpt_predictor.scene.routes.scene_exits`;
+    #: s on the zone's own path, i.e. the tracker's s minus ``circulating_offset``)
     exits: tuple[PathExit, ...] = ()
 
     @property
@@ -392,40 +401,40 @@ class Predictor:
         return self.pairs_at(t_ms, counts)
 
     def pairs_at(self, t_ms: int, counts: Counter[str] | None = None) -> FrameResult:
-        """The active pairs and their windows at ``t_ms`` from the current histories."""
+        """The active pairs and their windows at ``t_ms`` from the current histories.
+
+        One pair per (target, interacting vehicle): where the two meet at several zones (the routes
+        of a junction, or zones sharing a merging path) the zone whose conflict point the target is
+        nearest to is kept (then the interacting vehicle's, then the zone order).
+        """
         cfg = self.config
-        keys: list[PairKey] = []
-        cols: dict[str, list[Sequence[float]]] = {"s_T": [], "v_T": [], "s_I": [], "v_I": []}
-        stops: list[float] = []
-        gaps: list[np.ndarray] = []
-        cues: list[np.ndarray] = []
         cache: dict[tuple[str, str], tuple[Sequence[float], ...] | None] = {}
 
-        def candidates(key: str, max_dist: float) -> list[tuple[str, tuple[Sequence[float], ...]]]:
+        def candidates(key: str, offset: float, max_dist: float) -> list[tuple[str, tuple[Sequence[float], ...]]]:
             found = []
             members = self._on_path.get(key)
             if not members:
                 return found
             for oid in sorted(members):
                 tr = members[oid]
-                if not (-max_dist <= tr.s[key][-1] < 0.0):
+                if not (-max_dist <= tr.s[key][-1] - offset < 0.0):
                     continue  # cheap test on the latest sample first
                 if (oid, key) not in cache:
                     cache[(oid, key)] = self._window(tr, key, t_ms)
                 w = cache[(oid, key)]
-                if w is not None and -max_dist <= w[0][-1] < 0.0:
-                    found.append((oid, w))
+                if w is not None and -max_dist <= w[0][-1] - offset < 0.0:
+                    found.append((oid, w if offset == 0.0 else ([v - offset for v in w[0]], *w[1:])))
             return found
 
+        # (target, interacting) -> (rank, zone id, s_T, v_T, s_I, v_I, stop line, exit gaps, exit cues)
+        best: dict[tuple[str, str], tuple] = {}
         for zone in self.zones:
-            targets = candidates(zone.merging_key, cfg.max_target_dist_m)
+            targets = candidates(zone.merging_key, zone.merging_offset, cfg.max_target_dist_m)
             if not targets:
                 continue
-            others = candidates(zone.circulating_key, cfg.max_interacting_dist_m)
+            others = candidates(zone.circulating_key, zone.circulating_offset, cfg.max_interacting_dist_m)
             if not others:
                 continue
-            t_int = int(t_ms)
-            s_T, v_T, s_I, v_I = cols["s_T"], cols["v_T"], cols["s_I"], cols["v_I"]
             # I against its path's exits, once per interacting vehicle of the zone
             route = route_features(zone.exit_table, [w[0] for _, w in others], [w[2] for _, w in others],
                                    [w[1] for _, w in others])
@@ -434,14 +443,17 @@ class Predictor:
                 for j, (iid, (sI, vI, _)) in enumerate(others):
                     if iid == tid:
                         continue
-                    keys.append(PairKey(zone.zone_id, tid, iid, t_int))
-                    s_T.append(sT)
-                    v_T.append(vT)
-                    s_I.append(sI)
-                    v_I.append(vI)
-                    stops.append(zone.stop_line_s)
-                    gaps.append(route.gap[j])
-                    cues.append(exit_cues[j])
+                    rank = (-sT[-1], -sI[-1])
+                    held = best.get((tid, iid))
+                    if held is None or rank < held[0]:
+                        best[(tid, iid)] = (rank, zone.zone_id, sT, vT, sI, vI, zone.stop_line_s,
+                                            route.gap[j], exit_cues[j])
+        t_int = int(t_ms)
+        keys = [PairKey(v[1], tid, iid, t_int) for (tid, iid), v in best.items()]
+        cols = {name: [v[k] for v in best.values()] for k, name in enumerate(("s_T", "v_T", "s_I", "v_I"), start=2)}
+        stops = [v[6] for v in best.values()]
+        gaps = [v[7] for v in best.values()]
+        cues = [v[8] for v in best.values()]
         windows = None
         if keys:
             windows = PairWindows(**{k: np.array(v, dtype=float) for k, v in cols.items()},

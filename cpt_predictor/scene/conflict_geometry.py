@@ -193,17 +193,26 @@ def _first_merge(a, a_len, q, sv, q_len, tol, merge_length):
     return None
 
 
-def stop_line_position(path: ReferencePath, stop_line_xy: ArrayLike) -> float:
-    """Signed s on ``path`` of a stop line (polyline): where it crosses the path, else its nearest point."""
-    line = _clean_polyline(np.asarray(stop_line_xy, dtype=float))
-    if len(line) == 1:
-        return float(path.frenet(line[0])[0])
+def line_crossing_s(path: ReferencePath, line_xy: ArrayLike) -> float | None:
+    """Signed s on ``path`` where a polyline (of at least 2 points) crosses it first along the line, or None."""
+    line = _clean_polyline(np.asarray(line_xy, dtype=float))
+    if len(line) < 2:
+        return None
     line_len = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(line, axis=0), axis=1))])
     q = path.xy[:-1]
     sv = np.diff(path.xy, axis=0)
     q_len = np.linalg.norm(sv, axis=1)
     hit = _first_crossing(line, line_len, q, sv, q_len, path.arclength[:-1])
-    if hit is not None:
-        return hit[1] - path.s_origin
+    return None if hit is None else hit[1] - path.s_origin
+
+
+def stop_line_position(path: ReferencePath, stop_line_xy: ArrayLike) -> float:
+    """Signed s on ``path`` of a stop line (polyline): where it crosses the path, else its nearest point."""
+    line = _clean_polyline(np.asarray(stop_line_xy, dtype=float))
+    if len(line) == 1:
+        return float(path.frenet(line[0])[0])
+    crossing = line_crossing_s(path, line)
+    if crossing is not None:
+        return crossing
     s, d = path.frenet(line)
     return float(s[np.argmin(np.abs(d))])
