@@ -1,16 +1,17 @@
 schema: cpt_predictor/params
-version: 2
+version: 3
 model: interactive
 cpt:
   alpha: 0.05
-  beta: 0.9841752493645044
+  beta: 0.9819198769578549
   lambda: 1.0
-  gamma: 0.7780031198563199
-  delta: 0.8487679906690255
-  u0: -0.03229143047823785
-  temperature: 18.71151335407937
+  gamma: 0.8570985395550932
+  delta: 0.7676627497197148
+  u0: -0.08819748275152267
+  temperature: 17.56626683699928
   weighting: rank_dependent
-  asc_yield: 140.5897872490408
+  asc_yield: 135.87886235471552
+  lapse: 0.0
 utility:
   features:
   - speed
@@ -34,17 +35,32 @@ utility:
   reaction_time_s: 1.5
   lookahead_s: 10.0
 interaction:
-  wait_weight: -20.349862702770434
-  occupancy_weight: -60.37896832271687
+  wait_weight: -20.383071659121423
+  occupancy_weight: -58.35082779300177
   headway_s: 10.0
-  wait_headway_s: 6.775652858949111
+  wait_headway_s: 6.129094768681341
   belief:
-    intercept: -1.2886564792430248
-    gap: 0.07282796352477966
-    d_target: -3.5399413899938947
-    v_target: 0.4204585379832847
-    d_interacting: 2.0086760314054435
-    v_interacting: -1.8387561089304882
+    intercept: -1.8909279275809665
+    gap: 0.13155591407442305
+    d_target: -4.4246886557608045
+    v_target: -0.8550407416469252
+    d_interacting: 1.975282207001994
+    v_interacting: -1.743080450280058
+    a_interacting: -0.5865173645376743
+  target_zone: line
+  noise_stakes: 0.0
+  inertia: 19.98759932038875
+route:
+  intercept: -2.1285726880127203
+  gap: 0.5312776073584814
+  speed: 0.4137650766242042
+  near: 1.6462585778691892
+  outward: 1.106203089791649
+  heading: 1.2455004483994405
+  between: -0.03644201883071279
+  diverged: -0.598319165646035
+  passed: -5.713630047388963
+  fold: belief
 modes:
   pass:
     desired_speed: 7.4116861531868325
@@ -63,7 +79,7 @@ modes:
   provenance:
     data: 30 track files (vehicle_tracks_000.csv .. vehicle_tracks_029.csv) on DR_USA_Roundabout_FT.osm;
       63699 frames, 16595 of them passing
-    date: '2026-12-19'
+    date: '2026-12-20'
     command: cpt-predictor fit-modes --map interaction/maps/DR_USA_Roundabout_FT.osm
       --tracks interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_{000..029}.csv
       --model config/cpt_params.yaml --out config/cpt_params.yaml --workers 2 --no-progress
@@ -83,23 +99,26 @@ modes:
       loss_pass: 1.3258050135935742
       frames_yield: 45583.0
       loss_yield: 1.2711528862248718
-      fit_seconds: 186.45406962300012
+      fit_seconds: 406.1336826839997
 provenance:
   data: '30 track files of DR_USA_Roundabout_FT (812477 rows; map DR_USA_Roundabout_FT.osm);
     2326 interaction cases, 63699 frames; theta by IOC on 253 decision-free merging
     segments; reaction time by grid search on the logistic loss; fitted: wait_weight,
     occupancy_weight, headway_s, wait_headway_s, belief_intercept, belief_gap, belief_d_target,
     belief_v_target, belief_d_interacting, belief_v_interacting, asc_yield, temperature,
-    alpha, beta, gamma, delta, u0'
-  date: '2026-12-18'
+    alpha, beta, gamma, delta, u0, belief_a_interacting, inertia; route model on 441055
+    samples of vehicles on the circulating paths'
+  date: '2026-12-20'
   command: cpt-predictor train --map interaction/maps/DR_USA_Roundabout_FT.osm --tracks
     interaction/recorded_trackfiles/DR_USA_Roundabout_FT/vehicle_tracks_{000..029}.csv
     --base config/cpt_params_paper.yaml --out config/cpt_params.yaml --no-progress
+    --workers 2
   metrics:
     cases: 2326.0
     frames: 63699.0
     frames_pass_fraction: 0.26052214320475986
     segments_used: 253.0
-    train_success_rate: 0.9570008948335139
-    train_log_loss: 0.10240290893094285
-    train_seconds: 107.37599159599995
+    train_success_rate: 0.9627937644233033
+    train_log_loss: 0.09215396612834333
+    route_samples: 441055.0
+    train_seconds: 1019.1204188860011
