@@ -57,4 +57,4 @@ def predict_batches(
         inputs = [pair_inputs(w, model.utility) for w in parts]
     else:
         inputs = [f.result() for f in [executor.submit(pair_inputs, w, model.utility) for w in parts]]
-    return predict_from_inputs(PairInputs.concat(inputs), model.cpt, model.interaction)
+    return predict_from_inputs(PairInputs.concat(inputs), model.cpt, model.interaction, model.route)

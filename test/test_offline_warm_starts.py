@@ -44,7 +44,7 @@ def _frame_by_frame(scene, tracks, model):
             parts.append(memory.inputs(frame_keys, windows, model.utility, previous))
             keys += frame_keys
         previous = t_ms
-    return keys, predict_from_inputs(PairInputs.concat(parts), model.cpt, model.interaction), memory.stats
+    return keys, predict_from_inputs(PairInputs.concat(parts), model.cpt, model.interaction, model.route), memory.stats
 
 
 def _assert_same(a, b):

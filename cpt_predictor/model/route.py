@@ -111,7 +111,11 @@ def hazard_design(exit_gap: ArrayLike, exit_cues: ArrayLike, v_interacting: Arra
 
 def exit_log_hazards(design: FloatArray, coefficients: ArrayLike) -> tuple[FloatArray, FloatArray]:
     """(log h_k, log (1 - h_k)) per candidate exit, (B, K) each."""
-    z = design @ np.asarray(coefficients, dtype=float)
+    c = np.asarray(coefficients, dtype=float)
+    # term by term, not ``design @ c``: the same numbers for a pair-frame whatever batch it is in (BLAS may not)
+    z = design[..., 0] * c[0]
+    for j in range(1, c.shape[0]):
+        z = z + design[..., j] * c[j]
     return log_expit(z), log_expit(-z)
 
 

@@ -123,7 +123,14 @@ def speed_slope(v: FloatArray, dt: float) -> FloatArray:
     v = np.atleast_2d(np.asarray(v, dtype=float))
     t = (np.arange(v.shape[1]) - 0.5 * (v.shape[1] - 1)) * dt
     denom = float(np.sum(t * t))
-    return (v @ t) / denom if denom > 0 else np.zeros(v.shape[0])
+    if denom <= 0:
+        return np.zeros(v.shape[0])
+    # column by column, not ``v @ t``: BLAS may round a row differently by the batch it is in, and a pair-frame
+    # must give the same numbers in the node's frame as in predict's run (online == offline, bit for bit)
+    acc = v[:, 0] * t[0]
+    for k in range(1, v.shape[1]):
+        acc = acc + v[:, k] * t[k]
+    return acc / denom
 
 
 @dataclass(frozen=True)
