@@ -188,35 +188,43 @@ def route_features(exits: Sequence[PathExit] | ExitSet, s_I: ArrayLike, d_I: Arr
     table = exits if isinstance(exits, ExitSet) else exit_set(tuple(exits))
     s = np.atleast_2d(np.asarray(s_I, dtype=float))
     B = s.shape[0]
-    gap = np.full((B, max_exits), np.inf)
+    speed = np.atleast_2d(np.asarray(v_I, dtype=float))[:, -1].copy()
     if len(table) == 0 or B == 0:
-        return RouteFeatures(gap=gap, outward=np.zeros(B), heading=np.zeros(B), between=np.full(B, np.nan),
-                             speed=np.atleast_2d(np.asarray(v_I, dtype=float))[:, -1].copy())
+        return RouteFeatures(gap=np.full((B, max_exits), np.inf), outward=np.zeros(B), heading=np.zeros(B),
+                             between=np.full(B, np.nan), speed=speed)
     d = np.atleast_2d(np.asarray(d_I, dtype=float))
-    v = np.atleast_2d(np.asarray(v_I, dtype=float))
     s_now = s[:, -1]
-    d_now = d[:, -1]
-    d_now = np.where(d_now == d_now, d_now, 0.0)  # NaN (no lateral offset known): on the path
-    g = table.branch[None, :] - s_now[:, None]
-    g = np.where(g > -behind_m, g, np.inf)
-    order = np.argsort(g, axis=1, kind="stable")
-    g = np.take_along_axis(g, order, axis=1)
-    k = min(max_exits, g.shape[1])
-    gap[:, :k] = g[:, :k]
-    near = order[:, 0]
-    has = np.isfinite(gap[:, 0])
+    d_last = d[:, -1]
+    nan_d = np.isnan(d_last)
+    d_now = np.where(nan_d, 0.0, d_last)  # NaN (no lateral offset known): on the path
+    g = table.branch - s_now[:, None]
+    g[~(g > -behind_m)] = np.inf  # NaN too, as np.where(g > -behind_m, g, inf)
+    near = np.argmin(g, axis=1)  # the first of the smallest, as a stable sort's first
+    K = g.shape[1]
+    if K > 1:
+        g.sort(axis=1, kind="stable")
+    if K >= max_exits:
+        gap = g[:, :max_exits] if K > max_exits else g
+    else:
+        gap = np.full((B, max_exits), np.inf)
+        gap[:, :K] = g
+    has = gap[:, 0] < np.inf
     lag = HEADING_SAMPLES if s.shape[1] > HEADING_SAMPLES else 0
     if lag:
-        dd = d[:, -1] - d[:, -1 - lag]
-        dd = np.where(dd == dd, dd, 0.0)
-        lateral_heading = np.arctan2(dd, np.maximum(s[:, -1] - s[:, -1 - lag], 0.05))
+        dd = d_last - d[:, -1 - lag]
+        dd[np.isnan(dd)] = 0.0
+        lateral_heading = np.arctan2(dd, np.maximum(s_now - s[:, -1 - lag], 0.05))
     else:
         lateral_heading = np.zeros(B)
-    side = np.where(has, table.side[near], 0.0)
-    cell = np.minimum(np.maximum(((s_now - table.s0) / table.ds + 0.5).astype(np.int64), 0), table.lateral.shape[1] - 1)
-    d_exit = np.where(has, table.lateral[near, cell], 0.0)
+    side = table.side[near]
+    side[~has] = 0.0
+    cell = ((s_now - table.s0) / table.ds + 0.5).astype(np.int64)
+    np.clip(cell, 0, table.lateral.shape[1] - 1, out=cell)
+    d_exit = table.lateral[near, cell]
+    d_exit[~has] = 0.0
     diverged = has & (np.abs(d_exit) > DIVERGED_M)
     between = np.full(B, np.nan)
-    between[diverged] = (d_now[diverged] - d_exit[diverged]) / (-d_exit[diverged])
+    if diverged.any():
+        between[diverged] = (d_now[diverged] - d_exit[diverged]) / (-d_exit[diverged])
     return RouteFeatures(gap=gap, outward=side * d_now, heading=side * lateral_heading, between=between,
-                         speed=v[:, -1].copy())
+                         speed=speed)
