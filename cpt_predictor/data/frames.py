@@ -24,7 +24,7 @@ from cpt_predictor.pair.window import DT_MS, WINDOW
 if TYPE_CHECKING:
     from cpt_predictor.data.cases import InteractionCase
 
-_WINDOWED = ("s_T", "v_T", "s_I", "v_I")
+_WINDOWED = ("s_T", "v_T", "s_I", "v_I", "d_I")
 
 
 @dataclass(eq=False)
@@ -39,7 +39,9 @@ class FrameSet:
     * ``time_to_arrival_s (N,) float64``: seconds from the window's last sample until the
       first of the two reaches the conflict point (> 0);
     * ``stop_line_s (N,) float64``: s of the merging path's stop line (nan if none);
-    * ``zone_id, file (N,) str``; ``target_id, interacting_id (N,) int64``.
+    * ``zone_id, file (N,) str``; ``target_id, interacting_id (N,) int64``;
+    * ``d_I (N, W) float64``: I's lateral offset on its path (m, left positive; NaN if unknown), for its
+      route cues (:mod:`cpt_predictor.scene.routes`).
     """
 
     case_index: np.ndarray
@@ -55,10 +57,13 @@ class FrameSet:
     file: np.ndarray
     target_id: np.ndarray
     interacting_id: np.ndarray
+    d_I: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.case_index = np.asarray(self.case_index, dtype=np.int64).reshape(-1)
         n = self.case_index.shape[0]
+        if self.d_I is None:
+            self.d_I = np.full(np.shape(self.s_I), np.nan)
         for name in ("t_ms", "target_id", "interacting_id"):
             setattr(self, name, np.asarray(getattr(self, name), dtype=np.int64).reshape(-1))
         for name in ("time_to_arrival_s", "stop_line_s"):

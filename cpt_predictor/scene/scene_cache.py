@@ -37,9 +37,10 @@ from cpt_predictor import __version__
 from cpt_predictor.scene.conflicts import ConflictZone
 from cpt_predictor.scene.map_loading import MapCoordinates
 from cpt_predictor.scene.reference_path import ReferencePath
+from cpt_predictor.scene.routes import PathExit
 
 CACHE_ENV = "CPT_PREDICTOR_CACHE"
-FORMAT = 1  # of an entry; part of the key
+FORMAT = 2  # of an entry; part of the key (2: the circulating paths' exits)
 
 
 def cache_directory() -> Path | None:
@@ -76,13 +77,16 @@ def zone_record(zone: ConflictZone) -> dict[str, object]:
     """A zone as plain data (:func:`zone_of_record` gives it back)."""
     return {"id": zone.id, "merging": _path_record(zone.merging), "circulating": _path_record(zone.circulating),
             "point": np.array(zone.point), "stop_line_s": zone.stop_line_s, "rule_id": zone.rule_id,
-            "kind": zone.kind}
+            "kind": zone.kind,
+            "circulating_exits": [{"s": e.s, "lanelet_id": e.lanelet_id, "s_profile": np.array(e.s_profile),
+                                   "d_profile": np.array(e.d_profile)} for e in zone.circulating_exits]}
 
 
 def zone_of_record(rec: dict) -> ConflictZone:
     """The zone of :func:`zone_record`."""
     return ConflictZone(rec["id"], _path_of(rec["merging"]), _path_of(rec["circulating"]), rec["point"],
-                        stop_line_s=rec["stop_line_s"], rule_id=rec["rule_id"], kind=rec["kind"])
+                        stop_line_s=rec["stop_line_s"], rule_id=rec["rule_id"], kind=rec["kind"],
+                        circulating_exits=tuple(PathExit(**e) for e in rec["circulating_exits"]))
 
 
 def _category_name(category: type[Warning]) -> str:
