@@ -206,7 +206,7 @@ def predict_tracks(
                 stats.merge(task_stats)
         order = np.concatenate([o for o, _ in done])
         inputs = PairInputs.concat([inp for _, (inp, _) in done]).subset(np.argsort(order, kind="stable"))
-        prediction = predict_from_inputs(inputs, model.cpt, model.interaction)
+        prediction = predict_from_inputs(inputs, model.cpt, model.interaction, model.route)
         ok = np.isfinite(prediction.p_pass)
         if not ok.all():
             rejected["utility_failed"] += int((~ok).sum())

@@ -177,4 +177,4 @@ class StreamPredictor:
             self.memory.clear()
             return None
         inputs = self.memory.inputs(keys, windows, model.utility, previous)
-        return predict_from_inputs(inputs, model.cpt, model.interaction)
+        return predict_from_inputs(inputs, model.cpt, model.interaction, model.route)

@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike
 from cpt_predictor.scene.conflict_geometry import DEFAULT_MERGE_LENGTH, DEFAULT_MERGE_TOLERANCE, conflict_point
 from cpt_predictor.scene.polylines import smoothed_for_projection
 from cpt_predictor.scene.reference_path import ReferencePath
+from cpt_predictor.scene.routes import PathExit
 
 Role = Literal["merging", "circulating"]
 #: The two paths of a zone, in the order the scene lists them.
@@ -71,6 +72,8 @@ class ConflictZone:
         point: (2,) conflict point.
         stop_line_s: signed s (<= 0) of the stop line on the merging path, if known.
         rule_id: id of the RightOfWay regulatory element the zone comes from, if any.
+        circulating_exits: where the circulating path can be left before the conflict point
+            (:func:`cpt_predictor.scene.routes.scene_exits`; set by :meth:`Scene.from_map`).
         kind: ``"roundabout"`` (an entry against the ring, and any zone given explicitly) or
             ``"junction"`` (:mod:`cpt_predictor.scene.junction_zones`): which shipped model predicts it
             (:func:`cpt_predictor.model.model_file.default_model_path`).
@@ -83,6 +86,7 @@ class ConflictZone:
     point: np.ndarray
     stop_line_s: float | None = None
     rule_id: int | None = None
+    circulating_exits: tuple[PathExit, ...] = ()
     kind: str = "roundabout"
 
     def __post_init__(self) -> None:

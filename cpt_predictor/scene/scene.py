@@ -14,7 +14,7 @@ from __future__ import annotations
 import functools
 import os
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +24,7 @@ from cpt_predictor.scene.assignment import AssignmentParams, PathTracker, assign
 from cpt_predictor.scene.conflicts import ROLES, ConflictError, ConflictZone, Role, path_key
 from cpt_predictor.scene.map_loading import MapCoordinates
 from cpt_predictor.scene.reference_path import ReferencePath
+from cpt_predictor.scene.routes import scene_exits
 
 
 @dataclass(frozen=True)
@@ -34,6 +35,15 @@ class Membership:
     role: Role
     s: float
     d: float
+
+
+def with_exits(zones: Iterable[ConflictZone], lanelet_map) -> list[ConflictZone]:
+    """``zones`` with their circulating paths' exits from the map (:func:`cpt_predictor.scene.routes.scene_exits`)."""
+    zones = list(zones)
+    if lanelet_map is None:
+        return zones
+    exits = scene_exits(zones, lanelet_map)
+    return [replace(z, circulating_exits=exits[str(z.id)]) for z in zones]
 
 
 class Scene:
@@ -106,6 +116,7 @@ class Scene:
                 warnings.simplefilter("always")
                 lanelet_map, coordinates = load_map_with_coordinates(osm_path, origin, projector=projector)
                 zones = conflicts_from_map(lanelet_map, **options)
+                zones = with_exits(zones, lanelet_map)  # the circulating paths' exits (the route model's)
             for w in caught:  # as they came (the cache keeps them for its hits)
                 warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
             if not zones:
@@ -153,7 +164,7 @@ class Scene:
             origin = (float(o[0]), float(o[1]))
         if map_path is not None:
             lanelet_map = load_lanelet_map(map_path, origin or (0.0, 0.0), projector=projector)
-        return cls(conflicts_from_yaml(p, lanelet_map), lanelet_map, source=str(p))
+        return cls(with_exits(conflicts_from_yaml(p, lanelet_map), lanelet_map), lanelet_map, source=str(p))
 
     # ------------------------------------------------------------------ access
     def zone(self, zone_id: str) -> ConflictZone:
