@@ -85,10 +85,11 @@ def main(argv=None) -> int:
     ap.add_argument("--folds", type=int, default=0,
                     help="also the logistic regression fitted on K folds of the files (0: no logistic)")
     ap.add_argument("--labels-cache", help="pickle the labels here (and read them from it if it exists)")
+    ap.add_argument("--node-pairs", action="store_true",
+                    help="also score every pair-frame the node publishes, labelled by who reaches its zone's conflict "
+                    "point first (issue 17's data.passages)")
     a = ap.parse_args(argv)
     from cpt_predictor.data.tracks import read_tracks
-    from cpt_predictor.evaluation.metrics import log_loss, success_rate
-    from cpt_predictor.model.decision import ttc_rule_prob_pass
 
     labels = {}
     cache = Path(a.labels_cache) if a.labels_cache else None
@@ -104,16 +105,52 @@ def main(argv=None) -> int:
             labels[Path(f).name] = conflict_labels(lanelet_map, read_tracks(f), Path(f).name)
         if cache:
             cache.write_bytes(pickle.dumps(labels))
-    y, lead, covered, p, ttc_t, ttc_i, s_t, s_i, v_t, v_i, pair, file_of = ([] for _ in range(12))
+    frames = []
     for f in a.tracks:
         lab = labels[Path(f).name]
-        pred = read_predictions(Path(a.predictions) / f"{Path(f).stem}.predictions.csv")
-        speeds = track_speeds(read_tracks(f)) if a.folds else {}
-        for k in range(len(lab)):
-            t, tid, iid = int(lab.t_ms[k]), str(lab.target_id[k]), str(lab.interacting_id[k])
+        frames.append((f, lab.t_ms, lab.target_id, lab.interacting_id, lab.label_pass, lab.time_to_first_s))
+    n_pairs = sum(labels[Path(f).name].n_pairs for f in a.tracks)
+    print(f"harness-like labels: {n_pairs} pairs in {len(a.tracks)} files")
+    print_tables(*matched(frames, a.predictions, a.folds), a.folds, "time before the first passage")
+    if a.node_pairs:
+        print()
+        print("the node's own pairs (every published pair-frame, labelled by who reaches its zone's conflict point "
+              "first):")
+        print_tables(*matched(node_pair_frames(a.map, a.tracks), a.predictions, a.folds), a.folds,
+                     "time before the first reaches the zone's conflict point")
+    return 0
+
+
+def node_pair_frames(map_path: str, tracks: list[str]) -> list[tuple]:
+    """Per track file: (file, t_ms, target, interacting, label_pass, lead s) of the labelled pair-frames the node
+    publishes (issue 17's :func:`cpt_predictor.evaluation.nested.node_pairs_of_file`)."""
+    from cpt_predictor.evaluation.nested import node_pairs_of_file
+    from cpt_predictor.scene.scene import Scene
+
+    scene = Scene.from_map(map_path)
+    out = []
+    for f in tracks:
+        node = node_pairs_of_file(scene, f)
+        out.append((f, node.t_ms, node.target_id, node.interacting_id, node.passages.label_pass,
+                    node.passages.time_to_passage_s))
+    return out
+
+
+def matched(frames: list[tuple], predictions: str, folds: int) -> tuple:
+    """The labelled frames matched to the rows of ``predictions`` (y, lead, covered, p, ttc_t, ttc_i, s_t, s_i,
+    v_t, v_i, pair, file) as arrays."""
+    from cpt_predictor.data.tracks import read_tracks
+
+    cols: list[list] = [[] for _ in range(12)]
+    y, lead, covered, p, ttc_t, ttc_i, s_t, s_i, v_t, v_i, pair, file_of = cols
+    for f, t_ms, target, interacting, label_pass, lead_s in frames:
+        pred = read_predictions(Path(predictions) / f"{Path(f).stem}.predictions.csv")
+        speeds = track_speeds(read_tracks(f)) if folds else {}
+        for k in range(len(t_ms)):
+            t, tid, iid = int(t_ms[k]), str(target[k]), str(interacting[k])
             row = pred.get((t, tid, iid)) or (np.nan,) * 5
-            y.append(bool(lab.label_pass[k]))
-            lead.append(float(lab.time_to_first_s[k]))
+            y.append(bool(label_pass[k]))
+            lead.append(float(lead_s[k]))
             covered.append(not np.isnan(row[0]))
             for col, value in zip((p, ttc_t, ttc_i, s_t, s_i), row, strict=True):
                 col.append(value)
@@ -121,17 +158,23 @@ def main(argv=None) -> int:
             v_i.append(speeds.get((iid, t), np.nan))
             pair.append(f"{Path(f).name}/{tid}/{iid}")
             file_of.append(Path(f).name)
-    y, lead, covered = np.array(y), np.array(lead), np.array(covered)
-    p, pair = np.array(p), np.array(pair)
-    ttc = np.asarray(ttc_rule_prob_pass(np.array(ttc_t), np.array(ttc_i)), dtype=float)
+    return tuple(np.array(c) for c in cols)
+
+
+def print_tables(y, lead, covered, p, ttc_t, ttc_i, s_t, s_i, v_t, v_i, pair, file_of, folds: int, lead_name: str
+                 ) -> None:
+    """The coverage, the success / log loss table by lead time and the per-pair line of every model."""
+    from cpt_predictor.evaluation.metrics import log_loss, success_rate
+    from cpt_predictor.model.decision import ttc_rule_prob_pass
+
     models = [("predictions", p)]
-    if a.folds:
-        models.append((f"logistic ({a.folds} folds by file)",
-                       fold_logistic(np.array(file_of), covered, y, *map(np.array, (s_t, v_t, s_i, v_i)), a.folds)))
-    models += [("TTC rule", ttc), ("always yield", np.full(len(y), ALWAYS_YIELD_P))]
-    n_pairs = sum(labels[Path(f).name].n_pairs for f in a.tracks)
-    print(f"{len(y)} labelled frames of {n_pairs} pairs in {len(a.tracks)} files; coverage {covered.mean():.3f}")
-    print("success / log loss on the covered frames, by time before the first passage")
+    if folds:
+        models.append((f"logistic ({folds} folds by file)",
+                       fold_logistic(file_of, covered, y, s_t, v_t, s_i, v_i, folds)))
+    models += [("TTC rule", np.asarray(ttc_rule_prob_pass(ttc_t, ttc_i), dtype=float)),
+               ("always yield", np.full(len(y), ALWAYS_YIELD_P))]
+    print(f"{len(y)} labelled frames; coverage {covered.mean():.3f}")
+    print(f"success / log loss on the covered frames, by {lead_name}")
     print("| | " + " | ".join(_label(lo, hi) for lo, hi in BINS) + " | p(true) < 0.01 |")
     print("| --- |" + " ---: |" * (len(BINS) + 1))
     sel = [(lead >= lo) & (lead < hi) for lo, hi in BINS]
@@ -158,7 +201,6 @@ def main(argv=None) -> int:
         cells = [f"{s} s: {success_rate(y[idx], q[idx]):.3f} (n={len(idx)})" if len(idx) else f"{s} s: -"
                  for s, idx in picks.items()]
         print(f"  {name}: " + ", ".join(cells))
-    return 0
 
 
 if __name__ == "__main__":

@@ -51,7 +51,7 @@ def test_coverage_success_and_baselines(tmp_path, capsys):
     assert score.main(["unused.osm", "--tracks", str(track_a), str(track_b), "--predictions",
                        str(tmp_path / "preds"), "--labels-cache", str(cache), "--folds", "2"]) == 0
     out = capsys.readouterr().out
-    assert "6 labelled frames of 3 pairs in 2 files; coverage 0.833" in out
+    assert "harness-like labels: 3 pairs in 2 files" in out and "6 labelled frames; coverage 0.833" in out
     table = [line.split(" | ") for line in out.splitlines() if line.startswith("| ")]
     rows = {cells[0].strip("| "): cells[1:] for cells in table}
     # all (column 7): 5 covered frames; the predictions right on file a's 3, wrong on b's 2
