@@ -94,7 +94,7 @@ def test_the_node_skips_stale_frames_of_a_drain_and_counts_them(scenario):
         node = CptPredictorNode(context=context, parameter_overrides=[
             Parameter("map_file", value=str(files["map"])), Parameter("max_frame_lag_ms", value=5),
             Parameter("frame_quiet_ms", value=10_000), Parameter("publish_typed", value=False),
-            Parameter("predicted_objects_topic", value="")])
+            Parameter("publish_predicted_objects", value=False)])
         docs, diags = [], []
         node.pub_predictions.publish = lambda msg: docs.append(msg.data)
         node.pub_diag.publish = lambda msg: diags.append({kv.key: kv.value for kv in msg.status[0].values})

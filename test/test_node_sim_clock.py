@@ -44,7 +44,7 @@ def test_a_drained_backlog_is_checked_against_the_newest_clock_not_the_one_befor
         node = CptPredictorNode(context=context, parameter_overrides=[
             Parameter("map_file", value=str(files["map"])), Parameter("use_sim_time", value=True),
             Parameter("input_reliability", value="reliable"), Parameter("frame_quiet_ms", value=10_000),
-            Parameter("publish_typed", value=False), Parameter("predicted_objects_topic", value=""),
+            Parameter("publish_typed", value=False), Parameter("publish_predicted_objects", value=False),
             Parameter("max_frame_lag_ms", value=3_600_000)])  # a drain of 5 s: predict every frame
         player = rclpy.create_node("player", context=context)
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
