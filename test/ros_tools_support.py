@@ -158,7 +158,11 @@ try:
         ex.spin_once(timeout_sec=0.05)
     with open(out, "w") as f:
         json.dump({"messages": messages, "clock": clock}, f)
-    faulthandler.dump_traceback_later(5, exit=True)  # a shutdown that hangs: show where, and end
+    # The output is written; what is left is DDS teardown, which takes seconds when other work loads the
+    # cores (CI saw a 5 s budget run out inside rcl_node_fini). A shutdown that hangs beyond 30 s: show where.
+    faulthandler.dump_traceback_later(30, exit=True)
+    ex.remove_node(node)
+    ex.shutdown()
     node.destroy_node()
 finally:
     rclpy.try_shutdown()

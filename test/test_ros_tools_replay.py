@@ -52,7 +52,7 @@ def test_replay_delivers_every_message_on_time_with_clock(tmp_path, style, stora
     _, err = stop(player, 20)
     assert player.returncode == 0, err
     assert f"replayed {len(table)} messages" in err and "achieved rate" in err
-    _, perr = stop(probe, 20)
+    _, perr = stop(probe, 60)
     assert probe.returncode == 0, perr
     got = json.loads(out.read_text())
 
@@ -98,7 +98,7 @@ def test_replay_start_skips_the_beginning(tmp_path):
     player = _replay(bag, env, prefix, [ODOMETRY_TOPIC], "--rate", "10", "--start", str(start_s))
     _, err = stop(player, 20)
     assert player.returncode == 0, err
-    _, perr = stop(probe, 20)
+    _, perr = stop(probe, 60)
     assert probe.returncode == 0, perr
     got = json.loads(out.read_text())
     assert sorted(m[2] for m in got["messages"]) == sorted((table.timestamp_ms[keep] * 1_000_000).tolist())
@@ -112,7 +112,7 @@ def test_replay_loop_jumps_back_and_stops_on_sigterm(tmp_path):
     prefix = unique_prefix()
     probe, out = _probe(tmp_path, env, ODOMETRY_TYPE, 5 * len(table), [ODOMETRY_TOPIC], prefix)
     player = _replay(bag, env, prefix, [ODOMETRY_TOPIC], "--rate", "10", "--loop")
-    _, perr = stop(probe, 20)  # returns once 5 passes' worth of messages arrived
+    _, perr = stop(probe, 60)  # returns once 5 passes' worth of messages arrived
     assert probe.returncode == 0, perr
     player.send_signal(signal.SIGTERM)
     _, err = stop(player, 10)
@@ -135,13 +135,14 @@ def test_replay_without_clock_and_bad_arguments(tmp_path):
     t0 = time.monotonic()
     player = _replay(bag, env, prefix, [ODOMETRY_TOPIC], "--rate", "4", "--no-clock")
     _, err = stop(player, 20)
+    replay_s = time.monotonic() - t0
     assert player.returncode == 0, err
     assert "0 /clock messages" in err
-    _, perr = stop(probe, 20)
+    _, perr = stop(probe, 60)
     assert probe.returncode == 0, perr
     got = json.loads(out.read_text())
     assert len(got["messages"]) == len(table) and got["clock"] == []
-    assert time.monotonic() - t0 < 40  # 5 samples at rate 4 (~1 s): generous for a loaded machine
+    assert replay_s < 40  # 5 samples at rate 4 (~1 s): generous for a loaded machine
 
     r = run_cli("replay", str(tmp_path), env=env)
     assert r.returncode == 1 and "not a rosbag2 directory" in r.stderr
