@@ -2,7 +2,7 @@
 """Score `predict` outputs on RightOfWay conflicts labelled from the map and the tracks alone.
 
     python scripts/score_conflicts.py MAP.osm --tracks FILE.csv ... --predictions DIR [--folds K]
-        [--labels-cache FILE]
+        [--labels-cache FILE] [--max-lead-s S] [--pairing all|each_side] [--node-pairs]
 
 Labels every pair of cars that both pass a RightOfWay conflict point within 6 s (T, on a yield lanelet,
 first = pass; :mod:`cpt_predictor.data.conflict_labels`: the map's routes and the tracks, not the scene's
@@ -17,6 +17,14 @@ distances and speeds of both at the frame: the rows' s, the tracks' speeds) fitt
 the sorted files dealt round robin into K folds, each fold's files predicted by the regression fitted
 on the other folds' covered labelled frames.  For a cross-validated table, DIR must hold each file's
 predictions by a model not trained on it (docs/evaluation.md, "Junctions").
+
+Two readings of the issue's harness (docs/evaluation.md, "Junctions: which frames the harness labels"):
+``--max-lead-s S`` keeps only the labelled frames at most S s before the first passage (default 6: "both
+pass within 6 s" read as frames within 6 s of it, which reproduces the issue's numbers for the model of its
+time on GL 000-003; ``inf``: every frame back to where both are seen, the tables of the first GL session);
+``--pairing each_side`` keeps, per target and right-of-way lanelet, only the interacting vehicle passing
+last before it and the one passing first after it (the evaluation's cases' pairing; default ``all``:
+every vehicle passing within 6 s of the target).
 """
 
 from __future__ import annotations
@@ -85,6 +93,11 @@ def main(argv=None) -> int:
     ap.add_argument("--folds", type=int, default=0,
                     help="also the logistic regression fitted on K folds of the files (0: no logistic)")
     ap.add_argument("--labels-cache", help="pickle the labels here (and read them from it if it exists)")
+    ap.add_argument("--max-lead-s", type=float, default=6.0,
+                    help="only the labelled frames at most this many seconds before the first passage (default 6, "
+                    "the issue's harness; inf: all)")
+    ap.add_argument("--pairing", choices=("all", "each_side"), default="all",
+                    help="which interacting vehicles of a target are labelled (data.conflict_labels; default all)")
     ap.add_argument("--node-pairs", action="store_true",
                     help="also score every pair-frame the node publishes, labelled by who reaches its zone's conflict "
                     "point first (issue 17's data.passages)")
@@ -95,22 +108,29 @@ def main(argv=None) -> int:
     cache = Path(a.labels_cache) if a.labels_cache else None
     if cache and cache.exists():
         labels = pickle.loads(cache.read_bytes())
-    missing = [f for f in a.tracks if Path(f).name not in labels]
+
+    def key(f: str) -> str:
+        return Path(f).name if a.pairing == "all" else f"{Path(f).name}|{a.pairing}"
+
+    missing = [f for f in a.tracks if key(f) not in labels]
     if missing:
         from cpt_predictor.data.conflict_labels import conflict_labels
         from cpt_predictor.scene.map_loading import load_lanelet_map
 
         lanelet_map = load_lanelet_map(a.map)
         for f in missing:
-            labels[Path(f).name] = conflict_labels(lanelet_map, read_tracks(f), Path(f).name)
+            labels[key(f)] = conflict_labels(lanelet_map, read_tracks(f), Path(f).name, pairing=a.pairing)
         if cache:
             cache.write_bytes(pickle.dumps(labels))
     frames = []
     for f in a.tracks:
-        lab = labels[Path(f).name]
-        frames.append((f, lab.t_ms, lab.target_id, lab.interacting_id, lab.label_pass, lab.time_to_first_s))
-    n_pairs = sum(labels[Path(f).name].n_pairs for f in a.tracks)
-    print(f"harness-like labels: {n_pairs} pairs in {len(a.tracks)} files")
+        lab = labels[key(f)]
+        m = lab.time_to_first_s <= a.max_lead_s
+        frames.append((f, lab.t_ms[m], lab.target_id[m], lab.interacting_id[m], lab.label_pass[m],
+                       lab.time_to_first_s[m]))
+    n_pairs = len({(f, t, i) for f, _, tt, ii, _, _ in frames for t, i in zip(tt.tolist(), ii.tolist(), strict=True)})
+    limit = f", frames at most {a.max_lead_s:g} s before the first passage" if np.isfinite(a.max_lead_s) else ""
+    print(f"harness-like labels ({a.pairing} pairs{limit}): {n_pairs} pairs in {len(a.tracks)} files")
     print_tables(*matched(frames, a.predictions, a.folds), a.folds, "time before the first passage")
     if a.node_pairs:
         print()

@@ -51,7 +51,8 @@ def test_coverage_success_and_baselines(tmp_path, capsys):
     assert score.main(["unused.osm", "--tracks", str(track_a), str(track_b), "--predictions",
                        str(tmp_path / "preds"), "--labels-cache", str(cache), "--folds", "2"]) == 0
     out = capsys.readouterr().out
-    assert "harness-like labels: 3 pairs in 2 files" in out and "6 labelled frames; coverage 0.833" in out
+    assert "harness-like labels (all pairs, frames at most 6 s before the first passage): 3 pairs in 2 files" in out
+    assert "6 labelled frames; coverage 0.833" in out
     table = [line.split(" | ") for line in out.splitlines() if line.startswith("| ")]
     rows = {cells[0].strip("| "): cells[1:] for cells in table}
     # all (column 7): 5 covered frames; the predictions right on file a's 3, wrong on b's 2
@@ -65,3 +66,33 @@ def test_coverage_success_and_baselines(tmp_path, capsys):
     assert len(rows["logistic (2 folds by file)"]) == 9
     # per pair: (3, 2) at 1.0 s (right; (1, 2) at 0.5 s is too far from 1 s), (5, 6) at 3.0 s (wrong)
     assert "predictions: 1 s: 1.000 (n=1), 2 s: -, 3 s: 0.000 (n=1), 4 s: -" in out
+
+
+def test_max_lead_keeps_the_frames_near_the_first_passage(tmp_path, capsys):
+    a = _labels("a.csv", [100, 200, 300], [1, 1, 1], [2, 2, 2], [True, True, True], [7.0, 6.0, 0.5])
+    track_a = _write(tmp_path, "a", ["a,100,1,2,0.1,2.0,5.0,-10,-40", "a,300,1,2,0.9,0.3,4.0,-1,-30"],
+                     {(1, t): 5.0 for t in (100, 200, 300)} | {(2, t): 8.0 for t in (100, 200, 300)})
+    cache = tmp_path / "labels.pkl"
+    cache.write_bytes(pickle.dumps({"a.csv": a}))
+    assert score.main(["unused.osm", "--tracks", str(track_a), "--predictions", str(tmp_path / "preds"),
+                       "--labels-cache", str(cache), "--max-lead-s", "inf"]) == 0
+    assert "(all pairs): 1 pairs in 1 files" in capsys.readouterr().out
+    assert score.main(["unused.osm", "--tracks", str(track_a), "--predictions", str(tmp_path / "preds"),
+                       "--labels-cache", str(cache)]) == 0
+    out = capsys.readouterr().out
+    # the frame 7 s before is left out; of the other two, the one at 300 ms has a row (right)
+    assert "frames at most 6 s before the first passage): 1 pairs in 1 files" in out
+    assert "2 labelled frames; coverage 0.500" in out
+
+
+def test_each_side_keeps_the_last_before_and_the_first_after():
+    from cpt_predictor.data.conflict_labels import _each_side
+
+    def pair(t_target, t_interacting, rule=7, lanelet=70):
+        return (t_target, t_interacting, rule, "crossing", (0.0, 0.0), lanelet)
+
+    pairs = {(1, 10): pair(5000, 1000), (1, 11): pair(5000, 3000),  # two before T: the later one kept
+             (1, 12): pair(5000, 6000), (1, 13): pair(5000, 9000),  # two after T: the earlier one kept
+             (1, 14): pair(5000, 2000, lanelet=71),                  # another right-of-way lanelet: its own side
+             (2, 10): pair(500, 1000)}                               # another target
+    assert set(_each_side(pairs)) == {(1, 11), (1, 12), (1, 14), (2, 10)}

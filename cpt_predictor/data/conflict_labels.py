@@ -16,6 +16,9 @@ neither the scene's conflict zones nor the path assignment.
   frames are every sample of T before the first passage at which both vehicles have the whole trailing
   window (``window`` samples, 100 ms apart; no range limit).  A pair labelled by several rules keeps
   the earliest first passage.
+* ``pairing="each_side"`` keeps, per target and right-of-way lanelet of a rule, only the interacting
+  vehicle passing last before the target and the one passing first after it (the two gaps it judged,
+  as :mod:`cpt_predictor.data.cases`' default pairing); ``"all"`` (default) keeps every one.
 
 The frames carry each vehicle's distance to the conflict point along its route, so that a score can
 be restricted to the predictor's pair ranges.
@@ -136,13 +139,16 @@ class ConflictLabels:
     #: "crossing", or "merge" where the two routes share a lanelet past the conflict point
     kind: NDArray[np.str_]
     n_pairs: int
+    #: when (ms) each vehicle of the frame's pair passes the conflict point
+    passage_target_ms: NDArray[np.float64] | None = None
+    passage_interacting_ms: NDArray[np.float64] | None = None
 
     def __len__(self) -> int:
         return int(self.t_ms.shape[0])
 
 
 def conflict_labels(lanelet_map, tracks: TrackTable, file: str = "", max_gap_s: float = MAX_GAP_S,
-                    window: int = WINDOW) -> ConflictLabels:
+                    window: int = WINDOW, pairing: str = "all") -> ConflictLabels:
     """The labelled frames of ``tracks`` on ``lanelet_map`` (see the module docstring)."""
     topo = LaneletTopology(lanelet_map)
     route_ids = lanelet_routes(topo)
@@ -151,7 +157,7 @@ def conflict_labels(lanelet_map, tracks: TrackTable, file: str = "", max_gap_s: 
     rules = sorted((r for r in lanelet_map.regulatoryElementLayer if isinstance(r, lanelet2.core.RightOfWay)),
                    key=lambda r: r.id)
     meets: dict[tuple[int, int, int, int], tuple[float, float] | None] = {}
-    pairs: dict[tuple[int, int], tuple[float, float, int, str, tuple[float, float]]] = {}
+    pairs: dict[tuple[int, int], tuple[float, float, int, str, tuple[float, float], int]] = {}
     for rule in rules:
         for y in rule.yieldLanelets():
             targets = [t for t, m in matched.items() if y.id in routes[m.route].ids
@@ -180,9 +186,11 @@ def conflict_labels(lanelet_map, tracks: TrackTable, file: str = "", max_gap_s: 
                             else "crossing"
                         held = pairs.get((T, I))
                         if held is None or min(tT, tI) < min(held[0], held[1]):
-                            pairs[(T, I)] = (tT, tI, int(rule.id), kind, meet)
-    cols: dict[str, list] = {k: [] for k in ("t", "T", "I", "lab", "tt", "dT", "dI", "rule", "kind")}
-    for (T, I), (tT, tI, rule_id, kind, meet) in pairs.items():
+                            pairs[(T, I)] = (tT, tI, int(rule.id), kind, meet, r.id)
+    if pairing == "each_side":
+        pairs = _each_side(pairs)
+    cols: dict[str, list] = {k: [] for k in ("t", "T", "I", "lab", "tt", "dT", "dI", "rule", "kind", "pT", "pI")}
+    for (T, I), (tT, tI, rule_id, kind, meet, _) in pairs.items():
         mT, mI = matched[T], matched[I]
         t_first = min(tT, tI)
         common = np.intersect1d(mT.t_ms, mI.t_ms)
@@ -205,6 +213,8 @@ def conflict_labels(lanelet_map, tracks: TrackTable, file: str = "", max_gap_s: 
         cols["dI"].append(meet[1] - mI.s[iI])
         cols["rule"].append(np.full(n, rule_id))
         cols["kind"].append(np.full(n, kind))
+        cols["pT"].append(np.full(n, tT))
+        cols["pI"].append(np.full(n, tI))
 
     def cat(name: str, dtype) -> NDArray:
         return np.concatenate(cols[name]).astype(dtype) if cols[name] else np.zeros(0, dtype)
@@ -213,7 +223,22 @@ def conflict_labels(lanelet_map, tracks: TrackTable, file: str = "", max_gap_s: 
                           interacting_id=cat("I", np.int64), label_pass=cat("lab", bool),
                           time_to_first_s=cat("tt", float), dist_target_m=cat("dT", float),
                           dist_interacting_m=cat("dI", float), rule_id=cat("rule", np.int64),
-                          kind=cat("kind", str), n_pairs=len(pairs))
+                          kind=cat("kind", str), n_pairs=len(pairs), passage_target_ms=cat("pT", float),
+                          passage_interacting_ms=cat("pI", float))
+
+
+def _each_side(pairs: dict) -> dict:
+    """Of the interacting vehicles of a target on one right-of-way lanelet of one rule, the last to pass its
+    conflict point before the target passes its own and the first after (the two gaps the target judged, as
+    :mod:`cpt_predictor.data.cases`' ``each_side`` pairing)."""
+    sides: dict[tuple, tuple[float, tuple[int, int]]] = {}
+    for (T, I), (tT, tI, rule_id, _, _, r) in pairs.items():
+        key = (T, rule_id, r, tI < tT)
+        gap = abs(tT - tI)
+        if key not in sides or gap < sides[key][0]:
+            sides[key] = (gap, (T, I))
+    keep = {pair for _, pair in sides.values()}
+    return {pair: v for pair, v in pairs.items() if pair in keep}
 
 
 def _meeting(rT: _Route, y: int, rI: _Route, r: int) -> tuple[float, float] | None:
