@@ -133,6 +133,11 @@ def run(args: argparse.Namespace) -> int:
         say("summary")
         say(f"  replay      {args.duration:g} s of traffic at {args.rate:g}x in {wall:.1f} s wall; "
             f"{len(frames)} frames, {len(record.stamps_ms)} predictions documents received ({missing} missing)")
+        if missing:  # say which, and whether the node or the transport lost them
+            lost = sorted(set(frames) - set(record.stamps_ms))
+            say(f"  missing     frames {', '.join(str(t) for t in lost[:10])}{' ...' if missing > 10 else ''} (ms); "
+                f"the node processed {diag.get('frames_processed', '?')} frames, skipped "
+                f"{diag.get('frames_skipped', '?')}, published {diag.get('predictions_published', '?')} documents")
         say(f"  pairs       {len(record.pairs)} pairs predicted ({record.pair_frames} pair-frames) in "
             f"{len({k[0] for k in record.pairs})} zones")
         lines = rep.agreement_lines(checks)
