@@ -19,6 +19,7 @@ pool of local processes (``workers``; default all cores).
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Executor, Future
@@ -357,6 +358,17 @@ def fit_decision(inputs: PairInputs, label_pass: np.ndarray, base: Any, mechanis
                            exit_in_belief=mechanisms.route and mechanisms.route_fold == "belief")
 
 
+def frames_within(frames: FrameSet, max_lead_s: float) -> FrameSet:
+    """The frames at most ``max_lead_s`` seconds before the first of the two reaches the conflict point.
+
+    Far from it (a target standing at its stop line, the priority car in a queue) who goes first is decided
+    by traffic the pair does not show; fitted on those frames the decision level is pulled toward them and
+    away from the frames it can predict (docs/model.md section 9)."""
+    if not math.isfinite(max_lead_s):
+        return frames
+    return frames.subset(np.flatnonzero(frames.time_to_arrival_s <= max_lead_s))
+
+
 def fit_model(
     data: TrainingData,
     base: ModelFile,
@@ -452,6 +464,7 @@ def train(
     progress: Progress = _no_progress,
     params: CaseParams | None = None,
     mechanisms: Mechanisms = SHIPPED_MECHANISMS,
+    max_lead_s: float = math.inf,
 ) -> TrainingResult:
     """The whole hierarchy: data -> theta (IOC) -> utilities -> CPT parameters -> a parameter file.
 
@@ -460,6 +473,9 @@ def train(
     (:func:`fit_reaction_time`), then the interaction weights, the belief, the ASC, the temperature and
     alpha, gamma, delta and the ``mechanisms``' parameters (:func:`fit_decision`), and the route model on the
     recorded circulating vehicles (:func:`cpt_predictor.pair.route_fit.fit_route`).
+
+    ``max_lead_s``: the decision level is fitted on the frames at most this many seconds before the first
+    arrival only (:func:`frames_within`; theta's segments are not frames and stay whole).
     """
     interactive = kind == "interactive"
     if kind not in ("paper", "interactive"):
@@ -470,6 +486,7 @@ def train(
         data = extract_training_data(map_path, track_paths, params, executor, progress,
                                      routes=interactive and mechanisms.route)
         t_extract = time.perf_counter() - t0
+        data = replace(data, frames=frames_within(data.frames, max_lead_s))
         exits = {str(z.id): z.circulating_exits for z in _scene(str(map_path)).zones}
         result = fit_model(data, base, free, kind, learn_theta, proximity_grid, executor, progress, exits,
                            mechanisms)
@@ -481,7 +498,9 @@ def train(
     names = sorted({Path(p).parent.name for p in track_paths})
     provenance = Provenance(
         data=f"{len(track_paths)} track files of {', '.join(names)} ({data.n_rows} rows; map {Path(map_path).name}); "
-             f"{len(data.cases)} interaction cases, {len(data.frames)} frames; theta by IOC on "
+             f"{len(data.cases)} interaction cases, {len(data.frames)} frames"
+             + (f" (those at most {max_lead_s:g} s before the first arrival)" if math.isfinite(max_lead_s) else "")
+             + "; theta by IOC on "
              f"{metrics['segments_used']:.0f} decision-free merging segments; "
              + ("reaction time by grid search on the logistic loss; " if interactive else
                 "proximity weight by grid search on the logistic loss; ")

@@ -80,3 +80,13 @@ def test_empty_and_shape_checks():
     fs = frames_from_cases([case(40, 30, True)])
     with pytest.raises(ValueError, match="rows"):
         FrameSet(**{**{k: getattr(fs, k) for k in fs.__dataclass_fields__}, "label_pass": fs.label_pass[:-1]})
+
+
+def test_frames_within_keeps_the_frames_near_the_first_arrival():
+    from cpt_predictor.training import frames_within
+
+    fs = frames_from_cases([case(80, 70, True)])  # 61 frames, 6.05 s .. 0.05 s before the first arrival
+    near = frames_within(fs, 3.0)
+    assert len(near) == 30 and near.time_to_arrival_s.max() <= 3.0
+    np.testing.assert_array_equal(near.t_ms, fs.t_ms[-30:])
+    assert frames_within(fs, float("inf")) is fs

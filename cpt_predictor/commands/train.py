@@ -26,6 +26,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--weighting", choices=["rank_dependent", "paper_eq12"], help="weighting mode (default: "
                         "the base file's)")
     parser.add_argument("--keep-theta", action="store_true", help="keep the base file's utility weights (no IOC)")
+    parser.add_argument("--max-lead-s", type=float, default=float("inf"),
+                        help="fit the decision level on the frames at most this many seconds before the first "
+                        "arrival only (default: all; the junction file: 6)")
     parser.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
     parser.add_argument("--scheduler", help="Dask distributed scheduler address (optional extra 'distributed')")
     parser.add_argument("--plots", help="directory for the weighting- and value-function figures")
@@ -69,7 +72,8 @@ def run(args: argparse.Namespace) -> int:
     # the provenance names the data relative to its data set, never a path of this machine
     command = portable_command(sys.argv[1:], PATH_OPTIONS, [args.map, *args.tracks]) if sys.argv else ""
     result = train(args.map, args.tracks, base, free=free, kind=args.model, learn_theta=not args.keep_theta,
-                   workers=args.workers, scheduler=args.scheduler, command=command, progress=progress)
+                   workers=args.workers, scheduler=args.scheduler, command=command, progress=progress,
+                   max_lead_s=args.max_lead_s)
     save_model(result.model, args.out)
     c, u = result.model.cpt, result.model.utility
     print(f"wrote {args.out}")
