@@ -1,16 +1,17 @@
 schema: cpt_predictor/params
-version: 2
+version: 3
 model: interactive
 cpt:
-  alpha: 0.05
-  beta: 0.9754086593819836
+  alpha: 0.3177690336476497
+  beta: 0.9941344493443005
   lambda: 1.0
-  gamma: 0.46639972120231504
-  delta: 1.0
-  u0: -0.04809748755685225
-  temperature: 24.486265549208653
+  gamma: 0.44882141620750854
+  delta: 0.6879909893578712
+  u0: -0.8087835644104876
+  temperature: 39.68901311532951
   weighting: rank_dependent
-  asc_yield: 129.08372660590737
+  asc_yield: 238.15361730650312
+  lapse: 0.0
 utility:
   features:
   - speed
@@ -31,36 +32,54 @@ utility:
   horizon: 30
   dt: 0.1
   decel_max: 6.0
-  reaction_time_s: 0.75
+  reaction_time_s: 1.0
   lookahead_s: 10.0
 interaction:
-  wait_weight: -18.053356995762794
-  occupancy_weight: -63.18510083397097
-  headway_s: 9.264679176402602
-  wait_headway_s: 8.531408930887482
+  wait_weight: -35.72767414639267
+  occupancy_weight: -187.46878647215203
+  headway_s: 7.8224457014263695
+  wait_headway_s: 6.8785934210703825
   belief:
-    intercept: 2.8368270878975745
-    gap: 0.0265819119257796
-    d_target: -3.8976326026717065
-    v_target: 2.2983041621673634
-    d_interacting: 2.2980919451395687
-    v_interacting: -3.9201362367874415
+    intercept: 1.1981602034609153
+    gap: -0.11767950298318189
+    d_target: -4.968701679572504
+    v_target: 6.171175880042928
+    d_interacting: 2.7068018042327764
+    v_interacting: -4.291427480746124
+    a_interacting: -1.44792109519108
+  target_zone: line
+  noise_stakes: 0.0
+  inertia: 36.54203504158096
+route:
+  intercept: -2.5386163061699634
+  gap: 0.6322638155506691
+  speed: -0.4888781591754315
+  near: 1.9716067040286853
+  outward: 1.032308838484522
+  heading: 0.023025383455918685
+  between: -0.06360655513681243
+  diverged: -1.931838449115972
+  passed: 1.3633785372785665
+  fold: belief
 provenance:
   data: '20 track files of DR_USA_Intersection_GL (555871 rows; map DR_USA_Intersection_GL.osm);
-    1457 interaction cases, 52332 frames; theta by IOC on 244 decision-free merging
-    segments; reaction time by grid search on the logistic loss; fitted: wait_weight,
-    occupancy_weight, headway_s, wait_headway_s, belief_intercept, belief_gap, belief_d_target,
-    belief_v_target, belief_d_interacting, belief_v_interacting, asc_yield, temperature,
-    alpha, beta, gamma, delta, u0'
-  date: '2026-12-19'
+    1457 interaction cases, 42548 frames (those at most 6 s before the first arrival);
+    theta by IOC on 244 decision-free merging segments; reaction time by grid search
+    on the logistic loss; fitted: wait_weight, occupancy_weight, headway_s, wait_headway_s,
+    belief_intercept, belief_gap, belief_d_target, belief_v_target, belief_d_interacting,
+    belief_v_interacting, asc_yield, temperature, alpha, beta, gamma, delta, u0, belief_a_interacting,
+    inertia; route model on 1770097 samples of vehicles on the circulating paths'
+  date: '2026-12-20'
   command: cpt-predictor train --map interaction/maps/DR_USA_Intersection_GL.osm --tracks
     interaction/recorded_trackfiles/DR_USA_Intersection_GL/vehicle_tracks_{000..019}.csv
-    --out config/cpt_params_junction.yaml --workers 2 --no-progress
+    --base config/cpt_params_paper.yaml --max-lead-s 6 --out config/cpt_params_junction.yaml
+    --workers 1 --no-progress
   metrics:
     cases: 1457.0
-    frames: 52332.0
-    frames_pass_fraction: 0.338607353053581
+    frames: 42548.0
+    frames_pass_fraction: 0.2865469587289649
     segments_used: 244.0
-    train_success_rate: 0.8730986776733165
-    train_log_loss: 0.2690433312662787
-    train_seconds: 507.5718406069991
+    train_success_rate: 0.9446977531258813
+    train_log_loss: 0.13425107565539196
+    route_samples: 1770097.0
+    train_seconds: 750.2454965479992
