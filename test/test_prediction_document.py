@@ -5,6 +5,8 @@ from dataclasses import fields
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from cpt_predictor.formats.prediction_document import (
     FLOAT_FIELDS,
@@ -136,3 +138,53 @@ def test_the_explanation_names_the_two_prospects_p_iy_and_what_decided():
                                                       **{k: base.get(k) for k in FLOAT_FIELDS}}]}
     lines = predictions_table(doc, explain=True)
     assert lines[-1] == f"    1 vs 2: {text}" and len(predictions_table(doc)) == len(lines) - 1
+
+
+def _json_text(stamp, rows):
+    """The document as ``json.dumps`` writes it, every mode as its dict (the writer's general path)."""
+    from dataclasses import asdict
+
+    return predictions_document(stamp, [{**r, "modes": [asdict(m) for m in r["modes"]]} if r.get("modes") else r
+                                        for r in rows])
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.lists(st.integers(-9_999_999_999, 9_999_999_999) | st.sampled_from([0, 1, -1, 10, 1000, -1000]),
+                         max_size=40), max_size=12),
+       st.booleans())
+def test_the_modes_numbers_are_written_as_json_writes_them(millimetres, negative_zero):
+    """The document's fast writer of the modes' numbers (multiples of 1 mm, written at once) gives json's text."""
+    from cpt_predictor.formats.prediction_document import _number_texts
+
+    arrays = [[k / 1000.0 for k in a] for a in millimetres]
+    if negative_zero and arrays:
+        arrays[0] = [-0.0, *arrays[0]]
+    assert _number_texts(arrays) == [json.dumps(a, separators=(",", ":"))[1:-1] for a in arrays]
+
+
+def test_numbers_not_in_millimetres_go_to_json():
+    from cpt_predictor.formats.prediction_document import _number_texts
+
+    assert _number_texts([[1.0, 2.5], [0.1234]]) is None
+    assert _number_texts([[float("nan")]]) is None and _number_texts([[1e7]]) is None
+    assert _number_texts([[], [0.001, -12.5]]) == ["", "0.001,-12.5"]
+
+
+def test_a_document_with_modes_is_jsons_text_byte_for_byte():
+    """Real modes (rounded to mm by frame_modes), an explanation, the ego's fields, a mode of other numbers."""
+    from cpt_predictor.formats.modes import Mode
+
+    rows = prediction_rows(KEYS, _prediction([0.8, 0.5, 0.2, 0.9]), RowOptions(ego_id="7", explanations=True))
+    rng = np.random.default_rng(3)
+    for row in rows[:3]:
+        s, x, y = (tuple(np.round(rng.uniform(-150, 150, 30), 3).tolist()) for _ in range(3))
+        row["modes"] = [Mode("pass", row["p_pass"], 0.5, s, x, y, (0.0,) * 30),
+                        Mode("yield", 1.0 - row["p_pass"], 0.5, s[::-1], (-0.0,) * 30, y, (0.0,) * 30)]
+    text = predictions_document(12.3, rows)
+    assert text == _json_text(12.3, rows)
+    assert parse_predictions_document(text)["pairs"][1]["modes"][1]["x"] == [0.0] * 30
+    rows[2]["modes"][0] = Mode("pass", 0.2, 0.5, (0.12345,), (1.0,), (2.0,), (0.0,))  # not mm: json writes all
+    assert predictions_document(12.3, rows) == _json_text(12.3, rows)
+    rows[2]["modes"][0] = Mode("pass", 0.2, 0.5, (float("nan"),), (1.0,), (2.0,), (0.0,))
+    with pytest.raises(ValueError):
+        predictions_document(12.3, rows)

@@ -46,10 +46,13 @@ and the document with :func:`predictions_document`; ``cpt-predictor echo`` and t
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from collections.abc import Mapping, Sequence
 from typing import Any
+
+import numpy as np
 
 SCHEMA = "cpt_predictor/predictions"
 VERSION = 2
@@ -105,8 +108,14 @@ def predictions_document(stamp: float, pairs: Sequence[Mapping[str, Any]], frame
     """The JSON text of one cycle's document; every pair must have all :data:`PAIR_FIELDS`.
 
     Non-finite floats become ``null``; KeyError/ValueError name the pair and field that is wrong.
+    The text is ``json.dumps`` of the document (compact separators) byte for byte; the modes' numbers
+    (most of a document: 30 steps x 3 coordinates x 2 modes per pair) are written by :func:`_number_texts`,
+    all of a frame at once, when every one of them is a multiple of 1 mm (the modes' rounding,
+    :data:`~cpt_predictor.formats.modes.POSITION_DECIMALS`), else by ``json``.
     """
     out = []
+    modes_of: list[list[Any]] = []
+    explanations: list[str | None] = []
     for i, pair in enumerate(pairs):
         missing = [k for k in PAIR_FIELDS if k not in pair]
         if missing:
@@ -121,13 +130,116 @@ def predictions_document(stamp: float, pairs: Sequence[Mapping[str, Any]], frame
         item["decision"] = str(pair["decision"])
         if all(k in pair for k in EGO_FIELDS):
             item.update({k: _number_or_null(pair[k]) for k in EGO_FIELDS})
-        if pair.get("modes"):
-            item["modes"] = [_mode_item(m) for m in pair["modes"]]
-        if pair.get("explanation"):
-            item["explanation"] = str(pair["explanation"])
         out.append(item)
-    doc = {"schema": SCHEMA, "version": VERSION, "stamp": float(stamp), "frame_id": str(frame_id), "pairs": out}
-    return json.dumps(doc, separators=(",", ":"), allow_nan=False)
+        modes_of.append(list(pair.get("modes") or ()))
+        explanations.append(str(pair["explanation"]) if pair.get("explanation") else None)
+    head = {"schema": SCHEMA, "version": VERSION, "stamp": float(stamp), "frame_id": str(frame_id)}
+    text = _fast_document(head, out, modes_of, explanations)
+    if text is not None:
+        return text
+    for item, modes, expl in zip(out, modes_of, explanations, strict=True):
+        if modes:
+            item["modes"] = [_mode_item(m) for m in modes]
+        if expl is not None:
+            item["explanation"] = expl
+    return json.dumps({**head, "pairs": out}, separators=(",", ":"), allow_nan=False)
+
+
+#: ``json.dumps(value, separators=(",", ":"), allow_nan=False)``, without a new encoder per call.
+_dumps = json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode
+
+
+#: A string as ``json.dumps`` writes it (ASCII, escaped).
+_string = json.encoder.encode_basestring_ascii
+#: The mode arrays of the document, in its order.
+_MODE_ARRAYS = ("x", "y", "s")
+
+
+def _fast_document(head: dict[str, Any], items: list[dict[str, Any]], modes_of: list[list[Any]],
+                   explanations: list[str | None]) -> str | None:
+    """:func:`predictions_document`'s text with the modes' numbers formatted at once (None: some mode is not a
+    :class:`~cpt_predictor.formats.modes.Mode` of numbers in mm, for ``json`` to write or reject)."""
+    from cpt_predictor.formats.modes import Mode
+
+    modes = [m for ms in modes_of for m in ms]
+    if not all(type(m) is Mode for m in modes):
+        return None
+    arrays = [getattr(m, k) for m in modes for k in _MODE_ARRAYS]
+    numbers = _number_texts(arrays)
+    if numbers is None:
+        return None
+    mode_texts = []
+    for j, m in enumerate(modes):
+        x, y, s = numbers[3 * j:3 * j + 3]
+        p, dt = _number_or_null(m.probability), float(m.dt)
+        if not math.isfinite(dt):
+            return None  # (json rejects it)
+        mode_texts.append(f'{{"decision":{_string(str(m.decision))},"probability":{"null" if p is None else repr(p)},'
+                          f'"dt":{dt!r},"x":[{x}],"y":[{y}],"s":[{s}]}}')
+    parts, j = [], 0
+    for item, ms, expl in zip(items, modes_of, explanations, strict=True):
+        text = _dumps(item)
+        if ms or expl is not None:
+            text = text[:-1]
+            if ms:
+                text += ',"modes":[' + ",".join(mode_texts[j:j + len(ms)]) + "]"
+                j += len(ms)
+            if expl is not None:
+                text += ',"explanation":' + _dumps(expl)
+            text += "}"
+        parts.append(text)
+    return _dumps(head)[:-1] + ',"pairs":[' + ",".join(parts) + "]}"
+
+
+#: Integer digits :func:`_number_texts` writes at most (|value| < 10 000 km).
+_INT_DIGITS = 7
+_POWERS = 10 ** np.arange(_INT_DIGITS, dtype=np.int64)
+
+
+def _number_texts(arrays: Sequence[Sequence[float]]) -> list[str] | None:
+    """Per array, its numbers as ``json.dumps`` writes them (``repr``), comma-separated, computed for all at once;
+    None unless every number is finite, below 10^7 in magnitude and the double nearest a multiple of 0.001.
+
+    Such a double's shortest round-trip text (``repr``) is that multiple's decimal with trailing zeros dropped,
+    one kept after the point (``12.0``, ``-0.5``, ``-0.0``): built here as bytes by numpy, digit by digit.
+    """
+    lengths = [len(a) for a in arrays]
+    n = sum(lengths)
+    if n == 0:
+        return ["" for _ in arrays]
+    flat = np.fromiter(itertools.chain.from_iterable(arrays), dtype=float, count=n)
+    with np.errstate(invalid="ignore"):
+        k = np.rint(flat * 1000.0)
+        if not (np.abs(flat) < 10.0 ** _INT_DIGITS).all() or not (k / 1000.0 == flat).all():
+            return None
+    mm = np.abs(k).astype(np.int64)
+    whole, frac = np.divmod(mm, 1000)
+    digits = len(str(int(whole.max())))  # integer digits of the widest number
+    width = digits + 6  # sign, the integer digits, point, 3 decimals, comma
+    chars = np.empty((n, width), dtype=np.uint8)
+    keep = np.ones((n, width), dtype=bool)
+    chars[:, 0] = ord("-")
+    keep[:, 0] = np.signbit(flat)
+    for j in range(digits):  # column digits - j: the digit of 10**j, kept from the first non-zero one
+        chars[:, digits - j] = 48 + (whole // 10 ** j) % 10
+        if j:
+            keep[:, digits - j] = whole >= 10 ** j
+    p = digits + 1
+    chars[:, p] = ord(".")
+    chars[:, p + 1] = 48 + frac // 100
+    chars[:, p + 2] = 48 + (frac // 10) % 10
+    chars[:, p + 3] = 48 + frac % 10
+    keep[:, p + 2] = frac % 100 != 0
+    keep[:, p + 3] = frac % 10 != 0
+    chars[:, p + 4] = ord(",")
+    text = chars[keep].tobytes().decode("ascii")
+    # the characters of each number (its comma included), summed per array: where each array's text ends
+    size = (4 + keep[:, 0] + keep[:, p + 2] + keep[:, p + 3]).astype(np.int64)
+    size += np.searchsorted(_POWERS[1:digits], whole, side="right")  # integer digits after the first
+    bounds = np.concatenate([[0], np.cumsum(lengths)])
+    ends = np.concatenate([[0], np.cumsum(size)])[bounds].tolist()
+    out = [text[ends[i]:ends[i + 1] - 1] if lengths[i] else "" for i in range(len(lengths))]
+    return out
 
 
 def _mode_item(mode: Any) -> dict[str, Any]:
