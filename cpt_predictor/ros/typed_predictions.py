@@ -12,6 +12,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from cpt_predictor.formats.pair_predictions_cdr import encode_pair_predictions
+
 #: The node-relative topic of the typed output.
 TOPIC = "~/output/pairs"
 _FLOATS = ("p_pass", "p_yield", "v_pass", "v_yield", "p_interacting_yields", "ttc_target", "ttc_interacting",
@@ -56,6 +58,7 @@ class TypedPredictions:
         return arr
 
     def publish(self, stamp_ms: int, rows: list[dict[str, Any]], frame_id: str) -> None:
-        """Publish a frame's rows (nothing without the interface package)."""
+        """Publish a frame's rows (nothing without the interface package): the bytes of :meth:`message`, written by
+        :func:`~cpt_predictor.formats.pair_predictions_cdr.encode_pair_predictions` (~10x faster than the message)."""
         if self.publisher is not None and self.publisher.get_subscription_count() > 0:  # built for a listener only
-            self.publisher.publish(self.message(stamp_ms, rows, frame_id))
+            self.publisher.publish(encode_pair_predictions(stamp_ms, rows, frame_id))
