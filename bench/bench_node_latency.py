@@ -492,7 +492,7 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
         while time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
         cpu_share = (_cpu_seconds(node.pid) - cpu0) / (time.monotonic() - wall0)
-        final_diag = dict(diag)
+        final_diag = _settled_diagnostics(ex, diag, n_frames)
         me.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
@@ -524,7 +524,10 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
         "ego": ego,
         "objects": n_objects,
         "frames": len(stamps),
+        "sent": len(sent),
         "missing_docs": len(set(sent) - set(docs)),
+        # frames sent but neither published (a document received) nor skipped by the overload rule
+        "unaccounted": len(set(sent) - set(docs)) - int(final_diag.get("frames_skipped", 0) or 0),
         "missing_relay": len(set(sent) - set(relayed)),
         "pairs_mean": float(n_pairs.mean()) if stamps else 0.0,
         "pairs_max": int(n_pairs.max()) if stamps else 0,
@@ -542,6 +545,28 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
         print(f"\n--- node profile, {tag} (cumulative time) ---")
         pstats.Stats(str(prof)).sort_stats("cumulative").print_stats(25)
     return result
+
+
+def _settled_diagnostics(ex, diag: dict, n_frames: int, timeout_s: float = 15.0) -> dict:
+    """The node's diagnostics once it has dealt with every frame sent: no frame pending and its counts
+    (``frames_processed`` + ``frames_skipped``) unchanged over two reports in a row (at most ``timeout_s``).
+
+    A report taken just after the last input (as before issue 20's node half) may predate the node's last
+    drains: the frames those skipped were missing from the count (at 500 objects, 10 of 77 "lost" frames)."""
+    def counts() -> tuple[int, int]:
+        return int(diag.get("frames_processed", 0) or 0), int(diag.get("frames_skipped", 0) or 0)
+
+    deadline = time.monotonic() + timeout_s
+    seen: list[tuple[int, int]] = []
+    while time.monotonic() < deadline:
+        before = dict(diag)
+        while diag == before and time.monotonic() < deadline:  # the next report
+            ex.spin_once(timeout_sec=0.05)
+        seen.append(counts())
+        if (int(diag.get("pending_frames", 0) or 0) == 0 and len(seen) >= 2 and seen[-1] == seen[-2]) \
+                or sum(seen[-1]) >= n_frames:
+            break
+    return dict(diag)
 
 
 def _cpu_seconds(pid: int) -> float:
@@ -616,6 +641,9 @@ def main(argv: list[str] | None = None) -> int:
                                                                     ("missing_relay", "a relay message")) if r[k]]
         if int(d.get("frames_skipped", 0) or 0):
             missing.append(f"{d['frames_skipped']} skipped by the node's overload rule (max_frame_lag_ms)")
+        if r["missing_docs"]:
+            missing.append(f"{r['unaccounted']} neither published nor skipped (node: {d.get('frames_processed', '?')} "
+                           f"frames processed of {r['sent']} sent)")
         print(f"{r['style']:8s} {'on ' if r['ego'] else 'off'} {r['objects']:7d} {r['frames']:6d} "
               f"{r['pairs_mean']:6.1f} ({r['pairs_max']:3d}) | {_p(a, 50):12.1f} {_p(a, 99):5.1f} "
               f"{(a.max() if a.size else math.nan):5.1f} | {_p(b, 50):12.1f} {_p(b, 99):5.1f} "

@@ -83,62 +83,56 @@ class PredictedObjectsRecord:
     objects: list[ObjectRecord]
 
 
-class _Writer:
-    __slots__ = ("buf",)
-
-    def __init__(self) -> None:
-        self.buf = bytearray(CDR_LE)
-
-    def align(self, n: int) -> None:
-        pad = -(len(self.buf) - 4) % n
-        if pad:
-            self.buf += b"\x00" * pad
-
-    def u32(self, v: int) -> None:
-        self.align(4)
-        self.buf += struct.pack("<I", v)
-
-    def f64s(self, a: np.ndarray) -> None:
-        self.align(8)
-        self.buf += np.ascontiguousarray(a, dtype="<f8").tobytes()
+_ZEROS = bytes(8)
+_U32 = struct.Struct("<I")
+_F32_U32 = struct.Struct("<fI")
+_CLASS = struct.Struct("<B3xf")  # ObjectClassification at a 4-aligned offset: label, 3 bytes of padding, probability
+_STEP = struct.Struct("<iIf")
+_HEADER = struct.Struct("<iII")
 
 
-def _write_object(w: _Writer, o: ObjectRecord) -> None:
-    buf = w.buf
+def _write_object(buf: bytearray, o: ObjectRecord) -> None:
+    """Append one PredictedObject (``buf`` holds the encapsulation header: offsets are ``len(buf) - 4``)."""
     if len(o.uuid) != 16:
         raise ValueError(f"object UUID has {len(o.uuid)} bytes, expected 16")
     buf += o.uuid
-    w.align(4)
-    buf += struct.pack("<fI", o.existence_probability, len(o.classification))
+    buf += _ZEROS[:-(len(buf) - 4) % 4]
+    buf += _F32_U32.pack(o.existence_probability, len(o.classification))
     for label, p in o.classification:
-        w.align(4)
-        buf += struct.pack("<B", label)
-        w.align(4)
-        buf += struct.pack("<f", p)
-    w.f64s(np.concatenate((o.pose, o.pose_covariance, o.twist, o.twist_covariance, o.accel, o.accel_covariance)))
-    w.u32(len(o.paths))
+        buf += _CLASS.pack(label, p)
+    buf += _ZEROS[:-(len(buf) - 4) % 8]
+    buf += np.concatenate((o.pose, o.pose_covariance, o.twist, o.twist_covariance, o.accel, o.accel_covariance),
+                          dtype="<f8").tobytes()
+    buf += _U32.pack(len(o.paths))  # (8-aligned after 127 float64)
     for p in o.paths:
-        w.u32(len(p.poses))
+        buf += _ZEROS[:-(len(buf) - 4) % 4]
+        buf += _U32.pack(len(p.poses))
         if len(p.poses):
-            w.f64s(p.poses)
-        w.align(4)
-        buf += struct.pack("<iIf", p.time_step[0], p.time_step[1], p.confidence)
-    buf += struct.pack("<B", o.shape_type)
-    w.u32(len(o.footprint))
+            buf += _ZEROS[:-(len(buf) - 4) % 8]
+            buf += np.ascontiguousarray(p.poses, dtype="<f8").tobytes()
+        buf += _ZEROS[:-(len(buf) - 4) % 4]
+        buf += _STEP.pack(p.time_step[0], p.time_step[1], p.confidence)
+    buf.append(o.shape_type)
+    buf += _ZEROS[:-(len(buf) - 4) % 4]
+    buf += _U32.pack(len(o.footprint))
     if len(o.footprint):
         buf += np.ascontiguousarray(o.footprint, dtype="<f4").tobytes()
-    w.f64s(o.dimensions)
+    buf += _ZEROS[:-(len(buf) - 4) % 8]
+    buf += np.ascontiguousarray(o.dimensions, dtype="<f8").tobytes()
 
 
 def encode(msg: PredictedObjectsRecord) -> bytes:
     """The CDR bytes of a PredictedObjects message (publishable raw with rclpy's ``Publisher.publish``)."""
-    w = _Writer()
+    buf = bytearray(CDR_LE)
     frame = msg.frame_id.encode("utf-8")
-    w.buf += struct.pack("<iII", msg.sec, msg.nanosec, len(frame) + 1) + frame + b"\x00"
-    w.u32(len(msg.objects))
+    buf += _HEADER.pack(msg.sec, msg.nanosec, len(frame) + 1)
+    buf += frame
+    buf.append(0)
+    buf += _ZEROS[:-(len(buf) - 4) % 4]
+    buf += _U32.pack(len(msg.objects))
     for o in msg.objects:
-        _write_object(w, o)
-    return bytes(w.buf)
+        _write_object(buf, o)
+    return bytes(buf)
 
 
 class _Reader:

@@ -27,6 +27,7 @@ module level: the builders are plain functions (``test/test_autoware_output.py``
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 import uuid
@@ -55,10 +56,22 @@ MAX_FRAME_INPUTS = 200
 _NAMESPACE = uuid.uuid5(uuid.NAMESPACE_URL, "https://github.com/cpt_predictor/object_id")
 
 
+@functools.lru_cache(maxsize=8192)  # an object keeps its id frame after frame: its UUID is made once (uuid5: ~15 us)
 def object_uuid(object_id: str) -> bytes:
     """The 16 bytes of an object's UUID: its id decoded if it is 32 hex characters, else uuid5 of the id."""
     text = str(object_id)
     return bytes.fromhex(text) if _HEX.match(text) else uuid.uuid5(_NAMESPACE, text).bytes
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
+
+
+#: The covariances, acceleration and dimensions of an object known by its observation only: zeros, shared by every
+#: record (read-only).
+_ZEROS_36, _ZEROS_6, _ZEROS_3 = _read_only(np.zeros(36)), _read_only(np.zeros(6)), _read_only(np.zeros(3))
+_NO_FOOTPRINT = _read_only(np.zeros((0, 3), dtype=np.float32))
 
 
 def first_arrival(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
@@ -83,10 +96,12 @@ def _quaternion(yaw: float) -> tuple[float, float]:
 def record_of_state(state: ObjectState) -> ObjectRecord:
     """An object known by its observation only (styles odometry, pose): CAR, its pose and speed, no shape."""
     qz, qw = _quaternion(state.heading)
-    twist = np.zeros(6)
-    twist[0] = state.speed if math.isfinite(state.speed) else 0.0
+    speed = state.speed if math.isfinite(state.speed) else 0.0
     return ObjectRecord(uuid=object_uuid(state.object_id), classification=[(CAR, 1.0)],
-                        pose=np.array([state.x, state.y, 0.0, 0.0, 0.0, qz, qw]), twist=twist)
+                        pose=np.array([state.x, state.y, 0.0, 0.0, 0.0, qz, qw]),
+                        pose_covariance=_ZEROS_36, twist=np.array([speed, 0.0, 0.0, 0.0, 0.0, 0.0]),
+                        twist_covariance=_ZEROS_36, accel=_ZEROS_6, accel_covariance=_ZEROS_36,
+                        footprint=_NO_FOOTPRINT, dimensions=_ZEROS_3)
 
 
 def record_of_tracked(obj: Any) -> ObjectRecord:
