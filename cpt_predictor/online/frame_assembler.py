@@ -431,7 +431,9 @@ class FrameAssembler:
             if not expected or not self._ego_ready(stamp):
                 return
             frame = self.pending[stamp]
-            if not (expected.issubset(frame) or all(self._reported_through(o) >= stamp for o in expected)):
+            # (the keys view's >= : False at once while the frame holds fewer objects; issubset(frame) copied the
+            # frame into a set at every observation, O(objects^2) per frame: ~5 ms at 500 objects)
+            if not (frame.keys() >= expected or all(self._reported_through(o) >= stamp for o in expected)):
                 return
             self._process(stamp, out, now_ns)
 
