@@ -101,3 +101,16 @@ def test_cross_validation_holds_each_file_out_of_its_own_fit():
     np.testing.assert_allclose(s_yield[rows], expect[1])
     with pytest.raises(ValueError, match="at least 2 recording files"):
         file_folds(np.array(["a.csv"] * 3), 5)
+
+
+def test_the_warm_up_compiles_every_kind_of_call_the_node_makes():
+    """One pair and several (a scalar obstacle/release is a read-only view for one, a copy for several): after the
+    warm-up no frame compiles (a compile cost the node's first frame of pairs ~30-170 ms: a backlog at every start)."""
+    from cpt_predictor.forecast.driver_model import _roll_out, mode_positions, warm_up
+    from cpt_predictor.model.mode_parameters import DEFAULT_MODES
+
+    warm_up()
+    kinds = len(_roll_out.signatures)
+    for n in (1, 2, 7):
+        mode_positions(np.full(n, -30.0), np.full(n, 6.0), np.zeros(n), np.full(n, 1.5), DEFAULT_MODES, 0.5, 30)
+    assert len(_roll_out.signatures) == kinds

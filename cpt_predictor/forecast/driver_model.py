@@ -159,7 +159,10 @@ def window_modes(s_T: ArrayLike, v_T: ArrayLike, s_I: ArrayLike, v_I: ArrayLike,
 
 
 def warm_up() -> None:
-    """Compile (or load from numba's cache) the roll-out kernel with one small pair."""
+    """Compile (or load from numba's cache) the roll-out kernel for one pair and for several: a scalar obstacle or
+    release broadcast to one pair stays a read-only view, to several it is copied (writable), and numba compiles
+    each kind apart (~30 ms each, at the node's first frame of several pairs when not warmed up)."""
     from cpt_predictor.model.mode_parameters import DEFAULT_MODES
 
-    mode_positions(np.array([-20.0]), np.array([5.0]), np.array([0.0]), np.array([2.0]), DEFAULT_MODES, 0.1, 3)
+    for n in (1, 2):
+        mode_positions(np.full(n, -20.0), np.full(n, 5.0), np.zeros(n), np.full(n, 2.0), DEFAULT_MODES, 0.1, 3)
