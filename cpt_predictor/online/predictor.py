@@ -40,7 +40,7 @@ from cpt_predictor.formats.track_messages import ObjectState
 from cpt_predictor.pair.pair_model import PairWindows
 from cpt_predictor.pair.window import DT_MS, WINDOW
 from cpt_predictor.scene.conflicts import DEFAULT_BEFORE_CIRCULATING, DEFAULT_BEFORE_MERGING
-from cpt_predictor.scene.routes import ExitSet, PathExit, exit_set, route_features
+from cpt_predictor.scene.routes import ExitSet, PathExit, exit_set, exit_tables, route_features_of_rows
 
 __all__ = ["FrameResult", "ObjectState", "PairKey", "PathTracker", "Predictor", "PredictorConfig", "ZonePaths",
            "value_problem"]
@@ -174,6 +174,9 @@ class Predictor:
                 if key not in self.trackers:
                     raise ValueError(f"zone {z.zone_id}: no path tracker for path {key!r}")
         self.config = config or PredictorConfig()
+        #: the zones' exits side by side and their stop lines (row z: zone z), for a frame's pairs at once
+        self._exit_tables = exit_tables([z.exit_table for z in self.zones])
+        self._stop_lines = np.array([z.stop_line_s for z in self.zones], dtype=float)
         # Trackers that are updated together (a ``group`` with ``update(ids, xy, heading) -> {key: (on, s)}``,
         # e.g. :class:`cpt_predictor.online.scene_predictor.PathGroup`): one call per group and frame.
         groups = {id(g): g for g in (getattr(t, "group", None) for t in self.trackers.values()) if g is not None}
@@ -430,38 +433,35 @@ class Predictor:
                     found.append((oid, w if offset == 0.0 else ([v - offset for v in w[0]], *w[1:])))
             return found
 
-        # (target, interacting) -> (rank, zone id, s_T, v_T, s_I, v_I, stop line, exit gaps, exit cues)
+        # (target, interacting) -> (rank, zone index, s_T, v_T, s_I, v_I, d_I)
         best: dict[tuple[str, str], tuple] = {}
-        for zone in self.zones:
+        for z, zone in enumerate(self.zones):
             targets = candidates(zone.merging_key, zone.merging_offset, cfg.max_target_dist_m)
             if not targets:
                 continue
             others = candidates(zone.circulating_key, zone.circulating_offset, cfg.max_interacting_dist_m)
             if not others:
                 continue
-            # I against its path's exits, once per interacting vehicle of the zone
-            route = route_features(zone.exit_table, [w[0] for _, w in others], [w[2] for _, w in others],
-                                   [w[1] for _, w in others])
-            exit_cues = np.column_stack([route.outward, route.heading, route.between])
             for tid, (sT, vT, _) in targets:
-                for j, (iid, (sI, vI, _)) in enumerate(others):
+                for iid, (sI, vI, dI) in others:
                     if iid == tid:
                         continue
                     rank = (-sT[-1], -sI[-1])
                     held = best.get((tid, iid))
                     if held is None or rank < held[0]:
-                        best[(tid, iid)] = (rank, zone.zone_id, sT, vT, sI, vI, zone.stop_line_s,
-                                            route.gap[j], exit_cues[j])
+                        best[(tid, iid)] = (rank, z, sT, vT, sI, vI, dI)
         t_int = int(t_ms)
-        keys = [PairKey(v[1], tid, iid, t_int) for (tid, iid), v in best.items()]
-        cols = {name: [v[k] for v in best.values()] for k, name in enumerate(("s_T", "v_T", "s_I", "v_I"), start=2)}
-        stops = [v[6] for v in best.values()]
-        gaps = [v[7] for v in best.values()]
-        cues = [v[8] for v in best.values()]
+        zones = self.zones
+        keys = [PairKey(zones[v[1]].zone_id, tid, iid, t_int) for (tid, iid), v in best.items()]
         windows = None
         if keys:
-            windows = PairWindows(**{k: np.array(v, dtype=float) for k, v in cols.items()},
-                                  stop_line_s=np.array(stops, dtype=float), exit_gap=np.array(gaps),
-                                  exit_cues=np.array(cues))
+            chosen = list(best.values())
+            cols = {name: np.array([v[k] for v in chosen], dtype=float)
+                    for k, name in enumerate(("s_T", "v_T", "s_I", "v_I", "d_I"), start=2)}
+            which = np.array([v[1] for v in chosen], dtype=np.int64)
+            # I against its path's exits, every pair of the frame at once (row by row the same numbers)
+            route = route_features_of_rows(self._exit_tables, which, cols["s_I"], cols.pop("d_I"), cols["v_I"])
+            windows = PairWindows(**cols, stop_line_s=self._stop_lines[which], exit_gap=route.gap,
+                                  exit_cues=np.column_stack([route.outward, route.heading, route.between]))
         return FrameResult(t_ms=int(t_ms), keys=keys, windows=windows, n_objects=len(self.tracks),
                            rejected=counts if counts is not None else Counter())

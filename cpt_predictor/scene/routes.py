@@ -33,8 +33,8 @@ from numpy.typing import ArrayLike, NDArray
 from cpt_predictor.model.route import MAX_EXITS
 from cpt_predictor.scene.reference_path import ReferencePath
 
-__all__ = ["MAX_EXITS", "ExitSet", "PathExit", "RouteFeatures", "exit_from_polyline", "exit_set", "path_exits",
-           "route_features", "scene_exits"]
+__all__ = ["MAX_EXITS", "ExitSet", "ExitTables", "PathExit", "RouteFeatures", "exit_from_polyline", "exit_set",
+           "exit_tables", "path_exits", "route_features", "route_features_of_rows", "scene_exits"]
 
 FloatArray = NDArray[np.float64]
 
@@ -177,6 +177,45 @@ def exit_set(exits: tuple[PathExit, ...]) -> ExitSet:
                    np.stack([e.lateral_at(grid) for e in exits]))
 
 
+@dataclass(frozen=True, eq=False)
+class ExitTables:
+    """Several paths' :class:`ExitSet` s side by side (row z: table z), for :func:`route_features_of_rows`.
+
+    ``branch`` (Z, K) and ``side`` (Z, K) padded with inf and 0 to the most exits K of any table; ``count``
+    (Z,) each table's exits; ``s0``, ``ds``, ``cells`` (Z,): each table's lateral grid (start, step, cells per
+    exit); ``lateral``: every table's (exits, cells) grid flattened one after the other, table z from
+    ``offset[z]`` (a table without exits points at one 0 cell).
+    """
+
+    branch: FloatArray
+    side: FloatArray
+    count: np.ndarray
+    s0: FloatArray
+    ds: FloatArray
+    cells: np.ndarray
+    offset: np.ndarray
+    lateral: FloatArray
+
+
+def exit_tables(tables: Sequence[ExitSet]) -> ExitTables:
+    """The :class:`ExitTables` of ``tables`` (a scene's zones, built once)."""
+    Z = len(tables)
+    K = max([len(t) for t in tables], default=0)
+    branch, side = np.full((Z, K), np.inf), np.zeros((Z, K))
+    parts, offset, a = [], [], 0
+    for z, t in enumerate(tables):
+        branch[z, :len(t)], side[z, :len(t)] = t.branch, t.side
+        flat = t.lateral.ravel() if len(t) else np.zeros(1)
+        parts.append(flat)
+        offset.append(a)
+        a += flat.size
+    cells = [t.lateral.shape[1] if len(t) else 1 for t in tables]
+    return ExitTables(branch, side, np.array([len(t) for t in tables], dtype=np.int64),
+                      np.array([t.s0 for t in tables], dtype=float), np.array([t.ds for t in tables], dtype=float),
+                      np.array(cells, dtype=np.int64), np.array(offset, dtype=np.int64),
+                      np.concatenate(parts) if parts else np.zeros(0))
+
+
 def route_features(exits: Sequence[PathExit] | ExitSet, s_I: ArrayLike, d_I: ArrayLike, v_I: ArrayLike,
                    behind_m: float = EXIT_BEHIND_M, max_exits: int = MAX_EXITS) -> RouteFeatures:
     """:class:`RouteFeatures` of B interacting vehicles on one path with ``exits``, from their windows.
@@ -187,9 +226,29 @@ def route_features(exits: Sequence[PathExit] | ExitSet, s_I: ArrayLike, d_I: Arr
     """
     table = exits if isinstance(exits, ExitSet) else exit_set(tuple(exits))
     s = np.atleast_2d(np.asarray(s_I, dtype=float))
+    return route_features_of_rows(_one_table(table), np.zeros(s.shape[0], dtype=np.int64), s, d_I, v_I,
+                                  behind_m, max_exits)
+
+
+@functools.lru_cache(maxsize=256)
+def _one_table(table: ExitSet) -> ExitTables:
+    return exit_tables([table])
+
+
+def route_features_of_rows(tables: ExitTables, table_of_row: ArrayLike, s_I: ArrayLike, d_I: ArrayLike,
+                           v_I: ArrayLike, behind_m: float = EXIT_BEHIND_M, max_exits: int = MAX_EXITS
+                           ) -> RouteFeatures:
+    """:func:`route_features` of B vehicles, row b on the path of table ``table_of_row[b]`` of ``tables``.
+
+    Row by row the same operations as one table's :func:`route_features` (the same bits whatever the
+    rows' tables and grouping: every step is elementwise).
+    """
+    which = np.asarray(table_of_row, dtype=np.int64)
+    s = np.atleast_2d(np.asarray(s_I, dtype=float))
     B = s.shape[0]
     speed = np.atleast_2d(np.asarray(v_I, dtype=float))[:, -1].copy()
-    if len(table) == 0 or B == 0:
+    none = tables.count[which] == 0  # rows whose path has no exits
+    if B == 0 or none.all():
         return RouteFeatures(gap=np.full((B, max_exits), np.inf), outward=np.zeros(B), heading=np.zeros(B),
                              between=np.full(B, np.nan), speed=speed)
     d = np.atleast_2d(np.asarray(d_I, dtype=float))
@@ -197,7 +256,7 @@ def route_features(exits: Sequence[PathExit] | ExitSet, s_I: ArrayLike, d_I: Arr
     d_last = d[:, -1]
     nan_d = np.isnan(d_last)
     d_now = np.where(nan_d, 0.0, d_last)  # NaN (no lateral offset known): on the path
-    g = table.branch - s_now[:, None]
+    g = tables.branch[which] - s_now[:, None]  # padding: inf, after every exit of the row's own table
     g[~(g > -behind_m)] = np.inf  # NaN too, as np.where(g > -behind_m, g, inf)
     near = np.argmin(g, axis=1)  # the first of the smallest, as a stable sort's first
     K = g.shape[1]
@@ -216,15 +275,19 @@ def route_features(exits: Sequence[PathExit] | ExitSet, s_I: ArrayLike, d_I: Arr
         lateral_heading = np.arctan2(dd, np.maximum(s_now - s[:, -1 - lag], 0.05))
     else:
         lateral_heading = np.zeros(B)
-    side = table.side[near]
+    side = tables.side[which, near]
     side[~has] = 0.0
-    cell = ((s_now - table.s0) / table.ds + 0.5).astype(np.int64)
-    np.clip(cell, 0, table.lateral.shape[1] - 1, out=cell)
-    d_exit = table.lateral[near, cell]
+    cells = tables.cells[which]
+    cell = ((s_now - tables.s0[which]) / tables.ds[which] + 0.5).astype(np.int64)
+    np.clip(cell, 0, cells - 1, out=cell)
+    d_exit = tables.lateral[tables.offset[which] + near * cells + cell]
     d_exit[~has] = 0.0
     diverged = has & (np.abs(d_exit) > DIVERGED_M)
     between = np.full(B, np.nan)
     if diverged.any():
         between[diverged] = (d_now[diverged] - d_exit[diverged]) / (-d_exit[diverged])
-    return RouteFeatures(gap=gap, outward=side * d_now, heading=side * lateral_heading, between=between,
-                         speed=speed)
+    outward, heading = side * d_now, side * lateral_heading
+    if none.any():  # a path without exits: no cue (0, not the -0.0 of a negative offset times side 0)
+        outward[none] = 0.0
+        heading[none] = 0.0
+    return RouteFeatures(gap=gap, outward=outward, heading=heading, between=between, speed=speed)
