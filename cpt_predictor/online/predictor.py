@@ -177,6 +177,8 @@ class Predictor:
         #: the zones' exits side by side and their stop lines (row z: zone z), for a frame's pairs at once
         self._exit_tables = exit_tables([z.exit_table for z in self.zones])
         self._stop_lines = np.array([z.stop_line_s for z in self.zones], dtype=float)
+        self._tracker_keys = list(self.trackers)
+        self._zone_keys = _ZoneKeys.of(self.zones, self._tracker_keys)
         # Trackers that are updated together (a ``group`` with ``update(ids, xy, heading) -> {key: (on, s)}``,
         # e.g. :class:`cpt_predictor.online.scene_predictor.PathGroup`): one call per group and frame.
         groups = {id(g): g for g in (getattr(t, "group", None) for t in self.trackers.values()) if g is not None}
@@ -408,60 +410,160 @@ class Predictor:
 
         One pair per (target, interacting vehicle): where the two meet at several zones (the routes
         of a junction, or zones sharing a merging path) the zone whose conflict point the target is
-        nearest to is kept (then the interacting vehicle's, then the zone order).
+        nearest to is kept (then the interacting vehicle's, then the zone order).  The zones' candidates
+        are found with arrays over every (zone, object on its path) of the frame at once (the range tests
+        on the latest s, then on the window's), the same pairs in the same order as trying each zone's
+        targets against its interacting vehicles in turn.
         """
         cfg = self.config
-        cache: dict[tuple[str, str], tuple[Sequence[float], ...] | None] = {}
-
-        #: per tracker key: (object id, latest s, track) of the objects on it, by id (zones share trackers)
-        latest: dict[str, list[tuple[str, float, _Track]]] = {}
-
-        def candidates(key: str, offset: float, max_dist: float) -> list[tuple[str, tuple[Sequence[float], ...]]]:
-            on = latest.get(key)
-            if on is None:
-                members = self._on_path.get(key)
-                on = latest[key] = ([(oid, members[oid].s[key][-1], members[oid]) for oid in sorted(members)]
-                                    if members else [])
-            found = []
-            for oid, s_last, tr in on:
-                if not (-max_dist <= s_last - offset < 0.0):
-                    continue  # cheap test on the latest sample first
-                w = cache.get((oid, key), False)
-                if w is False:
-                    w = cache[(oid, key)] = self._window(tr, key, t_ms)
-                if w is not None and -max_dist <= w[0][-1] - offset < 0.0:
-                    found.append((oid, w if offset == 0.0 else ([v - offset for v in w[0]], *w[1:])))
-            return found
-
-        # (target, interacting) -> (rank, zone index, s_T, v_T, s_I, v_I, d_I)
-        best: dict[tuple[str, str], tuple] = {}
-        for z, zone in enumerate(self.zones):
-            targets = candidates(zone.merging_key, zone.merging_offset, cfg.max_target_dist_m)
-            if not targets:
-                continue
-            others = candidates(zone.circulating_key, zone.circulating_offset, cfg.max_interacting_dist_m)
-            if not others:
-                continue
-            for tid, (sT, vT, _) in targets:
-                for iid, (sI, vI, dI) in others:
-                    if iid == tid:
-                        continue
-                    rank = (-sT[-1], -sI[-1])
-                    held = best.get((tid, iid))
-                    if held is None or rank < held[0]:
-                        best[(tid, iid)] = (rank, z, sT, vT, sI, vI, dI)
         t_int = int(t_ms)
-        zones = self.zones
-        keys = [PairKey(zones[v[1]].zone_id, tid, iid, t_int) for (tid, iid), v in best.items()]
+        entries = _FrameEntries(self, t_ms)
+        keys: list[PairKey] = []
         windows = None
-        if keys:
-            chosen = list(best.values())
-            cols = {name: np.array([v[k] for v in chosen], dtype=float)
-                    for k, name in enumerate(("s_T", "v_T", "s_I", "v_I", "d_I"), start=2)}
-            which = np.array([v[1] for v in chosen], dtype=np.int64)
-            # I against its path's exits, every pair of the frame at once (row by row the same numbers)
-            route = route_features_of_rows(self._exit_tables, which, cols["s_I"], cols.pop("d_I"), cols["v_I"])
-            windows = PairWindows(**cols, stop_line_s=self._stop_lines[which], exit_gap=route.gap,
-                                  exit_cues=np.column_stack([route.outward, route.heading, route.between]))
+        zk = self._zone_keys
+        targets = entries.in_range(zk.merging, zk.merging_offset, cfg.max_target_dist_m,
+                                   np.ones(len(self.zones), dtype=bool))
+        if targets is not None:
+            t_mask, t_rel = targets
+            others = entries.in_range(zk.circulating, zk.circulating_offset, cfg.max_interacting_dist_m,
+                                      t_mask.any(axis=1))
+            if others is not None:
+                chosen = _best_pairs(t_mask, t_rel, *others, entries.objects)
+                if chosen is not None:
+                    z, te, ie = chosen
+                    zones, ids = self.zones, entries.ids
+                    keys = [PairKey(zones[zi].zone_id, ids[t], ids[i], t_int)
+                            for zi, t, i in zip(z.tolist(), te.tolist(), ie.tolist(), strict=True)]
+                    wins = entries.windows
+                    tw = [wins[e] for e in te.tolist()]
+                    iw = [wins[e] for e in ie.tolist()]
+                    cols = {"s_T": np.array([w[0] for w in tw], dtype=float) - zk.merging_offset[z][:, None],
+                            "v_T": np.array([w[1] for w in tw], dtype=float),
+                            "s_I": np.array([w[0] for w in iw], dtype=float) - zk.circulating_offset[z][:, None],
+                            "v_I": np.array([w[1] for w in iw], dtype=float)}
+                    d_I = np.array([w[2] for w in iw], dtype=float)
+                    # I against its path's exits, every pair of the frame at once (row by row the same numbers)
+                    route = route_features_of_rows(self._exit_tables, z, cols["s_I"], d_I, cols["v_I"])
+                    windows = PairWindows(**cols, stop_line_s=self._stop_lines[z], exit_gap=route.gap,
+                                          exit_cues=np.column_stack([route.outward, route.heading, route.between]))
         return FrameResult(t_ms=int(t_ms), keys=keys, windows=windows, n_objects=len(self.tracks),
                            rejected=counts if counts is not None else Counter())
+
+
+@dataclass(frozen=True)
+class _ZoneKeys:
+    """Per zone (row z): the index of its merging / circulating tracker among the predictor's and the offsets."""
+
+    merging: np.ndarray
+    merging_offset: np.ndarray
+    circulating: np.ndarray
+    circulating_offset: np.ndarray
+
+    @classmethod
+    def of(cls, zones: Sequence[ZonePaths], tracker_keys: Sequence[str]) -> _ZoneKeys:
+        """The arrays of ``zones`` (tracker keys numbered in ``tracker_keys``' order)."""
+        index = {k: i for i, k in enumerate(tracker_keys)}
+
+        def arr(values: list, dtype: type) -> np.ndarray:
+            return np.array(values, dtype=dtype).reshape(len(zones))
+
+        return cls(arr([index[z.merging_key] for z in zones], np.int64),
+                   arr([z.merging_offset for z in zones], float),
+                   arr([index[z.circulating_key] for z in zones], np.int64),
+                   arr([z.circulating_offset for z in zones], float))
+
+
+class _FrameEntries:
+    """One frame's (tracker, object on its path) entries, by tracker then object id, and their windows.
+
+    A window (:meth:`Predictor._window`) is computed the first time an entry passes a zone's range test
+    on its latest s, once per frame, as a dict of (object, tracker) windows would.
+    """
+
+    def __init__(self, predictor: Predictor, t_ms: int) -> None:
+        self.predictor, self.t_ms = predictor, t_ms
+        key_of: list[int] = []
+        s_last: list[float] = []
+        self.ids: list[str] = []
+        self.tracks: list[_Track] = []
+        self.keys: list[str] = []
+        on_path = predictor._on_path
+        for k, key in enumerate(predictor._tracker_keys):
+            members = on_path.get(key)
+            if not members:
+                continue
+            for oid in sorted(members):
+                track = members[oid]
+                key_of.append(k)
+                s_last.append(track.s[key][-1])
+                self.ids.append(oid)
+                self.tracks.append(track)
+                self.keys.append(key)
+        numbers: dict[str, int] = {}
+        #: per entry: its object's number in this frame (an object on several paths: one number)
+        self.objects = np.array([numbers.setdefault(oid, len(numbers)) for oid in self.ids], dtype=np.int64)
+        self.key_of = np.array(key_of, dtype=np.int64)
+        self.s_last = np.array(s_last, dtype=float)
+        #: per entry: its window's s at ``t_ms`` (NaN: none, or not computed)
+        self.s_end = np.full(len(self.ids), np.nan)
+        self.windows: list[tuple[Sequence[float], ...] | None] = [None] * len(self.ids)
+        self._done = np.zeros(len(self.ids), dtype=bool)
+
+    def in_range(self, key: np.ndarray, offset: np.ndarray, max_dist: float, zones: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray] | None:
+        """(mask (Z, E): entry e is a candidate of zone z; its window's s relative to z's conflict point), or None.
+
+        A candidate is on the zone's tracker ``key[z]``, within ``max_dist`` before the conflict point
+        (s - ``offset[z]`` in [-max_dist, 0)) by its latest s and by its window's; only the ``zones`` (Z,) rows.
+        """
+        if not len(self.ids) or not zones.any():
+            return None
+        rel = self.s_last[None, :] - offset[:, None]
+        mask = (self.key_of[None, :] == key[:, None]) & (-max_dist <= rel) & (rel < 0.0) & zones[:, None]
+        need = np.flatnonzero(mask.any(axis=0) & ~self._done)
+        if need.size:
+            window, t_ms, s_end = self.predictor._window, self.t_ms, self.s_end
+            for e in need.tolist():
+                w = self.windows[e] = window(self.tracks[e], self.keys[e], t_ms)
+                if w is not None:
+                    s_end[e] = w[0][-1]
+            self._done[need] = True
+        rel = self.s_end[None, :] - offset[:, None]
+        with np.errstate(invalid="ignore"):
+            mask &= (-max_dist <= rel) & (rel < 0.0)  # NaN: no window, never a candidate
+        return (mask, rel) if mask.any() else None
+
+
+def _best_pairs(t_mask: np.ndarray, t_rel: np.ndarray, i_mask: np.ndarray, i_rel: np.ndarray, objects: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(zone, target entry, interacting entry) of each pair kept, in the order the pairs were first met.
+
+    The pairs are met zone by zone, each zone's targets in turn against its interacting vehicles (not
+    an object with itself); of a (target, interacting) pair met at several zones the one with the least
+    (-s_T, -s_I) is kept (the target nearest to its conflict point, then I; ties: the first met).
+    """
+    tz, te = np.nonzero(t_mask)  # by zone, then entry
+    oz, oe = np.nonzero(i_mask)
+    n_other = np.bincount(oz, minlength=t_mask.shape[0])
+    first_other = np.cumsum(n_other) - n_other
+    reps = n_other[tz]
+    total = int(reps.sum())
+    if total == 0:
+        return None
+    pt = np.repeat(np.arange(len(te)), reps)  # each target once per interacting vehicle of its zone
+    pz = tz[pt]
+    po = first_other[pz] + np.arange(total) - np.repeat(np.cumsum(reps) - reps, reps)
+    t_e, i_e = te[pt], oe[po]
+    keep = np.flatnonzero(objects[t_e] != objects[i_e])
+    if not keep.size:
+        return None
+    pz, t_e, i_e = pz[keep], t_e[keep], i_e[keep]
+    code = objects[t_e] * (int(objects.max()) + 1) + objects[i_e]
+    met = np.arange(len(code))
+    order = np.lexsort((met, -i_rel[pz, i_e], -t_rel[pz, t_e], code))
+    sc = code[order]
+    starts = np.flatnonzero(np.r_[True, sc[1:] != sc[:-1]])
+    best = order[starts]
+    first = np.minimum.reduceat(order, starts)  # the pair's first meeting: its place in the frame's order
+    best = best[np.argsort(first, kind="stable")]
+    return pz[best], t_e[best], i_e[best]
