@@ -84,8 +84,13 @@ PREDICTED_OBJECTS_TOPIC = "/cpt_predictor/predicted_objects"
 RELAY_TOPIC = "/latency_relay/frames"
 #: The node's ``frame_quiet_ms`` default; the relay closes a frame after as long without a message.
 QUIET_MS = 10.0
-#: The node's input QoS: sensor data, this depth (``input_depth``), reliable (``input_reliability``).
+#: The node's input QoS: sensor data, depth (``input_depth``) :func:`input_depth`, reliable (``input_reliability``).
 INPUT_DEPTH = 1000
+#: Frames of input the queues hold (the node's, the publisher's, the relay's): more than the overload rule's
+#: max_frame_lag_ms (300 ms = 3 frames) plus a drain, so that no frame is lost in a queue before the node can
+#: skip and count it.  A queue of 1000 messages is 2 frames of 500 objects in the odometry style: at 500
+#: objects the middleware dropped whole frames there, uncounted (issue 20; now ``input_lost``).
+QUEUE_FRAMES = 10
 #: The outputs whose serialized sizes are reported: key, topic, label.
 OUTPUTS = (("json", PREDICTIONS_TOPIC, "JSON document"), ("typed", TYPED_TOPIC, "PairPredictionArray"),
            ("objects", PREDICTED_OBJECTS_TOPIC, "PredictedObjects"))
@@ -107,12 +112,18 @@ def _cdr_string(raw: bytes, pos: int) -> tuple[str, int]:
     return raw[pos + 4:pos + 3 + n].decode(), pos + 4 + n
 
 
-def _input_qos():
+def input_depth(n_objects: int) -> int:
+    """The input queues' depth (messages) for ``n_objects`` per frame: :data:`QUEUE_FRAMES` frames, at least
+    :data:`INPUT_DEPTH` (the node's default)."""
+    return max(INPUT_DEPTH, QUEUE_FRAMES * n_objects)
+
+
+def _input_qos(depth: int = INPUT_DEPTH):
     """The node's input QoS (sensor data, depth ``input_depth``, ``input_reliability:=reliable``)."""
     from rclpy.qos import ReliabilityPolicy, qos_profile_sensor_data
 
     qos = copy.copy(qos_profile_sensor_data)
-    qos.depth = INPUT_DEPTH
+    qos.depth = depth
     qos.reliability = ReliabilityPolicy.RELIABLE
     return qos
 
@@ -247,9 +258,10 @@ def relay_main(style: str, ego: bool) -> int:
                 check()
 
         cls, topic = _input_type(style)
-        _raw_subscription(node, cls, topic, _input_qos(), on_odometry if style == "odometry" else on_tracked_objects)
+        qos = _input_qos(input_depth(5000))  # deep enough for any run: the relay loses nothing in its queue
+        _raw_subscription(node, cls, topic, qos, on_odometry if style == "odometry" else on_tracked_objects)
         if ego:
-            _raw_subscription(node, Odometry, EGO_TOPIC, _input_qos(), on_ego)
+            _raw_subscription(node, Odometry, EGO_TOPIC, qos, on_ego)
         ex = SingleThreadedExecutor()
         ex.add_node(node)
         while pub.get_subscription_count() < 1 and not stop:
@@ -291,7 +303,7 @@ def subscriber_main(out: str, style: str, ego: bool, markers: bool = False) -> i
     objects_at: dict[int, float] = {}
     try:
         node = rclpy.create_node("latency_subscriber")
-        qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+        qos = QoSProfile(depth=50_000, reliability=ReliabilityPolicy.RELIABLE)  # every input message of a run
 
         def on_input(raw: bytes) -> None:
             last_input[_stamp_ms(raw)] = time.monotonic()
@@ -440,7 +452,7 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
                 "cpt_predictor.ros.node", "--ros-args",
                 *remap_arguments({"~/input/ego_odometry": EGO_TOPIC}), "-p", f"map_file:={map_file}",
                 "-p", "input_reliability:=reliable", "-p", "diagnostics_period_s:=0.5",
-                "-p", f"input_style:={style}", "-p", f"input_depth:={INPUT_DEPTH}",
+                "-p", f"input_style:={style}", "-p", f"input_depth:={input_depth(n_objects)}",
                 "-p", f"frame_quiet_ms:={QUIET_MS:g}"]
     if ego:
         node_cmd += ["-p", "use_ego_odometry:=true", "-p", "ego_reliability:=reliable"]
@@ -462,10 +474,10 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
         assert relay.stdout.readline().strip() == "ready"
         me = rclpy.create_node("latency_publisher", context=ctx)
         cls, topic = _input_type(style)
-        pub = me.create_publisher(cls, topic, _input_qos())
+        pub = me.create_publisher(cls, topic, _input_qos(input_depth(n_objects)))
         pubs = [pub]
         if ego:
-            ego_pub = me.create_publisher(Odometry, EGO_TOPIC, _input_qos())
+            ego_pub = me.create_publisher(Odometry, EGO_TOPIC, _input_qos(input_depth(n_objects)))
             pubs.append(ego_pub)
 
         diag = follow_diagnostics(me)
@@ -644,6 +656,8 @@ def main(argv: list[str] | None = None) -> int:
         if r["missing_docs"]:
             missing.append(f"{r['unaccounted']} neither published nor skipped (node: {d.get('frames_processed', '?')} "
                            f"frames processed of {r['sent']} sent)")
+        if int(d.get("input_lost", 0) or 0):
+            missing.append(f"{d['input_lost']} input messages lost in the node's queue (input_lost)")
         print(f"{r['style']:8s} {'on ' if r['ego'] else 'off'} {r['objects']:7d} {r['frames']:6d} "
               f"{r['pairs_mean']:6.1f} ({r['pairs_max']:3d}) | {_p(a, 50):12.1f} {_p(a, 99):5.1f} "
               f"{(a.max() if a.size else math.nan):5.1f} | {_p(b, 50):12.1f} {_p(b, 99):5.1f} "

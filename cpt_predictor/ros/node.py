@@ -151,6 +151,7 @@ class CptPredictorNode(Node):
                                               float(prm["processing_time_consecutive_excess_tolerance_ms"]))
         self.pairs_last = 0
         self.predictions_published = 0
+        self._input_lost_warned = 0
 
         self.pub_predictions = self.create_publisher(String, "~/output/predictions", 100)
         self.pub_markers = self.create_publisher(MarkerArray, "~/debug/markers", 10)
@@ -318,6 +319,13 @@ class CptPredictorNode(Node):
         except Exception:  # noqa: BLE001 - graph queries are best effort
             pass
         a = self.assembler
+        lost = self.inputs.lost()
+        if lost > self._input_lost_warned and self._throttle.due("input_lost"):
+            self._input_lost_warned = lost
+            self.get_logger().warning(
+                f"{lost} input messages lost in the subscription queue (input_depth {self.qos.depth}) before the "
+                "node took them: frames were lost, not skipped by max_frame_lag_ms; raise input_depth to at least "
+                "the objects per frame x (max_frame_lag_ms / period + 2) [throttled]")
         off = a.rejected.get("off_map", 0)
         if self.objects_on_map == 0 and off >= OFF_MAP_ALONE and self._throttle.due("no_object_on_map"):
             self.get_logger().warning(map_frame_warning(self.scene, off))
@@ -327,6 +335,7 @@ class CptPredictorNode(Node):
             "active_pairs": self.pairs_last,
             "frames_processed": self.frames_processed,
             "frames_skipped": self.frames_skipped,
+            "input_lost": lost,
             **self.times.values(),
             "predictions_published": self.predictions_published,
             "predictions_subscribers": self.pub_predictions.get_subscription_count(),

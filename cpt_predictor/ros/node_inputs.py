@@ -52,6 +52,7 @@ from cpt_predictor.ros.cdr_fast import (
     tracked_objects_fields,
     tracked_objects_records,
 )
+from cpt_predictor.ros.input_losses import SequenceGaps
 from cpt_predictor.ros.pose_topics import PoseTopics
 from cpt_predictor.ros.received_clock import ReceivedClock
 
@@ -87,6 +88,12 @@ class NodeInputs:
         #: no frame (no vehicle in it) goes out as it came.
         self.keep_frame_input: Callable[[int, Any], None] | None = None
         self.republish: Callable[[Any], None] | None = None
+        #: Per input topic: the messages lost in its queue before they were taken (:mod:`~.input_losses`).
+        self.losses: dict[str, SequenceGaps] = {}
+
+    def lost(self) -> int:
+        """Input messages lost in the subscriptions' queues (their QoS depth overflowed) so far."""
+        return sum(g.lost for g in self.losses.values())
 
     def _clock_ms(self) -> int | None:
         """The node's clock (sim time once /clock came, else wall) on the stamps' time base; None if unset.
@@ -109,12 +116,18 @@ class NodeInputs:
         node's overload rule, :mod:`cpt_predictor.online.frame_skipping`).
         """
         sub = self._node.create_subscription(cls, topic, lambda raw: None, qos, raw=True)
+        gaps = self.losses.setdefault(sub.topic_name, SequenceGaps())
 
         def callback(raw: bytes) -> None:
             started_ns = time.monotonic_ns()
             frames: list[AssembledFrame] = []
             received: list[int | None] = []  # per frame: when the message that completed it was received
             try:
+                # the publishers' sequence numbers say how many messages the queue lost: with one publisher only
+                numbered = self._node.count_publishers(sub.topic_name) == 1
+                if not numbered:
+                    gaps.forget()
+                gaps.received(None)
                 frames += on_raw(raw, self._clock_ms())
                 received += [None] * len(frames)  # the executor's message: its time is not given
                 first_taken: int | None = None
@@ -123,7 +136,9 @@ class NodeInputs:
                         taken = sub.handle.take_message(sub.msg_type, True)
                         if taken is None:
                             break
-                        at = taken[1].get("received_timestamp") if isinstance(taken[1], dict) else None
+                        info = taken[1] if isinstance(taken[1], dict) else {}
+                        at = info.get("received_timestamp")
+                        gaps.received(info.get("publication_sequence_number") if numbered else None)
                         first_taken = at if first_taken is None else first_taken
                         done = on_raw(taken[0], self._clock_ms())  # the clock now, not the drain's start
                         frames += done
