@@ -84,13 +84,13 @@ PREDICTED_OBJECTS_TOPIC = "/cpt_predictor/predicted_objects"
 RELAY_TOPIC = "/latency_relay/frames"
 #: The node's ``frame_quiet_ms`` default; the relay closes a frame after as long without a message.
 QUIET_MS = 10.0
-#: The node's input QoS: sensor data, depth (``input_depth``) :func:`input_depth`, reliable (``input_reliability``).
+#: The node's input QoS: sensor data, depth ``input_depth`` (default the node's, ``--input-depth``), reliable
+#: (``input_reliability``).  The publisher's queue has the same depth.  1000 messages are 2 frames of 500 objects
+#: in the odometry style: a node that falls behind by more loses the oldest messages there, before its overload
+#: rule can skip them (counted since issue 20: ``input_lost``).  The relay's and the subscriber's queues hold a
+#: whole run: they must lose nothing.
 INPUT_DEPTH = 1000
-#: Frames of input the queues hold (the node's, the publisher's, the relay's): more than the overload rule's
-#: max_frame_lag_ms (300 ms = 3 frames) plus a drain, so that no frame is lost in a queue before the node can
-#: skip and count it.  A queue of 1000 messages is 2 frames of 500 objects in the odometry style: at 500
-#: objects the middleware dropped whole frames there, uncounted (issue 20; now ``input_lost``).
-QUEUE_FRAMES = 10
+DEEP_QUEUE = 50_000
 #: The outputs whose serialized sizes are reported: key, topic, label.
 OUTPUTS = (("json", PREDICTIONS_TOPIC, "JSON document"), ("typed", TYPED_TOPIC, "PairPredictionArray"),
            ("objects", PREDICTED_OBJECTS_TOPIC, "PredictedObjects"))
@@ -110,12 +110,6 @@ def _cdr_string(raw: bytes, pos: int) -> tuple[str, int]:
     pos = 4 + ((pos - 4 + 3) & ~3)
     n = struct.unpack_from("<I", raw, pos)[0]
     return raw[pos + 4:pos + 3 + n].decode(), pos + 4 + n
-
-
-def input_depth(n_objects: int) -> int:
-    """The input queues' depth (messages) for ``n_objects`` per frame: :data:`QUEUE_FRAMES` frames, at least
-    :data:`INPUT_DEPTH` (the node's default)."""
-    return max(INPUT_DEPTH, QUEUE_FRAMES * n_objects)
 
 
 def _input_qos(depth: int = INPUT_DEPTH):
@@ -258,7 +252,7 @@ def relay_main(style: str, ego: bool) -> int:
                 check()
 
         cls, topic = _input_type(style)
-        qos = _input_qos(input_depth(5000))  # deep enough for any run: the relay loses nothing in its queue
+        qos = _input_qos(DEEP_QUEUE)  # the relay loses nothing in its queue
         _raw_subscription(node, cls, topic, qos, on_odometry if style == "odometry" else on_tracked_objects)
         if ego:
             _raw_subscription(node, Odometry, EGO_TOPIC, qos, on_ego)
@@ -303,7 +297,7 @@ def subscriber_main(out: str, style: str, ego: bool, markers: bool = False) -> i
     objects_at: dict[int, float] = {}
     try:
         node = rclpy.create_node("latency_subscriber")
-        qos = QoSProfile(depth=50_000, reliability=ReliabilityPolicy.RELIABLE)  # every input message of a run
+        qos = QoSProfile(depth=DEEP_QUEUE, reliability=ReliabilityPolicy.RELIABLE)  # every input message of a run
 
         def on_input(raw: bytes) -> None:
             last_input[_stamp_ms(raw)] = time.monotonic()
@@ -431,7 +425,7 @@ def upstream_predicted_objects(rows: list[tuple], t_ns: int) -> bytes:
 
 def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Path, profile: bool,
              node_params: list[str], markers: bool, per_path: int, style: str = "odometry",
-             ego: bool = False) -> dict:
+             ego: bool = False, input_depth: int = INPUT_DEPTH) -> dict:
     """One node, one relay, one subscriber, ``seconds`` of ``n_objects`` at 10 Hz; the measured numbers."""
     import rclpy
     from nav_msgs.msg import Odometry
@@ -452,7 +446,7 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
                 "cpt_predictor.ros.node", "--ros-args",
                 *remap_arguments({"~/input/ego_odometry": EGO_TOPIC}), "-p", f"map_file:={map_file}",
                 "-p", "input_reliability:=reliable", "-p", "diagnostics_period_s:=0.5",
-                "-p", f"input_style:={style}", "-p", f"input_depth:={input_depth(n_objects)}",
+                "-p", f"input_style:={style}", "-p", f"input_depth:={input_depth}",
                 "-p", f"frame_quiet_ms:={QUIET_MS:g}"]
     if ego:
         node_cmd += ["-p", "use_ego_odometry:=true", "-p", "ego_reliability:=reliable"]
@@ -474,10 +468,10 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
         assert relay.stdout.readline().strip() == "ready"
         me = rclpy.create_node("latency_publisher", context=ctx)
         cls, topic = _input_type(style)
-        pub = me.create_publisher(cls, topic, _input_qos(input_depth(n_objects)))
+        pub = me.create_publisher(cls, topic, _input_qos(input_depth))
         pubs = [pub]
         if ego:
-            ego_pub = me.create_publisher(Odometry, EGO_TOPIC, _input_qos(input_depth(n_objects)))
+            ego_pub = me.create_publisher(Odometry, EGO_TOPIC, _input_qos(input_depth))
             pubs.append(ego_pub)
 
         diag = follow_diagnostics(me)
@@ -614,6 +608,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="extra node parameter, e.g. executor:=events (repeatable)")
     ap.add_argument("--per-path", type=int, default=PER_PATH, help=f"objects per reference path (default {PER_PATH})")
     ap.add_argument("--markers", action="store_true", help="also subscribe to ~/markers (as RViz would)")
+    ap.add_argument("--input-depth", type=int, default=INPUT_DEPTH,
+                    help=f"the node's input_depth and the publisher's queue (default {INPUT_DEPTH}, the node's)")
     ap.add_argument("--subscriber", metavar="OUT.json", help=argparse.SUPPRESS)
     ap.add_argument("--relay", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--role-style", choices=STYLES, default="odometry", help=argparse.SUPPRESS)
@@ -636,12 +632,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f"machine: {machine_line()}")
     print(f"map: synthetic roundabout, {len(scene.zones)} conflict zones; {args.seconds:g} s at {HZ:g} Hz per run; "
           f"work directory {workdir}")
-    print(f"node parameters: {' '.join(args.node_param) or 'defaults'}; markers "
+    print(f"node parameters: {' '.join(args.node_param) or 'defaults'}, input_depth {args.input_depth}; markers "
           f"{'subscribed (built and sent)' if args.markers else 'not subscribed (not built)'}")
     print(f"objects: up to {args.per_path} per reference path ({args.per_path * 2 * len(scene.zones)} in all), "
           f"the rest background traffic on no path; with the ego, the first of them is the ego")
     results = [run_once(map_file, scene, n, args.seconds, workdir, args.profile, args.node_param, args.markers,
-                        args.per_path, style, ego)
+                        args.per_path, style, ego, args.input_depth)
                for style in args.style for ego in ((False, True) if args.ego else (False,)) for n in args.objects]
     print("\nlatency (ms): arrival of the predictions document (node) or of the relay's message - arrival of the "
           "frame's last input message (subscriber); node share = node p99 - relay p99")
