@@ -1,4 +1,4 @@
-"""Benchmark: offline ``cpt-predictor predict`` rate as a multiple of real time (target: >= 100x).
+"""Benchmark: offline ``cpt-predictor predict`` rate as a multiple of real time (issue 20: >= 300x, 1000x in process).
 
     .venv/bin/python bench/bench_predict.py [--data-dir DIR] [--synthetic-seconds 300] [--json OUT] [--profile]
 
@@ -41,6 +41,10 @@ from machine import load_line, machine_info, machine_line  # noqa: E402
 import cpt_predictor  # noqa: E402, F401 - before numpy: one BLAS thread per process (cpt_predictor/__init__.py)
 
 CLI = [sys.executable, "-m", "cpt_predictor.cli"]
+#: Issue 20's targets: ``predict`` of DR_USA_Roundabout_FT 000 as a whole process on 2 workers, and its computation
+#: alone (``predict_tracks``), as multiples of real time.
+TARGET_PROCESS_X = 300.0
+TARGET_IN_PROCESS_X = 1000.0
 _RATE = re.compile(r"wrote (\d+) rows .*; (\d+) s of traffic in ([0-9.]+) s")
 
 
@@ -187,7 +191,17 @@ def main(argv: list[str] | None = None) -> int:
         if args.profile:
             profile(map_path, tracks)
     end = load_line()
-    print(f"\ntarget: >= 100x real time; {end}")
+    print(f"\ntargets (issue 20): whole process --workers 2 >= {TARGET_PROCESS_X:g}x real time, in-process computation "
+          f">= {TARGET_IN_PROCESS_X:g}x; {end}")
+    for name, res in results.items():
+        if res is None:
+            continue
+        two = [rs for rs in res["repeats"] if rs[0]["workers"] == 2]
+        if two:
+            x = two[0][0]["recorded_s"] / float(np.median([r["process_wall_s"] for r in two[0]]))
+            print(f"  {name}: whole process --workers 2 {x:.0f}x: {'met' if x >= TARGET_PROCESS_X else 'missed'}")
+        x = res["in_process"]["rate_x"]
+        print(f"  {name}: in process {x:.0f}x: {'met' if x >= TARGET_IN_PROCESS_X else 'missed'}")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"benchmark": "predict", "machine": info, "load_at_end": end,

@@ -19,7 +19,7 @@ from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from cpt_predictor.data.cases import (
     DROP_REASONS,
@@ -35,7 +35,6 @@ from cpt_predictor.data.cases import (
     zones_path_tracks,
 )
 from cpt_predictor.data.frames import WINDOW, FrameSet, frames_from_cases
-from cpt_predictor.data.passages import RouteSamples
 from cpt_predictor.data.segments import HORIZON, Segment, decision_free_segments, stack_segments
 from cpt_predictor.data.splits import (
     case_groups,
@@ -47,6 +46,9 @@ from cpt_predictor.data.splits import (
     split_shuffled_frames,
 )
 from cpt_predictor.data.tracks import COLUMNS, TrackFileError, TrackTable, read_tracks, write_tracks
+
+if TYPE_CHECKING:  # the route model's data (scipy.optimize) is imported where it is used
+    from cpt_predictor.data.passages import RouteSamples
 
 
 @dataclass(eq=False)

@@ -34,7 +34,6 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.special import log_expit
 
 FloatArray = NDArray[np.float64]
 
@@ -117,6 +116,15 @@ def exit_log_hazards(design: FloatArray, coefficients: ArrayLike) -> tuple[Float
     for j in range(1, c.shape[0]):
         z = z + design[..., j] * c[j]
     return log_expit(z), log_expit(-z)
+
+
+def log_expit(z: ArrayLike) -> FloatArray:
+    """log(1 / (1 + exp(-z))), elementwise: scipy.special.log_expit's formula in numpy (the same bits: 14 million
+    values, +-0, +-inf, NaN and the under/overflow edges, on the reference machine), without importing
+    ``scipy.special`` into every ``predict`` process (~0.4 s)."""
+    z = np.asarray(z, dtype=float)
+    with np.errstate(over="ignore", invalid="ignore"):
+        return np.where(z < 0, z - np.log1p(np.exp(z)), -np.log1p(np.exp(-z)))
 
 
 def exit_probability(exit_gap: ArrayLike, exit_cues: ArrayLike, v_interacting: ArrayLike,

@@ -35,7 +35,14 @@ from cpt_predictor.model.model_file import ModelFile, UtilityModel
 from cpt_predictor.online.predictor import FrameResult, ObjectState, Predictor, PredictorConfig
 from cpt_predictor.online.scene_predictor import predictor_for_zones, track_assignments
 from cpt_predictor.online.warm_starts import PairId, SolverMemory, SolverStats, pair_id
-from cpt_predictor.pair.pair_model import PairInputs, PairPrediction, PairWindows, predict_from_inputs, value_fields
+from cpt_predictor.pair.pair_model import (
+    PairInputs,
+    PairPrediction,
+    PairWindows,
+    predict_from_inputs,
+    value_fields,
+    warm_up_prediction,
+)
 from cpt_predictor.scene.conflicts import ConflictZone
 from cpt_predictor.scene.reference_path import ReferencePath
 
@@ -156,6 +163,9 @@ def predict_tracks(
     pending_size = n_frames = 0
     predictor = predictor_for_zones(zones, config)
     limit = batch if executor is not None else None  # in this process: one task, the fewest solver calls
+    # the workers load the compiled kernels while the replay runs here, not after it (~0.6 s each)
+    warming = ([executor.submit(warm_up_prediction, model) for _ in range(tail_tasks(executor))]
+               if executor is not None else [])
 
     def submit(parts: int = 1) -> None:
         nonlocal pending, pending_size
@@ -199,6 +209,8 @@ def predict_tracks(
     prediction = None
     kept = [w for w in frame_windows if w is not None]
     all_windows = PairWindows.concat(kept) if kept else None
+    for w in warming:
+        w.result()
     if results:
         done = [(order, r.result() if isinstance(r, Future) else r) for order, r in results]
         for _, (_, task_stats) in done:
