@@ -421,8 +421,7 @@ class Predictor:
         keys: list[PairKey] = []
         windows = None
         zk = self._zone_keys
-        targets = entries.in_range(zk.merging, zk.merging_offset, cfg.max_target_dist_m,
-                                   np.ones(len(self.zones), dtype=bool))
+        targets = entries.in_range(zk.merging, zk.merging_offset, cfg.max_target_dist_m)
         if targets is not None:
             t_mask, t_rel = targets
             others = entries.in_range(zk.circulating, zk.circulating_offset, cfg.max_interacting_dist_m,
@@ -504,22 +503,25 @@ class _FrameEntries:
         self.objects = np.array([numbers.setdefault(oid, len(numbers)) for oid in self.ids], dtype=np.int64)
         self.key_of = np.array(key_of, dtype=np.int64)
         self.s_last = np.array(s_last, dtype=float)
-        #: per entry: its window's s at ``t_ms`` (NaN: none, or not computed)
-        self.s_end = np.full(len(self.ids), np.nan)
+        #: per entry: its window's s at ``t_ms`` (inf: none, or not computed: never in range)
+        self.s_end = np.full(len(self.ids), np.inf)
         self.windows: list[tuple[Sequence[float], ...] | None] = [None] * len(self.ids)
         self._done = np.zeros(len(self.ids), dtype=bool)
 
-    def in_range(self, key: np.ndarray, offset: np.ndarray, max_dist: float, zones: np.ndarray
+    def in_range(self, key: np.ndarray, offset: np.ndarray, max_dist: float, zones: np.ndarray | None = None
                  ) -> tuple[np.ndarray, np.ndarray] | None:
         """(mask (Z, E): entry e is a candidate of zone z; its window's s relative to z's conflict point), or None.
 
         A candidate is on the zone's tracker ``key[z]``, within ``max_dist`` before the conflict point
-        (s - ``offset[z]`` in [-max_dist, 0)) by its latest s and by its window's; only the ``zones`` (Z,) rows.
+        (s - ``offset[z]`` in [-max_dist, 0)) by its latest s and by its window's; only the ``zones`` (Z,) rows
+        (None: all).
         """
-        if not len(self.ids) or not zones.any():
+        if not len(self.ids) or (zones is not None and not zones.any()):
             return None
         rel = self.s_last[None, :] - offset[:, None]
-        mask = (self.key_of[None, :] == key[:, None]) & (-max_dist <= rel) & (rel < 0.0) & zones[:, None]
+        mask = (self.key_of[None, :] == key[:, None]) & (-max_dist <= rel) & (rel < 0.0)
+        if zones is not None:
+            mask &= zones[:, None]
         need = np.flatnonzero(mask.any(axis=0) & ~self._done)
         if need.size:
             window, t_ms, s_end = self.predictor._window, self.t_ms, self.s_end
@@ -529,8 +531,7 @@ class _FrameEntries:
                     s_end[e] = w[0][-1]
             self._done[need] = True
         rel = self.s_end[None, :] - offset[:, None]
-        with np.errstate(invalid="ignore"):
-            mask &= (-max_dist <= rel) & (rel < 0.0)  # NaN: no window, never a candidate
+        mask &= (-max_dist <= rel) & (rel < 0.0)  # inf: no window, never a candidate
         return (mask, rel) if mask.any() else None
 
 
@@ -559,6 +560,9 @@ def _best_pairs(t_mask: np.ndarray, t_rel: np.ndarray, i_mask: np.ndarray, i_rel
         return None
     pz, t_e, i_e = pz[keep], t_e[keep], i_e[keep]
     code = objects[t_e] * (int(objects.max()) + 1) + objects[i_e]
+    sc = np.sort(code)
+    if not (sc[1:] == sc[:-1]).any():  # every pair met once (the common case): all of them, as met
+        return pz, t_e, i_e
     met = np.arange(len(code))
     order = np.lexsort((met, -i_rel[pz, i_e], -t_rel[pz, t_e], code))
     sc = code[order]
