@@ -524,11 +524,16 @@ class _FrameEntries:
             mask &= zones[:, None]
         need = np.flatnonzero(mask.any(axis=0) & ~self._done)
         if need.size:
-            window, t_ms, s_end = self.predictor._window, self.t_ms, self.s_end
+            window, t_ms, windows = self.predictor._window, self.t_ms, self.windows
+            tracks, keys = self.tracks, self.keys
+            got, ends = [], []
             for e in need.tolist():
-                w = self.windows[e] = window(self.tracks[e], self.keys[e], t_ms)
+                w = windows[e] = window(tracks[e], keys[e], t_ms)
                 if w is not None:
-                    s_end[e] = w[0][-1]
+                    got.append(e)
+                    ends.append(w[0][-1])
+            if got:
+                self.s_end[got] = ends
             self._done[need] = True
         rel = self.s_end[None, :] - offset[:, None]
         mask &= (-max_dist <= rel) & (rel < 0.0)  # inf: no window, never a candidate
