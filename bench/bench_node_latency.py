@@ -84,8 +84,13 @@ PREDICTED_OBJECTS_TOPIC = "/cpt_predictor/predicted_objects"
 RELAY_TOPIC = "/latency_relay/frames"
 #: The node's ``frame_quiet_ms`` default; the relay closes a frame after as long without a message.
 QUIET_MS = 10.0
-#: The node's input QoS: sensor data, this depth (``input_depth``), reliable (``input_reliability``).
+#: The node's input QoS: sensor data, depth ``input_depth`` (default the node's, ``--input-depth``), reliable
+#: (``input_reliability``).  The publisher's queue has the same depth.  1000 messages are 2 frames of 500 objects
+#: in the odometry style: a node that falls behind by more loses the oldest messages there, before its overload
+#: rule can skip them (counted since issue 20: ``input_lost``).  The relay's and the subscriber's queues hold a
+#: whole run: they must lose nothing.
 INPUT_DEPTH = 1000
+DEEP_QUEUE = 50_000
 #: The outputs whose serialized sizes are reported: key, topic, label.
 OUTPUTS = (("json", PREDICTIONS_TOPIC, "JSON document"), ("typed", TYPED_TOPIC, "PairPredictionArray"),
            ("objects", PREDICTED_OBJECTS_TOPIC, "PredictedObjects"))
@@ -107,12 +112,12 @@ def _cdr_string(raw: bytes, pos: int) -> tuple[str, int]:
     return raw[pos + 4:pos + 3 + n].decode(), pos + 4 + n
 
 
-def _input_qos():
+def _input_qos(depth: int = INPUT_DEPTH):
     """The node's input QoS (sensor data, depth ``input_depth``, ``input_reliability:=reliable``)."""
     from rclpy.qos import ReliabilityPolicy, qos_profile_sensor_data
 
     qos = copy.copy(qos_profile_sensor_data)
-    qos.depth = INPUT_DEPTH
+    qos.depth = depth
     qos.reliability = ReliabilityPolicy.RELIABLE
     return qos
 
@@ -247,9 +252,10 @@ def relay_main(style: str, ego: bool) -> int:
                 check()
 
         cls, topic = _input_type(style)
-        _raw_subscription(node, cls, topic, _input_qos(), on_odometry if style == "odometry" else on_tracked_objects)
+        qos = _input_qos(DEEP_QUEUE)  # the relay loses nothing in its queue
+        _raw_subscription(node, cls, topic, qos, on_odometry if style == "odometry" else on_tracked_objects)
         if ego:
-            _raw_subscription(node, Odometry, EGO_TOPIC, _input_qos(), on_ego)
+            _raw_subscription(node, Odometry, EGO_TOPIC, qos, on_ego)
         ex = SingleThreadedExecutor()
         ex.add_node(node)
         while pub.get_subscription_count() < 1 and not stop:
@@ -291,7 +297,7 @@ def subscriber_main(out: str, style: str, ego: bool, markers: bool = False) -> i
     objects_at: dict[int, float] = {}
     try:
         node = rclpy.create_node("latency_subscriber")
-        qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+        qos = QoSProfile(depth=DEEP_QUEUE, reliability=ReliabilityPolicy.RELIABLE)  # every input message of a run
 
         def on_input(raw: bytes) -> None:
             last_input[_stamp_ms(raw)] = time.monotonic()
@@ -419,7 +425,7 @@ def upstream_predicted_objects(rows: list[tuple], t_ns: int) -> bytes:
 
 def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Path, profile: bool,
              node_params: list[str], markers: bool, per_path: int, style: str = "odometry",
-             ego: bool = False) -> dict:
+             ego: bool = False, input_depth: int = INPUT_DEPTH) -> dict:
     """One node, one relay, one subscriber, ``seconds`` of ``n_objects`` at 10 Hz; the measured numbers."""
     import rclpy
     from nav_msgs.msg import Odometry
@@ -440,7 +446,7 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
                 "cpt_predictor.ros.node", "--ros-args",
                 *remap_arguments({"~/input/ego_odometry": EGO_TOPIC}), "-p", f"map_file:={map_file}",
                 "-p", "input_reliability:=reliable", "-p", "diagnostics_period_s:=0.5",
-                "-p", f"input_style:={style}", "-p", f"input_depth:={INPUT_DEPTH}",
+                "-p", f"input_style:={style}", "-p", f"input_depth:={input_depth}",
                 "-p", f"frame_quiet_ms:={QUIET_MS:g}"]
     if ego:
         node_cmd += ["-p", "use_ego_odometry:=true", "-p", "ego_reliability:=reliable"]
@@ -462,10 +468,10 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
         assert relay.stdout.readline().strip() == "ready"
         me = rclpy.create_node("latency_publisher", context=ctx)
         cls, topic = _input_type(style)
-        pub = me.create_publisher(cls, topic, _input_qos())
+        pub = me.create_publisher(cls, topic, _input_qos(input_depth))
         pubs = [pub]
         if ego:
-            ego_pub = me.create_publisher(Odometry, EGO_TOPIC, _input_qos())
+            ego_pub = me.create_publisher(Odometry, EGO_TOPIC, _input_qos(input_depth))
             pubs.append(ego_pub)
 
         diag = follow_diagnostics(me)
@@ -492,7 +498,7 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
         while time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
         cpu_share = (_cpu_seconds(node.pid) - cpu0) / (time.monotonic() - wall0)
-        final_diag = dict(diag)
+        final_diag = _settled_diagnostics(ex, diag, n_frames)
         me.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
@@ -524,7 +530,10 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
         "ego": ego,
         "objects": n_objects,
         "frames": len(stamps),
+        "sent": len(sent),
         "missing_docs": len(set(sent) - set(docs)),
+        # frames sent but neither published (a document received) nor skipped by the overload rule
+        "unaccounted": len(set(sent) - set(docs)) - int(final_diag.get("frames_skipped", 0) or 0),
         "missing_relay": len(set(sent) - set(relayed)),
         "pairs_mean": float(n_pairs.mean()) if stamps else 0.0,
         "pairs_max": int(n_pairs.max()) if stamps else 0,
@@ -542,6 +551,28 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
         print(f"\n--- node profile, {tag} (cumulative time) ---")
         pstats.Stats(str(prof)).sort_stats("cumulative").print_stats(25)
     return result
+
+
+def _settled_diagnostics(ex, diag: dict, n_frames: int, timeout_s: float = 15.0) -> dict:
+    """The node's diagnostics once it has dealt with every frame sent: no frame pending and its counts
+    (``frames_processed`` + ``frames_skipped``) unchanged over two reports in a row (at most ``timeout_s``).
+
+    A report taken just after the last input (as before issue 20's node half) may predate the node's last
+    drains: the frames those skipped were missing from the count (at 500 objects, 10 of 77 "lost" frames)."""
+    def counts() -> tuple[int, int]:
+        return int(diag.get("frames_processed", 0) or 0), int(diag.get("frames_skipped", 0) or 0)
+
+    deadline = time.monotonic() + timeout_s
+    seen: list[tuple[int, int]] = []
+    while time.monotonic() < deadline:
+        before = dict(diag)
+        while diag == before and time.monotonic() < deadline:  # the next report
+            ex.spin_once(timeout_sec=0.05)
+        seen.append(counts())
+        if (int(diag.get("pending_frames", 0) or 0) == 0 and len(seen) >= 2 and seen[-1] == seen[-2]) \
+                or sum(seen[-1]) >= n_frames:
+            break
+    return dict(diag)
 
 
 def _cpu_seconds(pid: int) -> float:
@@ -577,6 +608,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="extra node parameter, e.g. executor:=events (repeatable)")
     ap.add_argument("--per-path", type=int, default=PER_PATH, help=f"objects per reference path (default {PER_PATH})")
     ap.add_argument("--markers", action="store_true", help="also subscribe to ~/markers (as RViz would)")
+    ap.add_argument("--input-depth", type=int, default=INPUT_DEPTH,
+                    help=f"the node's input_depth and the publisher's queue (default {INPUT_DEPTH}, the node's)")
     ap.add_argument("--subscriber", metavar="OUT.json", help=argparse.SUPPRESS)
     ap.add_argument("--relay", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--role-style", choices=STYLES, default="odometry", help=argparse.SUPPRESS)
@@ -599,12 +632,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f"machine: {machine_line()}")
     print(f"map: synthetic roundabout, {len(scene.zones)} conflict zones; {args.seconds:g} s at {HZ:g} Hz per run; "
           f"work directory {workdir}")
-    print(f"node parameters: {' '.join(args.node_param) or 'defaults'}; markers "
+    print(f"node parameters: {' '.join(args.node_param) or 'defaults'}, input_depth {args.input_depth}; markers "
           f"{'subscribed (built and sent)' if args.markers else 'not subscribed (not built)'}")
     print(f"objects: up to {args.per_path} per reference path ({args.per_path * 2 * len(scene.zones)} in all), "
           f"the rest background traffic on no path; with the ego, the first of them is the ego")
     results = [run_once(map_file, scene, n, args.seconds, workdir, args.profile, args.node_param, args.markers,
-                        args.per_path, style, ego)
+                        args.per_path, style, ego, args.input_depth)
                for style in args.style for ego in ((False, True) if args.ego else (False,)) for n in args.objects]
     print("\nlatency (ms): arrival of the predictions document (node) or of the relay's message - arrival of the "
           "frame's last input message (subscriber); node share = node p99 - relay p99")
@@ -616,6 +649,11 @@ def main(argv: list[str] | None = None) -> int:
                                                                     ("missing_relay", "a relay message")) if r[k]]
         if int(d.get("frames_skipped", 0) or 0):
             missing.append(f"{d['frames_skipped']} skipped by the node's overload rule (max_frame_lag_ms)")
+        if r["missing_docs"]:
+            missing.append(f"{r['unaccounted']} neither published nor skipped (node: {d.get('frames_processed', '?')} "
+                           f"frames processed of {r['sent']} sent)")
+        if int(d.get("input_lost", 0) or 0):
+            missing.append(f"{d['input_lost']} input messages lost in the node's queue (input_lost)")
         print(f"{r['style']:8s} {'on ' if r['ego'] else 'off'} {r['objects']:7d} {r['frames']:6d} "
               f"{r['pairs_mean']:6.1f} ({r['pairs_max']:3d}) | {_p(a, 50):12.1f} {_p(a, 99):5.1f} "
               f"{(a.max() if a.size else math.nan):5.1f} | {_p(b, 50):12.1f} {_p(b, 99):5.1f} "
