@@ -97,6 +97,7 @@ def test_the_node_skips_stale_frames_of_a_drain_and_counts_them(scenario):
             Parameter("publish_predicted_objects", value=False)])
         docs, diags = [], []
         node.pub_predictions.publish = lambda msg: docs.append(msg.data)
+        node.pub_predictions.get_subscription_count = lambda: 1  # a listener: the document is built for one only
         node.pub_diag.publish = lambda msg: diags.append({kv.key: kv.value for kv in msg.status[0].values})
         frames = []
         for st in states:

@@ -70,6 +70,7 @@ def _node_documents(files, tracks, ego: str) -> list[str]:
             Parameter("publish_typed", value=False), Parameter("publish_predicted_objects", value=False)])
         docs: list[str] = []
         node.pub_predictions.publish = lambda msg: docs.append(msg.data)
+        node.pub_predictions.get_subscription_count = lambda: 1  # a listener: the document is built for one only
         subs = {s.topic_name: s for s in node.subscriptions}
         order = np.argsort(tracks.timestamp_ms, kind="stable")
         col = {k: np.asarray(getattr(tracks, k))[order] for k in ("track_id", "x", "y", "psi_rad", "vx", "vy")}

@@ -292,15 +292,16 @@ class CptPredictorNode(Node):
             self._arm_flush_timer()
 
     def _publish(self, stamp: int, pairs: list[dict[str, Any]], states: dict[str, ObjectState]) -> None:
-        text = predictions_document(stamp / 1000.0, pairs, self.frame_id)
-        self.pub_predictions.publish(String(data=text))
+        # every output is built for a listener only (a subscriber that is not matched yet would not get it either)
+        if self.pub_predictions.get_subscription_count() > 0:
+            self.pub_predictions.publish(String(data=predictions_document(stamp / 1000.0, pairs, self.frame_id)))
+            self.predictions_published += 1
         if self.typed is not None:
             self.typed.publish(stamp, pairs, self.frame_id)
         if self.predicted_objects is not None:
             upstream = self.frame_objects.take(stamp)
             if self.predicted_objects.wanted():
                 self.predicted_objects.publish(self.frame_objects.message(stamp, pairs, states, upstream))
-        self.predictions_published += 1
         self.pairs_last = len(pairs)
         if self.publish_markers and self.pub_markers.get_subscription_count() > 0:
             # building a MarkerArray costs ~0.1 ms per pair: only for a listener (RViz)
