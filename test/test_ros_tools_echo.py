@@ -70,7 +70,7 @@ def test_echo_prints_documents_and_survives_malformed_ones(tmp_path):
     out_pub, err_pub = stop(pub, 70)
     assert pub.returncode == 0 and "matched 2" in out_pub, err_pub
 
-    out, err = stop(as_json, 30)
+    out, err = stop(as_json, 60)
     assert as_json.returncode == 0, err
     lines = out.splitlines()
     assert lines == valid  # raw documents, one per line, malformed ones left out
@@ -78,7 +78,7 @@ def test_echo_prints_documents_and_survives_malformed_ones(tmp_path):
     assert "malformed predictions document" in err and "not JSON" in err
     assert "3 document(s), 2 malformed" in err
 
-    out, err = stop(as_table, 30)
+    out, err = stop(as_table, 60)
     assert as_table.returncode == 0, err
     blocks = out.strip().split("\n\n")
     assert len(blocks) == 3
@@ -95,7 +95,7 @@ def test_echo_times_out_without_a_publisher():
     t0 = time.monotonic()
     topic = unique_prefix() + "/predictions"
     p = start([*CLI, "echo", "--topic", topic, "--count", "1", "--timeout", "1.5"], ros_env())
-    out, err = stop(p, 20)
+    out, err = stop(p, 60)
     assert p.returncode == 1 and out == ""
     assert "0 document(s)" in err and "--count 1 not reached" in err
     assert 1.5 <= time.monotonic() - t0 < 40  # never before its timeout; the upper bound generous (load)

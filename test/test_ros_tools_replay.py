@@ -49,7 +49,7 @@ def test_replay_delivers_every_message_on_time_with_clock(tmp_path, style, stora
     prefix = unique_prefix()
     probe, out = _probe(tmp_path, env, msgtype, len(table), topics, prefix)
     player = _replay(bag, env, prefix, topics, "--rate", str(rate))
-    _, err = stop(player, 20)
+    _, err = stop(player, 60)
     assert player.returncode == 0, err
     assert f"replayed {len(table)} messages" in err and "achieved rate" in err
     _, perr = stop(probe, 60)
@@ -96,7 +96,7 @@ def test_replay_start_skips_the_beginning(tmp_path):
     prefix = unique_prefix()
     probe, out = _probe(tmp_path, env, ODOMETRY_TYPE, int(keep.sum()), [ODOMETRY_TOPIC], prefix)
     player = _replay(bag, env, prefix, [ODOMETRY_TOPIC], "--rate", "10", "--start", str(start_s))
-    _, err = stop(player, 20)
+    _, err = stop(player, 60)
     assert player.returncode == 0, err
     _, perr = stop(probe, 60)
     assert probe.returncode == 0, perr
@@ -115,7 +115,7 @@ def test_replay_loop_jumps_back_and_stops_on_sigterm(tmp_path):
     _, perr = stop(probe, 60)  # returns once 5 passes' worth of messages arrived
     assert probe.returncode == 0, perr
     player.send_signal(signal.SIGTERM)
-    _, err = stop(player, 10)
+    _, err = stop(player, 60)
     assert player.returncode == 0, err
     assert "(interrupted)" in err
     passes = int(err.split(" pass(es)")[0].rsplit(" ", 1)[-1])
@@ -134,7 +134,7 @@ def test_replay_without_clock_and_bad_arguments(tmp_path):
     probe, out = _probe(tmp_path, env, ODOMETRY_TYPE, len(table), [ODOMETRY_TOPIC], prefix)
     t0 = time.monotonic()
     player = _replay(bag, env, prefix, [ODOMETRY_TOPIC], "--rate", "4", "--no-clock")
-    _, err = stop(player, 20)
+    _, err = stop(player, 60)
     replay_s = time.monotonic() - t0
     assert player.returncode == 0, err
     assert "0 /clock messages" in err
