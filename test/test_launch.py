@@ -128,8 +128,14 @@ def test_the_node_started_by_the_xml_launch_file_predicts_like_predict(tmp_path,
         # fed at 4x, may skip frames, whole and counted in its diagnostics (docs/faults.md), never drop pairs
         skipped = {t for t, _, _ in set(scenario["offline"]) - set(online)}
         assert not skipped & {t for t, _, _ in online}, "a frame's pairs were published in part"
-        probe.spin_until(lambda: probe.diag_int("frames_skipped") >= len(skipped), 15,
-                         f"frames_skipped >= the {len(skipped)} frames without a document")
+        try:
+            probe.spin_until(lambda: probe.diag_int("frames_skipped") >= len(skipped), 15,
+                             f"frames_skipped >= the {len(skipped)} frames without a document")
+        except AssertionError as exc:  # say who lost them: the node's input queue, its output, or the transport
+            counts = {k: probe.diag.get(k) for k in ("frames_processed", "frames_skipped", "predictions_published",
+                                                      "input_lost", "pending_frames")}
+            raise AssertionError(f"{exc}; missing frames {sorted(skipped)[:10]}; {len(probe.docs)} documents "
+                                 f"received; node diagnostics {counts}") from None
     finally:
         _stop_group(launch)
         procs.kill_all()
