@@ -11,7 +11,7 @@ cpt:
   temperature: 39.68901311532951
   weighting: rank_dependent
   asc_yield: 238.15361730650312
-  lapse: 0.0
+  lapse: 0.05
 utility:
   features:
   - speed
@@ -73,7 +73,11 @@ provenance:
   command: cpt-predictor train --map interaction/maps/DR_USA_Intersection_GL.osm --tracks
     interaction/recorded_trackfiles/DR_USA_Intersection_GL/vehicle_tracks_{000..019}.csv
     --base config/cpt_params_paper.yaml --max-lead-s 6 --out config/cpt_params_junction.yaml
-    --workers 1 --no-progress
+    --workers 1 --no-progress; then cpt.lapse set to 0.05 by hand, chosen by 5-fold file-CV on
+    the node's own pair-frames of GL 000-019 (the fold models of this recipe; per fold the lapse of 0, 0.002,
+    0.005, 0.01, 0.02, 0.03, 0.05 with the least node-pair log loss on the other four folds is 0.05 in every
+    fold; p_pass(lapse) = lapse/2 + (1-lapse) p_pass(0) exactly; scripts/score_conflicts.py --folds 5
+    --node-pairs, docs/evaluation.md Junctions); the train_* metrics are without the lapse
   metrics:
     cases: 1457.0
     frames: 42548.0
