@@ -8,7 +8,10 @@ import subprocess
 import sys
 import time
 import uuid
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -28,6 +31,41 @@ def free_domain() -> int:
     used = _domains_in_use()
     free = [d for d in range(10, 102) if d not in used]
     return _rng.choice(free or list(range(10, 102)))
+
+
+@contextmanager
+def in_process_ros() -> Iterator[tuple[Any, list[Any]]]:
+    """An rclpy context of its own on a free domain, localhost only, for the tests that run the node in this
+    process; yields ``(context, nodes)``: the nodes appended to ``nodes`` are destroyed and the context is shut
+    down when the block ends, however it ends."""
+    import rclpy
+
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=free_domain())
+    nodes: list[Any] = []
+    try:
+        yield context, nodes
+    finally:
+        for node in reversed(nodes):
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def scenario_states(directory: Path, duration_s: float = 30.0, seed: int = 7) -> tuple[dict[str, Path], list[Any]]:
+    """A simulated roundabout written to ``directory`` and its tracks as the node's observations in stamp order:
+    ``(files, states)``."""
+    from cpt_predictor.data.tracks import read_tracks
+    from cpt_predictor.formats.track_messages import ObjectState
+    from cpt_predictor.simulate import ScenarioConfig, simulate_scenario, write_scenario
+
+    files = write_scenario(simulate_scenario(ScenarioConfig(duration_s=duration_s, seed=seed)), directory)
+    tracks = read_tracks(files["tracks"])
+    order = np.argsort(tracks.timestamp_ms, kind="stable")
+    states = [ObjectState(str(tracks.track_id[i]), int(tracks.timestamp_ms[i]), float(tracks.x[i]),
+                          float(tracks.y[i]), float(tracks.psi_rad[i]), float(np.hypot(tracks.vx[i], tracks.vy[i])))
+              for i in order]
+    return files, states
 
 
 #: Where scripts/bootstrap.sh installs the workspace's interface packages (cpt_predictor_msgs,

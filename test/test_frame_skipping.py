@@ -3,23 +3,19 @@ skipped and counted, the newest is predicted from complete windows."""
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass
 
 import numpy as np
 import pytest
-from ros_tools_support import free_domain
+from ros_tools_support import in_process_ros, scenario_states
 
-from cpt_predictor.data.tracks import read_tracks
-from cpt_predictor.formats.track_messages import ObjectState
 from cpt_predictor.model.model_file import default_model_path, load_model
 from cpt_predictor.online.frame_assembler import AssemblerConfig, FrameAssembler
 from cpt_predictor.online.frame_skipping import frames_to_predict
 from cpt_predictor.online.scene_predictor import predictor_for_zones
 from cpt_predictor.online.warm_starts import StreamPredictor
 from cpt_predictor.scene.scene import Scene
-from cpt_predictor.simulate import ScenarioConfig, simulate_scenario, write_scenario
 
 
 @dataclass
@@ -41,13 +37,7 @@ def test_the_newest_frame_is_predicted_and_only_stale_ones_skipped():
 
 @pytest.fixture(scope="module")
 def scenario(tmp_path_factory):
-    files = write_scenario(simulate_scenario(ScenarioConfig(duration_s=30.0, seed=7)), tmp_path_factory.mktemp("skip"))
-    tracks = read_tracks(files["tracks"])
-    order = np.argsort(tracks.timestamp_ms, kind="stable")
-    states = [ObjectState(str(tracks.track_id[i]), int(tracks.timestamp_ms[i]), float(tracks.x[i]),
-                          float(tracks.y[i]), float(tracks.psi_rad[i]), float(np.hypot(tracks.vx[i], tracks.vy[i])))
-              for i in order]
-    return files, states
+    return scenario_states(tmp_path_factory.mktemp("skip"))
 
 
 def _assemble(scene, states) -> list:
@@ -80,21 +70,17 @@ def test_skipped_frames_still_fill_the_windows(scenario):
 
 
 def test_the_node_skips_stale_frames_of_a_drain_and_counts_them(scenario):
-    import rclpy
     from rclpy.parameter import Parameter
 
     from cpt_predictor.ros.node import CptPredictorNode
 
     files, states = scenario
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=free_domain())
-    node = None
-    try:
+    with in_process_ros() as (context, nodes):
         node = CptPredictorNode(context=context, parameter_overrides=[
             Parameter("map_file", value=str(files["map"])), Parameter("max_frame_lag_ms", value=5),
             Parameter("frame_quiet_ms", value=10_000), Parameter("publish_typed", value=False),
             Parameter("publish_predicted_objects", value=False)])
+        nodes.append(node)
         docs, diags = [], []
         node.pub_predictions.publish = lambda msg: docs.append(msg.data)
         node.pub_predictions.get_subscription_count = lambda: 1  # a listener: the document is built for one only
@@ -110,7 +96,3 @@ def test_the_node_skips_stale_frames_of_a_drain_and_counts_them(scenario):
         node._publish_diagnostics()
         assert len(docs) == 2 and f'"stamp":{frames[-1].stamp_ms / 1000.0}' in docs[-1]
         assert diags[-1]["frames_skipped"] == "118" and diags[-1]["frames_processed"] == "2"
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown(context=context)

@@ -2,27 +2,15 @@
 
 from __future__ import annotations
 
-import os
 import time
 
-import numpy as np
 import pytest
-from ros_tools_support import free_domain
-
-from cpt_predictor.data.tracks import read_tracks
-from cpt_predictor.formats.track_messages import ObjectState
-from cpt_predictor.simulate import ScenarioConfig, simulate_scenario, write_scenario
+from ros_tools_support import in_process_ros, scenario_states
 
 
 @pytest.fixture(scope="module")
 def scenario(tmp_path_factory):
-    files = write_scenario(simulate_scenario(ScenarioConfig(duration_s=30.0, seed=7)), tmp_path_factory.mktemp("lis"))
-    tracks = read_tracks(files["tracks"])
-    order = np.argsort(tracks.timestamp_ms, kind="stable")
-    states = [ObjectState(str(tracks.track_id[i]), int(tracks.timestamp_ms[i]), float(tracks.x[i]),
-                          float(tracks.y[i]), float(tracks.psi_rad[i]), float(np.hypot(tracks.vx[i], tracks.vy[i])))
-              for i in order]
-    return files, states
+    return scenario_states(tmp_path_factory.mktemp("lis"))
 
 
 def test_the_document_and_the_typed_output_are_built_only_for_a_listener(scenario, monkeypatch):
@@ -46,14 +34,11 @@ def test_the_document_and_the_typed_output_are_built_only_for_a_listener(scenari
 
     monkeypatch.setattr(node_module, "predictions_document", counted("document", document))
     monkeypatch.setattr(typed_module, "encode_pair_predictions", counted("typed", typed))
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=free_domain())
-    node = listener = None
-    try:
+    with in_process_ros() as (context, nodes):
         node = CptPredictorNode(context=context, parameter_overrides=[
             Parameter("map_file", value=str(files["map"])), Parameter("frame_quiet_ms", value=10_000),
             Parameter("publish_predicted_objects", value=False)])
+        nodes.append(node)
         frames = []
         for st in states:
             frames += node.assembler.add(st)
@@ -66,6 +51,7 @@ def test_the_document_and_the_typed_output_are_built_only_for_a_listener(scenari
         from cpt_predictor_msgs.msg import PairPredictionArray
 
         listener = rclpy.create_node("listener", context=context)
+        nodes.append(listener)
         docs, pairs = [], []
         listener.create_subscription(String, node.pub_predictions.topic_name, lambda m: docs.append(m.data), 100)
         listener.create_subscription(PairPredictionArray, "/cpt_predictor/output/pairs", pairs.append, 100)
@@ -83,8 +69,3 @@ def test_the_document_and_the_typed_output_are_built_only_for_a_listener(scenari
         assert [round(float(d.split('"stamp":')[1].split(",")[0]) * 1000) for d in docs] == [
             f.stamp_ms for f in with_pairs[10:20]]
         assert len(pairs) == 10 and all(len(m.pairs) > 0 for m in pairs)
-    finally:
-        for n in (listener, node):
-            if n is not None:
-                n.destroy_node()
-        rclpy.try_shutdown(context=context)

@@ -9,11 +9,10 @@ Here the node is held behind on purpose: its executor never runs while a player 
 
 from __future__ import annotations
 
-import os
 import time
 
 import numpy as np
-from ros_tools_support import free_domain
+from ros_tools_support import in_process_ros
 
 from cpt_predictor.scene.scene import Scene
 from cpt_predictor.simulate import ScenarioConfig, simulate_scenario, write_scenario
@@ -36,17 +35,15 @@ def test_a_drained_backlog_is_checked_against_the_newest_clock_not_the_one_befor
 
     files = write_scenario(simulate_scenario(ScenarioConfig(duration_s=5.0, seed=7)), tmp_path)
     x, y = Scene.from_map(files["map"]).zones[0].point
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=free_domain())
-    node = player = None
-    try:
+    with in_process_ros() as (context, nodes):
         node = CptPredictorNode(context=context, parameter_overrides=[
             Parameter("map_file", value=str(files["map"])), Parameter("use_sim_time", value=True),
             Parameter("input_reliability", value="reliable"), Parameter("frame_quiet_ms", value=10_000),
             Parameter("publish_typed", value=False), Parameter("publish_predicted_objects", value=False),
             Parameter("max_frame_lag_ms", value=3_600_000)])  # a drain of 5 s: predict every frame
+        nodes.append(node)
         player = rclpy.create_node("player", context=context)
+        nodes.append(player)
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         clock_pub = player.create_publisher(Clock, "/clock", QoSProfile(depth=1))
         odom_pub = player.create_publisher(Odometry, node.odometry_topic, qos)
@@ -80,11 +77,6 @@ def test_a_drained_backlog_is_checked_against_the_newest_clock_not_the_one_befor
         sub.callback(first[0])  # one drain of the whole backlog, as the executor would run it
         rejected = dict(node.assembler.rejected)
         processed = node.assembler.last_processed_ms
-    finally:
-        for n in (node, player):
-            if n is not None:
-                n.destroy_node()
-        rclpy.try_shutdown(context=context)
     assert "stamp_ahead_of_clock" not in rejected, rejected  # 40 of them with the clock of the drain's start
     assert not rejected, rejected
     assert processed == 10_000 + 100 * (STEPS - 1)  # every frame (complete once its one object came)

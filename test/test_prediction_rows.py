@@ -14,13 +14,12 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
 import time
 from collections import defaultdict
 
 import numpy as np
 import pytest
-from ros_tools_support import free_domain
+from ros_tools_support import in_process_ros
 
 from cpt_predictor.data.tracks import read_tracks
 from cpt_predictor.formats.modes import forecast_modes, forecast_paths
@@ -59,15 +58,12 @@ def _node_documents(files, tracks, ego: str) -> list[str]:
     from cpt_predictor.ros.messages import odometry_messages
     from cpt_predictor.ros.node import CptPredictorNode
 
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=free_domain())
-    node = None
-    try:
+    with in_process_ros() as (context, nodes):
         node = CptPredictorNode(context=context, parameter_overrides=[
             Parameter("map_file", value=str(files["map"])), Parameter("use_ego_odometry", value=True),
             Parameter("ego_id", value=ego), Parameter("publish_modes", value=True),
             Parameter("publish_typed", value=False), Parameter("publish_predicted_objects", value=False)])
+        nodes.append(node)
         docs: list[str] = []
         node.pub_predictions.publish = lambda msg: docs.append(msg.data)
         node.pub_predictions.get_subscription_count = lambda: 1  # a listener: the document is built for one only
@@ -93,10 +89,6 @@ def _node_documents(files, tracks, ego: str) -> list[str]:
         while time.monotonic() < end:  # the quiet-frame timer processes the last frame
             executor.spin_once(timeout_sec=0.01)
         return docs
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown(context=context)
 
 
 def test_the_node_publishes_predicts_rows_with_the_ego_and_the_modes(scenario):

@@ -39,13 +39,12 @@ def test_a_number_that_goes_back_starts_again_and_keeps_the_count():
 def test_the_node_counts_the_messages_its_input_queue_lost(tmp_path):
     """60 odometry messages through queues of 5 (the publisher's and the node's) while the node does not spin: 55 lost,
     counted (what it took before gave it the publisher's sequence numbers)."""
-    import os
     import time
 
     import pytest
 
     rclpy = pytest.importorskip("rclpy")
-    from ros_tools_support import free_domain
+    from ros_tools_support import in_process_ros
 
     from cpt_predictor.ros.messages import odometry_message
     from cpt_predictor.ros.node import CptPredictorNode
@@ -53,11 +52,7 @@ def test_the_node_counts_the_messages_its_input_queue_lost(tmp_path):
     from cpt_predictor.simulate.scenario import build_map
 
     write_map(build_map("roundabout"), tmp_path / "map.osm")
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=free_domain())
-    node = pub_node = None
-    try:
+    with in_process_ros() as (context, nodes):
         from rclpy.parameter import Parameter
         from rclpy.qos import QoSProfile, ReliabilityPolicy
 
@@ -65,9 +60,11 @@ def test_the_node_counts_the_messages_its_input_queue_lost(tmp_path):
             Parameter("map_file", value=str(tmp_path / "map.osm")), Parameter("input_depth", value=5),
             Parameter("input_reliability", value="reliable"), Parameter("publish_typed", value=False),
             Parameter("publish_predicted_objects", value=False)])
+        nodes.append(node)
         diags = []
         node.pub_diag.publish = lambda msg: diags.append({kv.key: kv.value for kv in msg.status[0].values})
         pub_node = rclpy.create_node("burst", context=context)
+        nodes.append(pub_node)
         pub = pub_node.create_publisher(type(odometry_message(1, 0, 0.0, 0.0, 0.0, 1.0, 0.0)), node.odometry_topic,
                                         QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE))
         deadline = time.monotonic() + 20
@@ -91,8 +88,3 @@ def test_the_node_counts_the_messages_its_input_queue_lost(tmp_path):
         spin(0.5)
         node._publish_diagnostics()
         assert diags[-1]["input_lost"] == "55"
-    finally:
-        for n in (pub_node, node):
-            if n is not None:
-                n.destroy_node()
-        rclpy.try_shutdown(context=context)
