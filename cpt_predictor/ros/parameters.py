@@ -99,7 +99,8 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("topic_discovery_period_s", 1.0, "how often to look for new per-object topics", range=(0.01, 60.0)),
     ParameterSpec("input_reliability", "best_effort", "input QoS reliability: best_effort (sensor data) or reliable",
                   choices=("best_effort", "reliable")),
-    ParameterSpec("input_depth", 1000, "input QoS history depth (messages)", range=(1, 100_000)),
+    ParameterSpec("input_depth", 1000, "input QoS history depth (messages): keep several frames' worth (odometry: "
+                  "objects x frames; a full queue drops the oldest, counted as input_lost)", range=(1, 100_000)),
     ParameterSpec("frame_id", MAP_FRAME, "frame of the input poses; other frames are rejected"),
     ParameterSpec("history_s", _P.window * _P.dt_ms / 1000.0, "trailing window of the model (s)",
                   range=(0.2, 10.0)),
