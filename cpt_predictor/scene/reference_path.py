@@ -184,6 +184,22 @@ class ReferencePath:
         lead = pts.shape[:-1]
         flat = pts.reshape(-1, 2)
         out = np.full((3, len(flat)), np.nan)
+        idx, vert = self.nearest_vertices(flat, max_distance)
+        if len(idx):
+            si, di, seg = self._project_near(flat[idx], vert)
+            out[0, idx] = si
+            out[1, idx] = di
+            out[2, idx] = self._seg_heading[seg]
+        s, d, h = out
+        return s.reshape(lead), d.reshape(lead), h.reshape(lead)
+
+    def segment_arrays(self) -> tuple[NDArray, NDArray, NDArray]:
+        """``(direction (n-1, 2), length (n-1,), heading (n-1,))`` of the path's segments (read-only)."""
+        return self._seg_dir, self._seg_len, self._seg_heading
+
+    def nearest_vertices(self, flat: NDArray, max_distance: float = np.inf) -> tuple[NDArray, NDArray]:
+        """``(idx, vert)``: the rows of points ``flat`` (M, 2) whose nearest path vertex is within
+        ``max_distance`` (finite points only), and that vertex's index: what :meth:`project` projects."""
         if np.isfinite(max_distance):
             # cheap bounding-box rejection before the tree query (also rejects non-finite points)
             lo = self._xy_min - max_distance
@@ -191,18 +207,13 @@ class ReferencePath:
             idx = np.flatnonzero(((flat >= lo) & (flat <= hi)).all(axis=1))
         else:
             idx = np.flatnonzero(np.isfinite(flat).all(axis=1))
-        if len(idx):
-            p = flat[idx]
-            dist, vert = self._kdtree().query(p, k=1, distance_upper_bound=max_distance)
-            near = np.isfinite(dist)
-            if not near.all():
-                idx, p, vert = idx[near], p[near], vert[near]
-            si, di, seg = self._project_near(p, vert)
-            out[0, idx] = si
-            out[1, idx] = di
-            out[2, idx] = self._seg_heading[seg]
-        s, d, h = out
-        return s.reshape(lead), d.reshape(lead), h.reshape(lead)
+        if not len(idx):
+            return idx, np.zeros(0, dtype=np.intp)
+        dist, vert = self._kdtree().query(flat[idx], k=1, distance_upper_bound=max_distance)
+        near = np.isfinite(dist)
+        if not near.all():
+            idx, vert = idx[near], vert[near]
+        return idx, vert
 
     def _project_near(self, p: NDArray, vert: NDArray) -> tuple[NDArray, NDArray, NDArray]:
         """Project points onto the (up to) two segments adjacent to their nearest vertex.
