@@ -27,6 +27,7 @@ FLOATS = ("p_pass", "p_yield", "v_pass", "v_yield", "p_interacting_yields", "ttc
           "s_target", "s_interacting")
 #: The float64 fields after ``decision`` (NaN unless the interacting vehicle is the ego).
 EGO_FLOATS = ("p_pass_if_ego_yields", "p_pass_if_ego_continues")
+_ZEROS = bytes(8)
 _U32 = struct.Struct("<I")
 _Q_9D = struct.Struct("<q9d")
 _2D = struct.Struct("<2d")
@@ -34,30 +35,26 @@ _2D = struct.Struct("<2d")
 
 def _string(buf: bytearray, text: str) -> None:
     """Append a CDR string (``buf`` is 4-aligned before its length)."""
-    pad = -(len(buf)) % 4  # (the encapsulation header is 4 bytes: alignment by len(buf) is the same)
-    if pad:
-        buf += b"\x00" * pad
+    _align(buf, 4)
     data = text.encode("utf-8")
     buf += _U32.pack(len(data) + 1)
     buf += data
     buf += b"\x00"
 
 
-def _align8(buf: bytearray) -> None:
-    pad = -(len(buf) - 4) % 8
-    if pad:
-        buf += b"\x00" * pad
+def _align(buf: bytearray, size: int) -> None:
+    """Pad ``buf`` so that the next primitive of ``size`` bytes is aligned (offsets count from after the
+    4-byte encapsulation header)."""
+    buf += _ZEROS[:-(len(buf) - 4) % size]
 
 
 def _doubles(buf: bytearray, values: Sequence[float]) -> None:
     """Append a ``float64[]``: its length (4-aligned), then the values (8-aligned; an empty one is not aligned)."""
-    pad = -(len(buf)) % 4
-    if pad:
-        buf += b"\x00" * pad
+    _align(buf, 4)
     n = len(values)
     buf += _U32.pack(n)
     if n:
-        _align8(buf)
+        _align(buf, 8)
         buf += struct.pack(f"<{n}d", *values)
 
 
@@ -69,28 +66,24 @@ def encode_pair_predictions(stamp_ms: int, rows: Sequence[Mapping[str, Any]], fr
     buf += struct.pack("<iII", sec, ms * 1_000_000, len(frame) + 1)
     buf += frame
     buf += b"\x00"
-    pad = -(len(buf)) % 4
-    if pad:
-        buf += b"\x00" * pad
+    _align(buf, 4)
     buf += _U32.pack(len(rows))
     nan = math.nan
     for row in rows:
         _string(buf, str(row["zone_id"]))
         _string(buf, str(row["target_id"]))
         _string(buf, str(row["interacting_id"]))
-        _align8(buf)
+        _align(buf, 8)
         buf += _Q_9D.pack(int(row["timestamp_ms"]), *(float(row.get(k, nan)) for k in FLOATS))
         _string(buf, str(row["decision"]))
-        _align8(buf)
+        _align(buf, 8)
         buf += _2D.pack(*(float(row.get(k, nan)) for k in EGO_FLOATS))
         modes = row.get("modes") or ()
-        pad = -(len(buf)) % 4
-        if pad:
-            buf += b"\x00" * pad
+        _align(buf, 4)
         buf += _U32.pack(len(modes))
         for m in modes:
             _string(buf, str(m.decision))
-            _align8(buf)
+            _align(buf, 8)
             buf += _2D.pack(float(m.probability), float(m.dt))
             _doubles(buf, m.x)
             _doubles(buf, m.y)
