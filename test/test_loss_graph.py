@@ -12,7 +12,7 @@ from cpt_predictor.pair.pair_model import PairInputs
 
 FREE = ("alpha", "beta", "gamma", "delta", "u0", "temperature", "asc_yield", "lapse", "wait_weight",
         "occupancy_weight", "headway_s", "wait_headway_s", "belief_intercept", "belief_gap", "belief_d_target",
-        "belief_a_interacting", "noise_stakes", "inertia")
+        "belief_a_interacting", "noise_stakes", "inertia", "yield_ttc")
 
 
 def synthetic_inputs(n=400, seed=1):
@@ -39,7 +39,7 @@ def synthetic_inputs(n=400, seed=1):
 CPT = CptParameters(alpha=0.8, beta=0.9, gamma=0.7, delta=0.8, u0=-3.0, temperature=15.0, asc_yield=40.0, lapse=0.02)
 INTER = InteractionParameters(wait_weight=-10.0, occupancy_weight=-30.0, headway_s=3.0, wait_headway_s=2.0,
                               belief_intercept=-0.5, belief_gap=0.4, belief_d_target=-1.0, belief_a_interacting=-0.3,
-                              noise_stakes=0.05, inertia=8.0)
+                              noise_stakes=0.05, inertia=8.0, yield_ttc=2.0, yield_ttc_cap_s=3.0)
 
 
 @pytest.mark.parametrize("zone", ["line", "conflict"])

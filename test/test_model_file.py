@@ -122,6 +122,7 @@ def test_a_version_2_file_loads_with_the_keys_of_version_3_at_their_neutral_valu
     doc["version"] = 2
     del doc["cpt"]["lapse"], doc["route"], doc["interaction"]["belief"]["a_interacting"]
     del doc["interaction"]["target_zone"], doc["interaction"]["noise_stakes"], doc["interaction"]["inertia"]
+    del doc["interaction"]["yield_ttc"], doc["interaction"]["yield_ttc_cap_s"]
     path = tmp_path / "v2.yaml"
     path.write_text(yaml.safe_dump(doc))
     old = load_model(path)
@@ -134,6 +135,20 @@ def test_a_version_2_file_loads_with_the_keys_of_version_3_at_their_neutral_valu
         load_model(path)
 
 
+def test_a_version_3_file_loads_without_the_ttc_yield_constant(tmp_path):
+    doc = model_to_dict(load_model(SHIPPED))
+    doc["version"] = 3
+    del doc["interaction"]["yield_ttc"], doc["interaction"]["yield_ttc_cap_s"]
+    path = tmp_path / "v3.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    old = load_model(path)
+    assert old.interaction.yield_ttc == 0.0 and old.interaction.yield_ttc_cap_s == 10.0
+    doc["interaction"]["yield_ttc"] = 1.0  # a version-4 key in a version-3 file is unknown there
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ModelFileError, match="unknown key interaction.yield_ttc"):
+        load_model(path)
+
+
 def test_version_3_keys_are_checked(tmp_path):
     doc = model_to_dict(load_model(SHIPPED))
     path = tmp_path / "m.yaml"
@@ -141,6 +156,8 @@ def test_version_3_keys_are_checked(tmp_path):
         (lambda d: d["cpt"].update(lapse=0.7), r"cpt\.lapse = 0\.7 is outside its allowed range \[0, 0\.5\]"),
         (lambda d: d["interaction"].update(target_zone="road"), r"interaction\.target_zone = 'road' is outside"),
         (lambda d: d["interaction"].update(noise_stakes=-1.0), r"interaction\.noise_stakes = -1\.0 is outside"),
+        (lambda d: d["interaction"].update(yield_ttc_cap_s=0.0), r"interaction\.yield_ttc_cap_s = 0\.0 is outside"),
+        (lambda d: d["interaction"].update(yield_ttc="x"), r"interaction\.yield_ttc = 'x' must be a finite number"),
         (lambda d: d.update(route={"intercept": 1.0}), r"missing key route\.gap"),
     ]:
         bad = copy.deepcopy(doc)
@@ -226,7 +243,7 @@ def _set(doc, dotted, val):
         ("utility.features", ["speed", "comfort", "jerk", "proximity"], r"utility\.features = .* drawn from"),
         ("utility.features", ["speed", "speed", "jerk", "proximity"], r"names a feature twice"),
         ("schema", "something/else", r"schema = 'something/else', expected 'cpt_predictor/params'"),
-        ("version", 4, r"version = 4 is not supported"),
+        ("version", 5, r"version = 5 is not supported"),
         ("provenance.metrics", [1, 2], r"provenance\.metrics = \[1, 2\] must be a mapping"),
     ],
 )

@@ -261,7 +261,13 @@ class InteractionParameters:
     * ``noise_stakes`` (>= 0): state-dependent choice noise, the soft-max temperature
       T + noise_stakes * R with R the range of the three outcome values (contextual utility, Wilcox 2011):
       the bigger what is at stake, the bigger the noise in weighing it, so large utility differences do
-      not by themselves make a driver certain.
+      not by themselves make a driver certain;
+    * ``yield_ttc``: utility per second of T's time to its conflict point (its TTC, eq. ``TTC_cal``, capped at
+      ``yield_ttc_cap_s``) added to V(a_y) (:func:`ttc_yield_constant`).  Passing commits T, yielding keeps the
+      choice open: a driver with seconds left before the conflict point can still go later, one about to
+      reach it cannot, so the value of waiting grows with the time left (the option value of waiting, Dixit &
+      Pindyck 1994).  A standing T (TTC :data:`TTC_MAX_S`) gets the cap's value: the standing start.  0: no
+      such term (the model before issue 19's fourth session).
     """
 
     wait_weight: float = -1.0
@@ -278,11 +284,15 @@ class InteractionParameters:
     target_zone: str = "line"
     noise_stakes: float = 0.0
     inertia: float = 0.0
+    yield_ttc: float = 0.0
+    yield_ttc_cap_s: float = 10.0
 
     def __post_init__(self) -> None:
-        """Reject an unknown ``target_zone``."""
+        """Reject an unknown ``target_zone`` and a cap of the TTC yield constant that is not positive."""
         if self.target_zone not in TARGET_ZONES:
             raise ValueError(f"target_zone must be one of {TARGET_ZONES}, got {self.target_zone!r}")
+        if not self.yield_ttc_cap_s > 0.0:
+            raise ValueError(f"yield_ttc_cap_s must be > 0, got {self.yield_ttc_cap_s!r}")
 
 
 #: Where T's part of the conflict zone starts (:class:`InteractionParameters`).
@@ -297,6 +307,17 @@ def inertia_bonus(a_target: ArrayLike, params: InteractionParameters) -> FloatAr
         return 0.0
     a_t = np.clip(np.nan_to_num(np.asarray(a_target, dtype=float)), -BELIEF_ACCEL_CLIP_MPS2, BELIEF_ACCEL_CLIP_MPS2)
     return params.inertia * a_t
+
+
+def ttc_yield_constant(ttc_target: ArrayLike, params: InteractionParameters) -> FloatArray | float:
+    """The part of V(a_y) that grows with T's time to its conflict point: yield_ttc * min(TTC_T, cap).
+
+    ``ttc_target`` as :func:`time_to_conflict` gives it (0 at or past the conflict point, :data:`TTC_MAX_S` for a
+    standing T); the cap is ``params.yield_ttc_cap_s``.  0.0 (a float, nothing added) when ``yield_ttc`` is 0.
+    """
+    if params.yield_ttc == 0.0:
+        return 0.0
+    return params.yield_ttc * np.minimum(np.asarray(ttc_target, dtype=float), params.yield_ttc_cap_s)
 
 
 def belief_log_odds(
@@ -442,6 +463,7 @@ def decide_outcomes(
     reference: ArrayLike = 0.0,
     noise_stakes: float = 0.0,
     pass_bonus: ArrayLike = 0.0,
+    yield_bonus: ArrayLike = 0.0,
 ) -> PassYieldDecision:
     """Pr(a_p) with the alternative-specific constant and outcomes measured from ``reference``.
 
@@ -450,7 +472,8 @@ def decide_outcomes(
     constant), T' = T + noise_stakes * R (:func:`decision_temperature`, :func:`outcome_value_range`).  The
     interactive model's reference r is the free-driving utility u(xi*_T,p): outcomes are gains or losses
     against driving on as if alone (the status quo), so the value function's u0 is an offset from it.
-    ``pass_bonus`` is added to V(a_p) (the state dependence of :class:`InteractionParameters`, ``inertia``).
+    ``pass_bonus`` is added to V(a_p) (the state dependence of :class:`InteractionParameters`, ``inertia``),
+    ``yield_bonus`` to V(a_y) (its TTC yield constant, :func:`ttc_yield_constant`).
     """
     r = np.asarray(reference, dtype=float)
     p = np.clip(np.asarray(p_iy, dtype=float), 0.0, 1.0)
@@ -459,6 +482,8 @@ def decide_outcomes(
     v_p = v_p + np.asarray(pass_bonus, dtype=float)
     v_y = value(np.asarray(u_yield, dtype=float) - r, params.u0, params.alpha, params.beta, params.lam)
     v_y = v_y + params.asc_yield
+    if np.any(np.asarray(yield_bonus) != 0.0):  # nothing added without one: -0.0 stays -0.0, the bytes unchanged
+        v_y = v_y + np.asarray(yield_bonus, dtype=float)
     stakes = outcome_value_range(u_pass_yield, u_pass_noyield, u_yield, params, r) if noise_stakes else 0.0
     p_pass = prob_pass_from_values(v_p, v_y, decision_temperature(params, noise_stakes, stakes), params.lapse)
     return PassYieldDecision(p_pass=p_pass, v_pass=v_p, v_yield=v_y,

@@ -1,9 +1,9 @@
 """The CPT parameter file: a versioned YAML schema, its loader/validator and writer.
 
-Layout (schema ``cpt_predictor/params``, version 3)::
+Layout (schema ``cpt_predictor/params``, version 4)::
 
     schema: cpt_predictor/params
-    version: 3
+    version: 4
     model: interactive    # or paper: the paper's exact model (no interaction section)
     cpt:            # eqs. functional_form_v, functional_form_w, soft-max-1/2
       alpha: 0.9827       # (0, 1]   value-function exponent for gains
@@ -36,6 +36,8 @@ Layout (schema ``cpt_predictor/params``, version 3)::
       target_zone: line        # line or conflict: where T's part of the conflict zone starts
       noise_stakes: 0.0        # >= 0, state-dependent noise: temperature T + noise_stakes * (range of outcome values)
       inertia: 0.0             # state dependence: utility per m/s^2 of T's acceleration added to V(a_p)
+      yield_ttc: 0.0           # utility per second of T's TTC (capped) added to V(a_y): the option value of waiting
+      yield_ttc_cap_s: 10.0    # (0, 60] s, the cap of that TTC
     route:          # interactive only; null: no route model (cpt_predictor.model.route.RouteParameters)
       intercept: 0.0           # the exit hazard's coefficients: intercept, gap, speed, near, outward, heading,
       ...                      # between, diverged, passed
@@ -57,8 +59,9 @@ Layout (schema ``cpt_predictor/params``, version 3)::
 
 Version 1 (no ``model``, ``asc_yield``, ``reaction_time_s``, ``lookahead_s``, ``interaction``) still loads, as
 the paper's model; version 2 (no ``lapse``, ``a_interacting``, ``target_zone``, ``noise_stakes``, ``inertia``,
-``route``) loads with the values that give its model (0, 0, ``line``, 0, 0, none); files are written as version 3.
-``modes`` is optional in versions 2 and 3 (a file without it forecasts with
+``route``) loads with the values that give its model (0, 0, ``line``, 0, 0, none); version 3 (no ``yield_ttc``,
+``yield_ttc_cap_s``) loads with 0 and 10 (no TTC yield constant: version 3's model); files are written as version 4.
+``modes`` is optional in versions 2 to 4 (a file without it forecasts with
 :data:`~cpt_predictor.model.mode_parameters.DEFAULT_MODES`, :func:`mode_parameters`) and is written only when the
 model has it.
 
@@ -89,10 +92,10 @@ from cpt_predictor.model.mode_parameters import (
 from cpt_predictor.model.route import ROUTE_FOLDS, RouteParameters
 
 SCHEMA_NAME = "cpt_predictor/params"
-SCHEMA_VERSION = 3
-#: Versions this build reads (1: the paper's model only, without the keys version 2 added; 2: without the keys
-#: version 3 added, which then take the values that reproduce version 2's model).
-READABLE_VERSIONS = (1, 2, 3)
+SCHEMA_VERSION = 4
+#: Versions this build reads (1: the paper's model only, without the keys version 2 added; 2, 3: without the keys
+#: the next versions added, which then take the values that reproduce that version's model).
+READABLE_VERSIONS = (1, 2, 3, 4)
 MODEL_KINDS = ("paper", "interactive")
 KNOWN_FEATURES = ("speed", "acceleration", "jerk", "proximity")
 
@@ -201,6 +204,8 @@ _CPT_KEYS_V3 = (*_CPT_KEYS_V2, "lapse")
 _INTERACTION_KEYS_V3 = (*_INTERACTION_KEYS, "target_zone", "noise_stakes", "inertia")
 _BELIEF_KEYS_V3 = (*_BELIEF_KEYS, "a_interacting")
 _ROUTE_KEYS = (*RouteParameters.coefficient_names(), "fold")
+# version 4 adds these (the TTC yield constant, issue 19)
+_INTERACTION_KEYS_V4 = (*_INTERACTION_KEYS_V3, "yield_ttc", "yield_ttc_cap_s")
 
 
 def parse_model(doc: Any) -> ModelFile:
@@ -213,7 +218,7 @@ def parse_model(doc: Any) -> ModelFile:
     if isinstance(version, bool) or version not in READABLE_VERSIONS:
         raise ModelFileError(f"version = {version!r} is not supported (this build reads "
                              f"{', '.join(map(str, READABLE_VERSIONS))})")
-    v3 = version == 3
+    v3 = version >= 3
     v2 = version >= 2
     kind = doc.get("model", "paper") if v2 else "paper"
     if kind not in MODEL_KINDS:
@@ -278,7 +283,7 @@ def parse_model(doc: Any) -> ModelFile:
         lookahead_s=_in_range(u, "lookahead_s", "utility", 0.0, 60.0, True, "(0, 60] s") if v2 else 10.0,
         outcomes=kind,
     )
-    interaction = _interaction(doc["interaction"], v3) if kind == "interactive" else None
+    interaction = _interaction(doc["interaction"], version) if kind == "interactive" else None
     route = _route(doc["route"]) if kind == "interactive" and v3 else None
 
     pv = _section(doc, "provenance", _PROVENANCE_KEYS)
@@ -305,7 +310,7 @@ def _range_text(key: str) -> str:
 
 
 def _modes(sec: Any) -> ModeParameters:
-    """The optional ``modes`` section (versions 2, 3): :class:`~cpt_predictor.model.mode_parameters.ModeParameters`."""
+    """The optional ``modes`` section (versions 2 to 4): :class:`.mode_parameters.ModeParameters`."""
     if not isinstance(sec, dict):
         raise ModelFileError(f"modes must be a mapping, got {type(sec).__name__}")
     _check_keys(sec, _MODES_KEYS, "modes")
@@ -358,11 +363,12 @@ def modes_to_dict(modes: ModeParameters) -> dict[str, Any]:
     }
 
 
-def _interaction(sec: Any, v3: bool = True) -> InteractionParameters:
-    """The ``interaction`` section of an interactive model (version 2, or 3 with its added keys)."""
+def _interaction(sec: Any, version: int = SCHEMA_VERSION) -> InteractionParameters:
+    """The ``interaction`` section of an interactive model (version 2, or 3 and 4 with their added keys)."""
     if not isinstance(sec, dict):
         raise ModelFileError(f"interaction must be a mapping, got {type(sec).__name__}")
-    _check_keys(sec, _INTERACTION_KEYS_V3 if v3 else _INTERACTION_KEYS, "interaction")
+    v3, v4 = version >= 3, version >= 4
+    _check_keys(sec, _INTERACTION_KEYS_V4 if v4 else _INTERACTION_KEYS_V3 if v3 else _INTERACTION_KEYS, "interaction")
     belief = sec["belief"]
     if not isinstance(belief, dict):
         raise ModelFileError(f"interaction.belief must be a mapping, got {type(belief).__name__}")
@@ -378,6 +384,9 @@ def _interaction(sec: Any, v3: bool = True) -> InteractionParameters:
         extra = {"target_zone": zone,
                  "noise_stakes": _in_range(sec, "noise_stakes", "interaction", 0.0, None, False, "[0, inf)"),
                  "inertia": _number(sec, "inertia", "interaction")}
+    if v4:
+        extra.update(yield_ttc=_number(sec, "yield_ttc", "interaction"),
+                     yield_ttc_cap_s=_in_range(sec, "yield_ttc_cap_s", "interaction", 0.0, 60.0, True, "(0, 60] s"))
     return InteractionParameters(
         wait_weight=_in_range(sec, "wait_weight", "interaction", None, 0.0, False, "(-inf, 0]"),
         occupancy_weight=_in_range(sec, "occupancy_weight", "interaction", None, 0.0, False, "(-inf, 0]"),
@@ -460,6 +469,8 @@ def model_to_dict(model: ModelFile) -> dict[str, Any]:
             "target_zone": str(i.target_zone),
             "noise_stakes": float(i.noise_stakes),
             "inertia": float(i.inertia),
+            "yield_ttc": float(i.yield_ttc),
+            "yield_ttc_cap_s": float(i.yield_ttc_cap_s),
         }
         r = model.route
         doc["route"] = None if r is None else {**{k: float(getattr(r, k)) for k in RouteParameters.coefficient_names()},

@@ -74,6 +74,33 @@ def cross_entropy(margin: np.ndarray, label_pass: np.ndarray, lapse: float = 0.0
     return float(np.mean(nll))
 
 
+#: Bounds of the TTC yield constant's slope in logit units per second (:func:`fit_ttc_yield_slope`).
+TTC_YIELD_SLOPE_BOUNDS = (-1.0, 1.0)
+
+
+def fit_ttc_yield_slope(margin: np.ndarray, ttc_target: np.ndarray, label_pass: np.ndarray, lapse: float = 0.0,
+                        cap_s: float = 10.0) -> float:
+    """b, the slope of the TTC yield constant fitted with everything else fixed (a post-fit step, like the lapse).
+
+    ``margin`` = (V(a_p) - V(a_y)) / T of frames predicted without the term (``interaction.yield_ttc`` 0);
+    b minimises the mean cross-entropy (:func:`cross_entropy`) of lapse / 2 + (1 - lapse)
+    sigmoid(margin - b min(TTC_T, cap_s)) on the frames, within :data:`TTC_YIELD_SLOPE_BOUNDS` (a convex
+    problem in b: a bounded scalar minimisation finds it).  In logit units per second: the model file's
+    ``interaction.yield_ttc`` is b T (utility units, :func:`~cpt_predictor.model.decision.ttc_yield_constant`).
+    """
+    from scipy.optimize import minimize_scalar
+
+    m = np.asarray(margin, dtype=float)
+    tau = np.minimum(np.asarray(ttc_target, dtype=float), cap_s)
+    y = np.asarray(label_pass, dtype=bool)
+    if not (m.shape == tau.shape == y.shape) or m.size == 0:
+        raise ValueError(f"margin, ttc_target and label_pass must be non-empty and of one shape, got "
+                         f"{m.shape}, {tau.shape}, {y.shape}")
+    res = minimize_scalar(lambda b: cross_entropy(m - b * tau, y, lapse), bounds=TTC_YIELD_SLOPE_BOUNDS,
+                          method="bounded", options={"xatol": 1e-7})
+    return float(res.x)
+
+
 def fit_cpt(
     inputs: PairInputs,
     label_pass: np.ndarray,
@@ -148,6 +175,7 @@ INTERACTIVE_BOUNDS: dict[str, tuple[float, float]] = {
     "lapse": (1e-6, 0.2),
     "noise_stakes": (0.0, 2.0),
     "inertia": (-200.0, 200.0),
+    "yield_ttc": (-100.0, 100.0),
 }
 
 

@@ -140,6 +140,8 @@ def interactive_loss(
     a_t = np.clip(np.nan_to_num(inputs.a_target), -BELIEF_ACCEL_CLIP_MPS2, BELIEF_ACCEL_CLIP_MPS2)
     v_pass = v_pass + p["inertia"] * col(a_t)
     v_yield = _value(yield_, p) + p["asc_yield"]
+    if "yield_ttc" in free or interaction.yield_ttc != 0.0:  # eq. ttc_yield_constant
+        v_yield = v_yield + p["yield_ttc"] * ca.fmin(col(inputs.ttc_target), p["yield_ttc_cap_s"])
     temperature = p["temperature"]
     if "noise_stakes" in free or interaction.noise_stakes != 0.0:
         v = [_value(zero, p), _value(pass_noyield, p), _value(yield_, p)]

@@ -35,6 +35,7 @@ from cpt_predictor.model.decision import (
     outcome_value_range,
     prob_interacting_yields,
     time_to_conflict,
+    ttc_yield_constant,
 )
 from cpt_predictor.model.model_file import ModelFile, UtilityModel
 from cpt_predictor.model.prospect import FloatArray, expit
@@ -464,11 +465,12 @@ def predict_from_inputs(
             p_iy = fold_route(p_iy, q)
         bonus = inertia_bonus(inputs.a_target, interaction)
         d = decide_outcomes(u_py, u_pny, u_y, p_iy, cpt, reference=u_py, noise_stakes=interaction.noise_stakes,
-                            pass_bonus=bonus)
+                            pass_bonus=bonus, yield_bonus=ttc_yield_constant(inputs.ttc_target, interaction))
         temperature = decision_temperature(cpt, interaction.noise_stakes,
                                            outcome_value_range(u_py, u_pny, u_y, cpt, u_py)
                                            if interaction.noise_stakes else 0.0)
         # V(a_p) carries the state dependence: against V(a_y) less it, the conditionals compare the same
+        # (V(a_y) keeps its TTC yield constant: it is T's own state, not I's intention)
         if_yields, if_continues = conditional_p_pass(u_py, u_pny, d.v_yield - bonus, cpt, reference=u_py,
                                                      weighting=Weighting.RANK_DEPENDENT, temperature=temperature)
     p_pass = fold_route(d.p_pass, q) if route is not None and (route.fold == "outcome" or interaction is None) \
