@@ -1,5 +1,5 @@
 schema: cpt_predictor/params
-version: 3
+version: 4
 model: interactive
 cpt:
   alpha: 0.3177690336476497
@@ -50,6 +50,8 @@ interaction:
   target_zone: line
   noise_stakes: 0.0
   inertia: 36.54203504158096
+  yield_ttc: 2.9796225157992464
+  yield_ttc_cap_s: 10.0
 route:
   intercept: -2.5386163061699634
   gap: 0.6322638155506691
@@ -70,16 +72,19 @@ provenance:
     belief_v_interacting, asc_yield, temperature, alpha, beta, gamma, delta, u0, belief_a_interacting,
     inertia; route model on 1770097 samples of vehicles on the circulating paths'
   date: '2026-12-20'
-  command: cpt-predictor train --map interaction/maps/DR_USA_Intersection_GL.osm --tracks
-    interaction/recorded_trackfiles/DR_USA_Intersection_GL/vehicle_tracks_{000..019}.csv
+  command: 'cpt-predictor train --map interaction/maps/DR_USA_Intersection_GL.osm
+    --tracks interaction/recorded_trackfiles/DR_USA_Intersection_GL/vehicle_tracks_{000..019}.csv
     --base config/cpt_params_paper.yaml --max-lead-s 6 --out config/cpt_params_junction.yaml
-    --workers 1 --no-progress; then cpt.lapse set to 0.02 by hand - the smallest lapse that
-    rules out p(true) < 0.01 (lapse/2 = 0.01), measured by 5-fold file-CV of this recipe on GL 000-019
-    (p_pass(lapse) = lapse/2 + (1-lapse) p_pass(0) exactly) - node pairs 0.806 / 0.476 -> 0.422, p(true) < 0.01
-    3.28 % -> 0; harness-like frames 0.934 / 0.148 -> 0.153 (logistic 0.163). The node-pair optimum on the
-    other folds is 0.05 or more (0.400) but leaves the harness frames 0.0003 above the logistic, too thin.
-    scripts/score_conflicts.py --folds 5 [--node-pairs], docs/evaluation.md Junctions; the train_* metrics
-    are without the lapse
+    --workers 1 --no-progress; then cpt.lapse set to 0.02 by hand - the smallest lapse
+    that rules out p(true) < 0.01 (lapse/2 = 0.01), measured by 5-fold file-CV of
+    this recipe on GL 000-019 (p_pass(lapse) = lapse/2 + (1-lapse) p_pass(0) exactly)
+    - node pairs 0.806 / 0.476 -> 0.422, p(true) < 0.01 3.28 % -> 0; harness-like
+    frames 0.934 / 0.148 -> 0.153 (logistic 0.163). The node-pair optimum on the other
+    folds is 0.05 or more (0.400) but leaves the harness frames 0.0003 above the logistic,
+    too thin. scripts/score_conflicts.py --folds 5 [--node-pairs], docs/evaluation.md
+    Junctions; the train_* metrics are without the lapse; then interaction.yield_ttc
+    fitted by scripts/fit_ttc_yield.py (lapse 0.02, cap 10 s, harness-like frames
+    <= 6 s of every file''s cross-validated predictions: slope 0.075074 /s times T)'
   metrics:
     cases: 1457.0
     frames: 42548.0

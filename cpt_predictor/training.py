@@ -315,6 +315,10 @@ class Mechanisms:
     * ``route``: the interacting vehicle's route model (:mod:`cpt_predictor.model.route`), fitted on the
       recorded circulating vehicles; ``route_fold``: how its exit probability enters the prediction
       (:class:`cpt_predictor.model.route.RouteParameters`).
+
+    The TTC yield constant (``interaction.yield_ttc``, issue 19) is none of them: a fit starts and ends without it,
+    and it is fitted afterwards on the recipe's cross-validated predictions (``scripts/fit_ttc_yield.py``), as the
+    lapse of the junction file was chosen (docs/model.md section 9).
     """
 
     accel_belief: bool = True
