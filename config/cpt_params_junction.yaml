@@ -84,7 +84,11 @@ provenance:
     too thin. scripts/score_conflicts.py --folds 5 [--node-pairs], docs/evaluation.md
     Junctions; the train_* metrics are without the lapse; then interaction.yield_ttc
     fitted by scripts/fit_ttc_yield.py (lapse 0.02, cap 10 s, harness-like frames
-    <= 6 s of every file''s cross-validated predictions: slope 0.075074 /s times T)'
+    <= 6 s of every file''s cross-validated predictions: slope 0.075074 /s times T;
+    the folds'' slopes 0.066-0.086) - by 5-fold file-CV, each fold''s slope fitted
+    on the other folds: harness-like frames 0.934 / 0.153 -> 0.941 / 0.147 (logistic
+    0.931 / 0.163), >= 2 s 0.875 -> 0.890, node pairs 0.806 / 0.422 -> 0.840 / 0.413
+    (docs/model.md section 9, docs/evaluation.md Junctions)'
   metrics:
     cases: 1457.0
     frames: 42548.0

@@ -98,6 +98,11 @@ def main(argv=None) -> int:
         if cache:
             cache.write_bytes(pickle.dumps(labels))
     folds = [load_model(m) for m in a.fold_models]
+    carrying = [m for m, model in zip(a.fold_models, folds, strict=True)
+                if model.interaction is None or model.interaction.yield_ttc != 0.0]
+    if carrying:
+        ap.error(f"{carrying[0]}: the fold models must be interactive and without a TTC yield constant (yield_ttc 0): "
+                 "the margins are read from their predictions' V(a_y)")
     margin, ttc, y, fold = frame_margins(a.tracks, labels, a.predictions, [m.cpt.temperature for m in folds],
                                          a.max_lead_s)
     print(f"{len(y)} labelled frames with a prediction (at most {a.max_lead_s:g} s before the first passage), "
