@@ -1,7 +1,11 @@
 """Benchmark: latency of cpt_predictor_node from input in to prediction out, per input style, next to a trivial relay.
 
     .venv/bin/python bench/bench_node_latency.py [--objects 10 50 200] [--seconds 30] [--style odometry autoware]
-                                                 [--ego] [--per-path 2] [--profile]
+                                                 [--ego] [--per-path 2] [--profile] [--domain N]
+
+(The interface packages need not be on the paths: the script starts itself again with them, as
+``scripts/ros_env.sh`` would set them.  A role process that fails before it is ready ends the run with
+its name and the end of its log.)
 
 Set-up per run (a fresh node each time, on a ROS domain of its own, localhost only):
 
@@ -52,6 +56,7 @@ import json
 import math
 import os
 import re
+import selectors
 import signal
 import struct
 import subprocess
@@ -423,10 +428,35 @@ def upstream_predicted_objects(rows: list[tuple], t_ns: int) -> bytes:
     return encode(PredictedObjectsRecord(sec, nsec, "map", objects))
 
 
+def wait_ready(proc: subprocess.Popen, role: str, log: Path, timeout_s: float = 60.0) -> None:
+    """Wait for the ``ready`` line of a role process (the subscriber, the relay); a :class:`RuntimeError`
+    naming the role, its exit status and the tail of its log if it ends, prints anything else or is silent
+    for ``timeout_s``."""
+    ready = selectors.DefaultSelector()
+    ready.register(proc.stdout, selectors.EVENT_READ)
+    line = proc.stdout.readline() if ready.select(timeout_s) else None
+    ready.close()
+    if line is not None and line.strip() == "ready":
+        return
+    if line == "":  # its stdout closed: it ended (or is ending)
+        try:
+            proc.wait(5.0)
+        except subprocess.TimeoutExpired:
+            pass
+    status = (f"exited with status {proc.returncode}" if proc.poll() is not None
+              else f"printed {line.strip()[:200]!r}" if line else f"said nothing for {timeout_s:g} s")
+    tail = log.read_text(errors="replace").splitlines()[-15:] if log.exists() else []
+    hint = ("\n(the interface packages: run scripts/bootstrap.sh, or source scripts/ros_env.sh)"
+            if any("ModuleNotFoundError" in t or "ImportError" in t for t in tail) else "")
+    raise RuntimeError(f"the {role} process {status} before it was ready; the end of {log}:\n"
+                       + "\n".join(f"  {t}" for t in tail or ["(empty)"]) + hint)
+
+
 def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Path, profile: bool,
              node_params: list[str], markers: bool, per_path: int, style: str = "odometry",
-             ego: bool = False, input_depth: int = INPUT_DEPTH) -> dict:
-    """One node, one relay, one subscriber, ``seconds`` of ``n_objects`` at 10 Hz; the measured numbers."""
+             ego: bool = False, input_depth: int = INPUT_DEPTH, domain: int | None = None) -> dict:
+    """One node, one relay, one subscriber, ``seconds`` of ``n_objects`` at 10 Hz, on ROS domain ``domain``
+    (None: a free one); the measured numbers."""
     import rclpy
     from nav_msgs.msg import Odometry
     from rclpy.executors import SingleThreadedExecutor
@@ -434,7 +464,7 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
     from cpt_predictor.formats.topics import remap_arguments
     from cpt_predictor.ros.demo_session import follow_diagnostics, free_domain, stop_processes
 
-    domain = free_domain()
+    domain = domain if domain is not None else free_domain()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
     os.environ.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     n_frames = int(seconds * HZ)
@@ -464,8 +494,8 @@ def run_once(map_file: Path, scene, n_objects: int, seconds: float, workdir: Pat
     rclpy.init(context=ctx, domain_id=domain)
     sent: dict[int, float] = {}
     try:
-        assert sub.stdout.readline().strip() == "ready"
-        assert relay.stdout.readline().strip() == "ready"
+        wait_ready(sub, "subscriber", workdir / f"sub_{tag}.log")
+        wait_ready(relay, "relay", workdir / f"relay_{tag}.log")
         me = rclpy.create_node("latency_publisher", context=ctx)
         cls, topic = _input_type(style)
         pub = me.create_publisher(cls, topic, _input_qos(input_depth))
@@ -610,6 +640,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--markers", action="store_true", help="also subscribe to ~/markers (as RViz would)")
     ap.add_argument("--input-depth", type=int, default=INPUT_DEPTH,
                     help=f"the node's input_depth and the publisher's queue (default {INPUT_DEPTH}, the node's)")
+    ap.add_argument("--domain", type=int, choices=range(0, 102), metavar="0..101",
+                    help="the ROS domain of every run (default: a free one per run)")
     ap.add_argument("--subscriber", metavar="OUT.json", help=argparse.SUPPRESS)
     ap.add_argument("--relay", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--role-style", choices=STYLES, default="odometry", help=argparse.SUPPRESS)
@@ -637,7 +669,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"objects: up to {args.per_path} per reference path ({args.per_path * 2 * len(scene.zones)} in all), "
           f"the rest background traffic on no path; with the ego, the first of them is the ego")
     results = [run_once(map_file, scene, n, args.seconds, workdir, args.profile, args.node_param, args.markers,
-                        args.per_path, style, ego, args.input_depth)
+                        args.per_path, style, ego, args.input_depth, args.domain)
                for style in args.style for ego in ((False, True) if args.ego else (False,)) for n in args.objects]
     print("\nlatency (ms): arrival of the predictions document (node) or of the relay's message - arrival of the "
           "frame's last input message (subscriber); node share = node p99 - relay p99")
@@ -693,5 +725,21 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _with_interfaces_or_exec() -> None:
+    """Start this script again with the interface packages on the paths if they are not (the shell did not
+    source scripts/ros_env.sh): their libraries are found only by a process started with them."""
+    from cpt_predictor.ros.interface_paths import with_interfaces
+
+    env = with_interfaces(dict(os.environ))
+    if env != os.environ and "CPT_BENCH_INTERFACES" not in os.environ:
+        env["CPT_BENCH_INTERFACES"] = "1"  # once: never a loop
+        os.execve(sys.executable, [sys.executable, __file__, *sys.argv[1:]], env)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    _with_interfaces_or_exec()
+    try:
+        sys.exit(main())
+    except RuntimeError as exc:  # a process of the run failed: what and where, not a traceback
+        print(f"bench_node_latency: error: {exc}", file=sys.stderr)
+        sys.exit(1)

@@ -17,6 +17,7 @@ import numpy as np
 
 from cpt_predictor.data.tracks import TrackTable
 from cpt_predictor.ros.demo_session import domains_in_use
+from cpt_predictor.ros.interface_paths import INTERFACES, with_interfaces  # noqa: F401  INTERFACES: for the tests
 
 ROOT = Path(__file__).resolve().parents[1]
 CLI = [sys.executable, "-m", "cpt_predictor.cli"]
@@ -66,29 +67,6 @@ def scenario_states(directory: Path, duration_s: float = 30.0, seed: int = 7) ->
                           float(tracks.y[i]), float(tracks.psi_rad[i]), float(np.hypot(tracks.vx[i], tracks.vy[i])))
               for i in order]
     return files, states
-
-
-#: Where scripts/bootstrap.sh installs the workspace's interface packages (cpt_predictor_msgs,
-#: autoware_perception_msgs; one merged colcon install space in the venv).
-INTERFACES = Path(sys.prefix) / "ros_interfaces" / "install"
-
-
-def _prepend(env: dict[str, str], key: str, path: str) -> None:
-    parts = [p for p in env.get(key, "").split(os.pathsep) if p]
-    if path not in parts:
-        env[key] = os.pathsep.join([path, *parts])
-
-
-def with_interfaces(env: dict[str, str]) -> dict[str, str]:
-    """``env`` with the interface packages on the paths, as scripts/ros_env.sh sets them (a no-op if not built)."""
-    if (INTERFACES / "lib").is_dir():
-        site = sorted(INTERFACES.glob("lib/python3*/site-packages"))
-        if site:
-            _prepend(env, "PYTHONPATH", str(site[0]))
-        _prepend(env, "LD_LIBRARY_PATH", str(INTERFACES / "lib"))
-        env.setdefault("AMENT_PREFIX_PATH", sys.prefix)  # the venv is ROS's prefix
-        _prepend(env, "AMENT_PREFIX_PATH", str(INTERFACES))
-    return env
 
 
 def ros_env(domain: int | None = None) -> dict[str, str]:
