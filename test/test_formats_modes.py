@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
-from cpt_predictor.formats.modes import frame_modes
+from cpt_predictor.formats.modes import Mode, frame_modes
 from cpt_predictor.scene.reference_path import ReferencePath
 
 
@@ -32,3 +33,23 @@ def test_a_zone_without_a_path_or_no_modes_gives_none():
     assert frame_modes({}, ["z"], s, s, np.array([0.5]), np.array([0.5]), 0.1) == [[]]
     half = np.array([0.5])
     assert frame_modes({"z": _path()}, ["z"], np.zeros((1, 0)), np.zeros((1, 0)), half, half, 0.1) == [[]]
+
+
+def test_a_mode_holds_read_only_arrays_and_compares_by_its_numbers():
+    k = np.arange(1, 31)
+    modes = frame_modes({"z": _path()}, ["z", "z"], np.vstack([-20.0 + k, -10.0 + k]), np.vstack([-20.0 + 0.3 * k] * 2),
+                        np.array([0.7, 0.2]), np.array([0.3, 0.8]), 0.1)
+    first = modes[0][0]
+    assert all(isinstance(a, np.ndarray) and a.dtype == np.float64 and a.shape == (30,) and not a.flags.writeable
+               for a in (first.s, first.x, first.y, first.heading))
+    with pytest.raises(ValueError):
+        first.x[0] = 1.0  # a view of the frame's arrays: nobody changes another mode's numbers
+    with pytest.raises(AttributeError):
+        first.probability = 0.5  # type: ignore[misc]
+    # made from any sequence of numbers, equal by value; not equal when one number differs
+    again = Mode(first.decision, first.probability, first.dt, tuple(first.s.tolist()), list(first.x), first.y.copy(),
+                 tuple(first.heading.tolist()))
+    assert again == first and not (again != first) and again.x.flags.writeable is False
+    other = Mode(first.decision, first.probability, first.dt, first.s, first.x + 0.001, first.y, first.heading)
+    assert other != first and modes[0][1] != first
+    assert first.document()["x"] == first.x.tolist() and type(first.document()["x"][0]) is float

@@ -142,9 +142,7 @@ def test_the_explanation_names_the_two_prospects_p_iy_and_what_decided():
 
 def _json_text(stamp, rows):
     """The document as ``json.dumps`` writes it, every mode as its dict (the writer's general path)."""
-    from dataclasses import asdict
-
-    return predictions_document(stamp, [{**r, "modes": [asdict(m) for m in r["modes"]]} if r.get("modes") else r
+    return predictions_document(stamp, [{**r, "modes": [m._asdict() for m in r["modes"]]} if r.get("modes") else r
                                         for r in rows])
 
 
@@ -183,6 +181,8 @@ def test_a_document_with_modes_is_jsons_text_byte_for_byte():
     text = predictions_document(12.3, rows)
     assert text == _json_text(12.3, rows)
     assert parse_predictions_document(text)["pairs"][1]["modes"][1]["x"] == [0.0] * 30
+    rows[1]["zone_id"] = "\x00"  # a string of the document that is the fast writer's mark for the modes
+    assert predictions_document(12.3, rows) == _json_text(12.3, rows)
     rows[2]["modes"][0] = Mode("pass", 0.2, 0.5, (0.12345,), (1.0,), (2.0,), (0.0,))  # not mm: json writes all
     assert predictions_document(12.3, rows) == _json_text(12.3, rows)
     rows[2]["modes"][0] = Mode("pass", 0.2, 0.5, (float("nan"),), (1.0,), (2.0,), (0.0,))

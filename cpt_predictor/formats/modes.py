@@ -17,7 +17,7 @@ import math
 import weakref
 from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -72,22 +72,63 @@ class ModeOutput:
         return int(round(self.horizon_s / self.step_s))
 
 
-@dataclass(frozen=True)
-class Mode:
-    """One decision's predicted trajectory of the target (map frame; step ``dt`` s, first step at t + dt)."""
+#: A mode's per-step arrays, in :class:`Mode`'s order.
+MODE_ARRAYS = ("s", "x", "y", "heading")
 
+
+def _values(a: Any) -> np.ndarray:
+    """``a`` as a read-only (N,) float64 array (``a`` itself if it is one)."""
+    if type(a) is np.ndarray and a.dtype == np.float64 and a.ndim == 1 and not a.flags.writeable:
+        return a
+    out = np.array(a, dtype=float).reshape(-1)
+    out.flags.writeable = False
+    return out
+
+
+class _ModeFields(NamedTuple):
     decision: str
     probability: float
     dt: float
-    s: tuple[float, ...]
-    x: tuple[float, ...]
-    y: tuple[float, ...]
-    heading: tuple[float, ...]
+    s: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    heading: np.ndarray
+
+
+class Mode(_ModeFields):
+    """One decision's predicted trajectory of the target (map frame; step ``dt`` s, first step at t + dt).
+
+    ``s``, ``x``, ``y``, ``heading``: (N,) read-only float64 arrays (any sequence of numbers given becomes one).
+    :func:`frame_modes` makes a frame's modes as views of each zone's arrays, without a copy or a Python float
+    per number, and the writers take the arrays as they are: a mode is an immutable named tuple, made by
+    ``tuple.__new__`` there (a dataclass's ``__init__`` was a third of the mapping's time at 123 pairs).  Two
+    modes are equal when their decision, probability, step and every number are.
+    """
+
+    __slots__ = ()
+
+    def __new__(cls, decision: str, probability: float, dt: float, s: Any, x: Any, y: Any, heading: Any) -> Mode:
+        """A mode; the per-step values become read-only float64 arrays."""
+        return super().__new__(cls, decision, probability, dt, _values(s), _values(x), _values(y), _values(heading))
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Mode):
+            return NotImplemented
+        return (self[:3] == other[:3]) and all(np.array_equal(a, b) for a, b in zip(self[3:], other[3:], strict=True))
+
+    def __ne__(self, other: object) -> bool:
+        equal = self.__eq__(other)
+        return equal if equal is NotImplemented else not equal
+
+    __hash__ = None  # type: ignore[assignment]  (arrays: not hashable)
 
     def document(self) -> dict[str, object]:
         """The mode as the predictions document (version 2) writes it."""
         return {"decision": self.decision, "probability": self.probability, "dt": self.dt,
-                "x": list(self.x), "y": list(self.y), "s": list(self.s)}
+                "x": self.x.tolist(), "y": self.y.tolist(), "s": self.s.tolist()}
+
+
+_new_mode = tuple.__new__  # Mode's fields as they are (frame_modes' arrays are read-only float64 already)
 
 
 #: Decimals of the published positions and arc lengths (1 mm) and headings (1e-4 rad): far below what a
@@ -191,15 +232,19 @@ def frame_modes(paths: dict[str, ReferencePath], zone_ids: list[str], s_pass: np
         d = None if d_now is None else np.concatenate([np.asarray(d_now, dtype=float)[idx]] * 2)
         xy = np.round(mode_points(path, s, d, dt), POSITION_DECIMALS)
         heading = np.round(path_heading(path, np.where(np.isfinite(s), s, 0.0)), HEADING_DECIMALS)
-        # to Python floats a zone at a time (one conversion per array, not per mode)
-        s_l, x_l, y_l, h_l = (a.tolist() for a in (np.round(s, POSITION_DECIMALS), xy[..., 0], xy[..., 1], heading))
+        # a zone's modes are rows of its four (2 n, N) arrays, contiguous and read-only: each Mode holds views
+        arrays = [np.round(s, POSITION_DECIMALS), np.ascontiguousarray(xy[..., 0]), np.ascontiguousarray(xy[..., 1]),
+                  heading]
+        for a in arrays:
+            a.flags.writeable = False
+        s_z, x_z, y_z, h_z = arrays
         ok_l = ok.tolist()
         n = len(idx)
-        for j, i in enumerate(idx):
-            for decision, row, p in (("pass", j, float(p_pass[i])), ("yield", n + j, float(p_yield[i]))):
+        step = float(dt)
+        for j, (i, pp, py) in enumerate(zip(idx, p_pass[idx].tolist(), p_yield[idx].tolist(), strict=True)):
+            for decision, row, p in (("pass", j, pp), ("yield", n + j, py)):
                 if ok_l[row] and math.isfinite(p):
-                    out[i].append(Mode(decision, p, float(dt), tuple(s_l[row]), tuple(x_l[row]), tuple(y_l[row]),
-                                       tuple(h_l[row])))
+                    out[i].append(_new_mode(Mode, (decision, p, step, s_z[row], x_z[row], y_z[row], h_z[row])))
     return out
 
 

@@ -20,6 +20,8 @@ import struct
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import numpy as np
+
 from cpt_predictor.formats.predicted_objects_cdr import CDR_LE
 
 #: The float64 fields after ``timestamp_ms``, in the message's order.
@@ -31,6 +33,7 @@ _ZEROS = bytes(8)
 _U32 = struct.Struct("<I")
 _Q_9D = struct.Struct("<q9d")
 _2D = struct.Struct("<2d")
+_F8 = np.dtype("<f8")
 
 
 def _string(buf: bytearray, text: str) -> None:
@@ -48,14 +51,18 @@ def _align(buf: bytearray, size: int) -> None:
     buf += _ZEROS[:-(len(buf) - 4) % size]
 
 
-def _doubles(buf: bytearray, values: Sequence[float]) -> None:
-    """Append a ``float64[]``: its length (4-aligned), then the values (8-aligned; an empty one is not aligned)."""
+def _doubles(buf: bytearray, values: np.ndarray | Sequence[float]) -> None:
+    """Append a ``float64[]``: its length (4-aligned), then the values (8-aligned; an empty one is not aligned).
+    A float64 array (a :class:`~cpt_predictor.formats.modes.Mode`'s) is copied as its bytes."""
     _align(buf, 4)
     n = len(values)
     buf += _U32.pack(n)
     if n:
         _align(buf, 8)
-        buf += struct.pack(f"<{n}d", *values)
+        if type(values) is np.ndarray and values.dtype == _F8:
+            buf += values.tobytes()
+        else:
+            buf += struct.pack(f"<{n}d", *values)
 
 
 def encode_pair_predictions(stamp_ms: int, rows: Sequence[Mapping[str, Any]], frame_id: str) -> bytes:

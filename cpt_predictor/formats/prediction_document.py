@@ -116,20 +116,26 @@ def predictions_document(stamp: float, pairs: Sequence[Mapping[str, Any]], frame
     out = []
     modes_of: list[list[Any]] = []
     explanations: list[str | None] = []
+    isfinite = math.isfinite
     for i, pair in enumerate(pairs):
-        missing = [k for k in PAIR_FIELDS if k not in pair]
-        if missing:
-            raise KeyError(f"pair {i}: missing {', '.join(missing)}")
+        if not _PAIR_KEYS <= pair.keys():
+            raise KeyError(f"pair {i}: missing {', '.join(k for k in PAIR_FIELDS if k not in pair)}")
         zone = pair["zone_id"]
-        item: dict[str, Any] = {"zone_id": zone if isinstance(zone, int) else str(zone)}
-        item.update({k: _id_value(pair[k]) for k in ID_FIELDS})
-        item["timestamp_ms"] = int(pair["timestamp_ms"])
-        item.update({k: _number_or_null(pair[k]) for k in FLOAT_FIELDS})
-        if pair["decision"] not in DECISIONS:
-            raise ValueError(f"pair {i}: decision must be one of {DECISIONS}, got {pair['decision']!r}")
-        item["decision"] = str(pair["decision"])
-        if all(k in pair for k in EGO_FIELDS):
-            item.update({k: _number_or_null(pair[k]) for k in EGO_FIELDS})
+        item: dict[str, Any] = {"zone_id": zone if isinstance(zone, int) else str(zone),
+                                "target_id": _id_value(pair["target_id"]),
+                                "interacting_id": _id_value(pair["interacting_id"]),
+                                "timestamp_ms": int(pair["timestamp_ms"])}
+        for k in FLOAT_FIELDS:
+            v = float(pair[k])
+            item[k] = v if isfinite(v) else None
+        decision = pair["decision"]
+        if decision not in DECISIONS:
+            raise ValueError(f"pair {i}: decision must be one of {DECISIONS}, got {decision!r}")
+        item["decision"] = str(decision)
+        if _EGO_KEYS <= pair.keys():
+            for k in EGO_FIELDS:
+                v = float(pair[k])
+                item[k] = v if isfinite(v) else None
         out.append(item)
         modes_of.append(list(pair.get("modes") or ()))
         explanations.append(str(pair["explanation"]) if pair.get("explanation") else None)
@@ -138,6 +144,8 @@ def predictions_document(stamp: float, pairs: Sequence[Mapping[str, Any]], frame
     if text is not None:
         return text
     for item, modes, expl in zip(out, modes_of, explanations, strict=True):
+        item.pop("modes", None)
+        item.pop("explanation", None)
         if modes:
             item["modes"] = [_mode_item(m) for m in modes]
         if expl is not None:
@@ -147,6 +155,13 @@ def predictions_document(stamp: float, pairs: Sequence[Mapping[str, Any]], frame
 
 #: ``json.dumps(value, separators=(",", ":"), allow_nan=False)``, without a new encoder per call.
 _dumps = json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode
+_PAIR_KEYS = frozenset(PAIR_FIELDS)
+_EGO_KEYS = frozenset(EGO_FIELDS)
+#: What :func:`_fast_document` puts where a pair's modes go, and its JSON text: written by ``json`` with the rest
+#: of the document at once, then replaced by the modes' texts (a NUL: no other string of a document has it alone;
+#: the text is used only if it holds exactly as many as there are modes to place).
+_MODES_MARK = "\x00"
+_MODES_MARK_TEXT = '"\\u0000"'
 
 
 #: A string as ``json.dumps`` writes it (ASCII, escaped).
@@ -157,15 +172,15 @@ _MODE_ARRAYS = ("x", "y", "s")
 
 def _fast_document(head: dict[str, Any], items: list[dict[str, Any]], modes_of: list[list[Any]],
                    explanations: list[str | None]) -> str | None:
-    """:func:`predictions_document`'s text with the modes' numbers formatted at once (None: some mode is not a
-    :class:`~cpt_predictor.formats.modes.Mode` of numbers in mm, for ``json`` to write or reject)."""
+    """:func:`predictions_document`'s text with the modes' numbers formatted at once and the rest written by one
+    ``json`` call (None: some mode is not a :class:`~cpt_predictor.formats.modes.Mode` of numbers in mm, for ``json``
+    to write or reject).  ``items`` get their ``modes`` (a placeholder) and ``explanation``."""
     from cpt_predictor.formats.modes import Mode
 
     modes = [m for ms in modes_of for m in ms]
     if not all(type(m) is Mode for m in modes):
         return None
-    arrays = [getattr(m, k) for m in modes for k in _MODE_ARRAYS]
-    numbers = _number_texts(arrays)
+    numbers = _number_texts([a for m in modes for a in (m.x, m.y, m.s)])
     if numbers is None:
         return None
     mode_texts = []
@@ -176,19 +191,19 @@ def _fast_document(head: dict[str, Any], items: list[dict[str, Any]], modes_of: 
             return None  # (json rejects it)
         mode_texts.append(f'{{"decision":{_string(str(m.decision))},"probability":{"null" if p is None else repr(p)},'
                           f'"dt":{dt!r},"x":[{x}],"y":[{y}],"s":[{s}]}}')
-    parts, j = [], 0
+    marked = []  # per pair with modes: the text of its modes
+    j = 0
     for item, ms, expl in zip(items, modes_of, explanations, strict=True):
-        text = _dumps(item)
-        if ms or expl is not None:
-            text = text[:-1]
-            if ms:
-                text += ',"modes":[' + ",".join(mode_texts[j:j + len(ms)]) + "]"
-                j += len(ms)
-            if expl is not None:
-                text += ',"explanation":' + _dumps(expl)
-            text += "}"
-        parts.append(text)
-    return _dumps(head)[:-1] + ',"pairs":[' + ",".join(parts) + "]}"
+        if ms:
+            item["modes"] = _MODES_MARK
+            marked.append("[" + ",".join(mode_texts[j:j + len(ms)]) + "]")
+            j += len(ms)
+        if expl is not None:
+            item["explanation"] = expl
+    parts = _dumps({**head, "pairs": items}).split(_MODES_MARK_TEXT)
+    if len(parts) != len(marked) + 1:
+        return None  # (a string of the document's own is the mark: json writes it all)
+    return "".join(itertools.chain.from_iterable(zip(parts, [*marked, ""], strict=True)))
 
 
 #: Integer digits :func:`_number_texts` writes at most (|value| < 10 000 km).
@@ -207,7 +222,10 @@ def _number_texts(arrays: Sequence[Sequence[float]]) -> list[str] | None:
     n = sum(lengths)
     if n == 0:
         return ["" for _ in arrays]
-    flat = np.fromiter(itertools.chain.from_iterable(arrays), dtype=float, count=n)
+    if all(type(a) is np.ndarray for a in arrays):  # a Mode's arrays: joined, not read number by number
+        flat = np.concatenate(arrays).astype(float, copy=False)
+    else:
+        flat = np.fromiter(itertools.chain.from_iterable(arrays), dtype=float, count=n)
     with np.errstate(invalid="ignore"):
         k = np.rint(flat * 1000.0)
         if not (np.abs(flat) < 10.0 ** _INT_DIGITS).all() or not (k / 1000.0 == flat).all():

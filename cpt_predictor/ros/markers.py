@@ -69,6 +69,6 @@ def prediction_markers(stamp_ms: int, rows: Sequence[Mapping[str, Any]], states:
             green = mode.decision == "pass"  # green: the passing trajectory, red: the yielding one
             line.color = ColorRGBA(r=0.0 if green else 1.0, g=1.0 if green else 0.0, b=0.0,
                                    a=float(max(0.1, mode.probability)))
-            line.points = [Point(x=x, y=y, z=0.5) for x, y in zip(mode.x, mode.y, strict=True)]
+            line.points = [Point(x=x, y=y, z=0.5) for x, y in zip(mode.x.tolist(), mode.y.tolist(), strict=True)]
             arr.markers.append(line)
     return arr

@@ -52,8 +52,8 @@ class TypedPredictions:
                            decision=str(row["decision"]))
             for name in _FLOATS:
                 setattr(p, name, float(row.get(name, math.nan)))
-            p.modes = [self._mode(decision=m.decision, probability=m.probability, dt=m.dt, x=list(m.x), y=list(m.y),
-                                  s=list(m.s)) for m in row.get("modes", [])]
+            p.modes = [self._mode(decision=m.decision, probability=m.probability, dt=m.dt, x=m.x.tolist(),
+                                  y=m.y.tolist(), s=m.s.tolist()) for m in row.get("modes", [])]
             arr.pairs.append(p)
         return arr
 
