@@ -35,6 +35,9 @@ _ODOMETRY_TAIL = 8 * (7 + 36 + 6 + 36)
 _TWIST_OFFSET = 8 * (7 + 36)
 #: Bytes of ``geometry_msgs/Pose``.
 _POSE_BYTES = 8 * 7
+#: A footprint without points (shared, read-only).
+_NO_POINTS = np.zeros((0, 3), dtype=np.float32)
+_NO_POINTS.flags.writeable = False
 #: rosbags accepts up to 3 bytes of padding after the last field.
 _MAX_PADDING = 3
 
@@ -145,6 +148,13 @@ def _tracked_objects(raw: bytes, records: bool) -> tuple[TrackedObjectsFields, P
         return None
     u32, f32 = _U32.unpack_from, _F32.unpack_from
     objects, kept = [], []
+    if records:
+        # every float64 and float32 of the body at once, as read-only views of the (immutable) bytes: an object's
+        # arrays are slices of them (a copy of each per object was ~2/3 of this decoder's time at 500 objects)
+        if not isinstance(raw, bytes):
+            raw = bytes(raw)
+        words = np.frombuffer(raw, "<f8", (size - 4) // 8, 4)
+        singles = np.frombuffer(raw, "<f4", (size - 4) // 4, 4)
     try:
         for _ in range(count):
             uuid = raw[at:at + 16]
@@ -177,13 +187,16 @@ def _tracked_objects(raw: bytes, records: bool) -> tuple[TrackedObjectsFields, P
                 return None
             objects.append(TrackedObjectFields(uuid, tuple(cls), availability, x, y, qx, qy, qz, qw, vx, vy))
             if records:
-                k = np.frombuffer(raw, "<f8", _KINEMATICS_BYTES // 8, kin).copy()
+                w = (kin - 4) >> 3
+                k = words[w:w + _KINEMATICS_BYTES // 8]
+                f = (points - 4) >> 2
+                d = (dims - 4) >> 3
                 kept.append(ObjectRecord(
                     uuid=bytes(uuid), existence_probability=existence, classification=list(cls),
                     pose=k[0:7], pose_covariance=k[7:43], twist=k[43:49], twist_covariance=k[49:85],
                     accel=k[85:91], accel_covariance=k[91:127], shape_type=shape_type,
-                    footprint=np.frombuffer(raw, "<f4", 3 * n_points, points).reshape(-1, 3).copy(),
-                    dimensions=np.frombuffer(raw, "<f8", 3, dims).copy()))
+                    footprint=singles[f:f + 3 * n_points].reshape(-1, 3) if n_points else _NO_POINTS,
+                    dimensions=words[d:d + 3]))
     except (IndexError, struct.error, ValueError):  # ran past the end
         return None
     if at > size or at + _MAX_PADDING < size:
