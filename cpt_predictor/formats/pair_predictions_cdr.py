@@ -92,7 +92,20 @@ def encode_pair_predictions(stamp_ms: int, rows: Sequence[Mapping[str, Any]], fr
             _string(buf, str(m.decision))
             _align(buf, 8)
             buf += _2D.pack(float(m.probability), float(m.dt))
-            _doubles(buf, m.x)
-            _doubles(buf, m.y)
-            _doubles(buf, m.s)
+            x, y, s = m.x, m.y, m.s
+            n = len(x)
+            if n and type(x) is type(y) is type(s) is np.ndarray and len(y) == len(s) == n and (
+                    x.dtype == y.dtype == s.dtype == _F8):
+                # (8-aligned here and after each array: each is its length, 4 bytes of padding, its values)
+                head = _U32.pack(n) + _ZEROS[:4]
+                buf += head
+                buf += x.tobytes()
+                buf += head
+                buf += y.tobytes()
+                buf += head
+                buf += s.tobytes()
+            else:
+                _doubles(buf, x)
+                _doubles(buf, y)
+                _doubles(buf, s)
     return bytes(buf)
