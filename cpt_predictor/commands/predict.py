@@ -82,6 +82,8 @@ def run(args: argparse.Namespace) -> int:
         if args.trajectories:
             raise ValueError("--trajectories takes one --tracks file (and --out a CSV file)")
         return run_many(args)
+    import os
+
     from cpt_predictor.formats.modes import ModeOutput
 
     output = ModeOutput(args.mode_horizon, args.mode_step)  # a bad horizon or step: refused before any work
@@ -105,7 +107,8 @@ def run(args: argparse.Namespace) -> int:
     for path in args.tracks:
         tracks = read_tracks(path)
         t_file = time.perf_counter()
-        table = predict_tracks(scene.zones, model, tracks, track_file_name(path), config, executor)
+        table = predict_tracks(scene.zones, model, tracks, track_file_name(path), config, executor,
+                               threads=os.cpu_count() or 1)  # in this process (--workers 1): the solver's threads
         dt = time.perf_counter() - t_file
         span = (tracks.timestamp_ms.max() - tracks.timestamp_ms.min()) / 1000.0 if len(tracks) else 0.0
         recorded_s += span

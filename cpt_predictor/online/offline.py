@@ -45,6 +45,7 @@ from cpt_predictor.pair.pair_model import (
 )
 from cpt_predictor.scene.conflicts import ConflictZone
 from cpt_predictor.scene.reference_path import ReferencePath
+from cpt_predictor.utility.solver import kernel_threads
 
 #: The columns of ``cpt-predictor predict`` (the evaluation issue's CSV contract): the keys, then the
 #: prediction's values (:data:`~cpt_predictor.formats.prediction_document.FLOAT_FIELDS`, as in the node's document).
@@ -137,6 +138,7 @@ def predict_tracks(
     executor: Executor | None = None,
     batch: int = BATCH,
     stats: SolverStats | None = None,
+    threads: int = 1,
 ) -> PredictionTable:
     """Predictions for every active pair and frame of one track table, the numbers the node publishes.
 
@@ -150,6 +152,8 @@ def predict_tracks(
     the executor, and equal the node's frame-by-frame ones (``test_offline_batches``, the node
     equivalence tests).  Pairs whose utilities could not be computed are dropped and counted
     (``rejected["utility_failed"]``), as in the node.  ``stats``: the solver's counts are added to it.
+    ``threads``: without an executor, the solver's batches are split over this many threads
+    (:func:`~cpt_predictor.utility.solver.kernel_threads`; the same numbers).
     """
     if batch < 1:
         raise ValueError(f"batch = {batch!r} must be >= 1")
@@ -171,8 +175,11 @@ def predict_tracks(
         nonlocal pending, pending_size
         for runs in _balanced(pending, parts):
             task, order = _runs_task(runs, frame_windows, frame_start, times, keys)
-            results.append((order, _runs_inputs(task, model.utility) if executor is None
-                            else executor.submit(_runs_inputs, task, model.utility)))
+            if executor is None:
+                with kernel_threads(threads):
+                    results.append((order, _runs_inputs(task, model.utility)))
+            else:
+                results.append((order, executor.submit(_runs_inputs, task, model.utility)))
         pending, pending_size = [], 0
 
     def close(run: list[tuple[int, int]]) -> None:

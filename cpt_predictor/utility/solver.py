@@ -31,7 +31,11 @@ physically meaningful one); the tests compare it with IPOPT started from the sam
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import threading
+from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -346,6 +350,14 @@ def _infeasible(st: _Structure, x: FloatArray, d: FloatArray) -> NDArray[np.bool
     return ((d[:, :n] + ax <= 0.0) | (d[:, n:2 * n] - ax <= 0.0) | (d[:, 2 * n:] - x <= 0.0)).any(axis=1)
 
 
+@functools.lru_cache(maxsize=16)
+def _hash_weights(width: int) -> NDArray[np.uint64]:
+    """(width,) the odd random weights of :func:`_distinct_rows`' hash (fixed seed; read-only)."""
+    weights = np.random.default_rng(0x5EED).integers(1, 2**63, size=width, dtype=np.uint64) | np.uint64(1)
+    weights.flags.writeable = False
+    return weights
+
+
 def _distinct_rows(*parts: FloatArray | None) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
     """(the first row of each distinct row of ``parts`` side by side, every row's distinct row): bit for bit.
 
@@ -356,7 +368,7 @@ def _distinct_rows(*parts: FloatArray | None) -> tuple[NDArray[np.intp], NDArray
                                                 for p in parts if p is not None], axis=1))
     bits = rows.view(np.uint64)
     # an exact integer hash of each row's bits (wrapping sums: equal rows, equal hashes), then equality checked
-    weights = np.random.default_rng(0x5EED).integers(1, 2**63, size=bits.shape[1], dtype=np.uint64) | np.uint64(1)
+    weights = _hash_weights(bits.shape[1])
     with np.errstate(over="ignore"):
         hashes = (bits * weights).sum(axis=1, dtype=np.uint64)
     _, first, inverse = np.unique(hashes, return_index=True, return_inverse=True)
@@ -404,12 +416,62 @@ def _solve_rows(st: _Structure, x: FloatArray, e: FloatArray, d: FloatArray, the
     return x, lam, kkt, converged, iterations, status, warm
 
 
+#: A batch of at least this many problems per thread is split over :func:`kernel_threads`' threads.
+MIN_PROBLEMS_PER_THREAD = 32
+_threads = threading.local()
+_pools: dict[int, ThreadPoolExecutor] = {}
+_pools_lock = threading.Lock()
+
+
+@contextlib.contextmanager
+def kernel_threads(threads: int) -> Iterator[None]:
+    """Within the block, this thread's kernel calls split their problems over ``threads`` threads (1: none).
+
+    The kernel runs without the GIL and every problem is solved on its own, so the numbers are those of one
+    thread, bit for bit; only a process with a core to spare gains (``predict --workers 1``, not a pool's
+    workers).
+    """
+    before = getattr(_threads, "n", 1)
+    _threads.n = max(1, int(threads))
+    try:
+        yield
+    finally:
+        _threads.n = before
+
+
+def _pool(threads: int) -> ThreadPoolExecutor:
+    """The helper threads of a ``threads``-way split: the caller's thread is the first."""
+    with _pools_lock:
+        pool = _pools.get(threads)
+        if pool is None:
+            pool = _pools[threads] = ThreadPoolExecutor(max_workers=threads - 1, thread_name_prefix="cpt-kernel")
+        return pool
+
+
 def _kernel(st: _Structure, x: FloatArray, e: FloatArray, d: FloatArray, theta_rows: FloatArray, mu: FloatArray,
             max_iter: int, lam_init: FloatArray, lam: FloatArray, kkt: FloatArray, converged: NDArray[np.bool_],
             iterations: NDArray[np.int64], status: NDArray[np.int64]) -> None:
-    """:func:`.interior_point.solve_problems` on the structure ``st`` (arguments as there)."""
-    solve_problems(x, e, d, theta_rows, st.inv_scale, st.rows, st.cols, st.band_map, st.band_rows, st.bandwidth,
-                   np.ascontiguousarray(mu), int(max_iter), lam_init, lam, kkt, converged, iterations, status)
+    """:func:`.interior_point.solve_problems` on the structure ``st`` (arguments as there), in parts on the
+    threads of :func:`kernel_threads` where the batch is large enough."""
+    mu = np.ascontiguousarray(mu)
+    P = x.shape[0]
+    parts = min(getattr(_threads, "n", 1), P // MIN_PROBLEMS_PER_THREAD)
+    if parts <= 1:
+        solve_problems(x, e, d, theta_rows, st.inv_scale, st.rows, st.cols, st.band_map, st.band_rows, st.bandwidth,
+                       mu, int(max_iter), lam_init, lam, kkt, converged, iterations, status)
+        return
+    cuts = np.linspace(0, P, parts + 1).round().astype(int).tolist()
+    per_row = lam_init.shape[0] == P
+
+    def part(a: int, b: int) -> None:
+        solve_problems(x[a:b], e[a:b], d[a:b], theta_rows[a:b], st.inv_scale, st.rows, st.cols, st.band_map,
+                       st.band_rows, st.bandwidth, mu[a:b], int(max_iter), lam_init[a:b] if per_row else lam_init,
+                       lam[a:b], kkt[a:b], converged[a:b], iterations[a:b], status[a:b])
+
+    futures = [_pool(parts).submit(part, a, b) for a, b in zip(cuts[1:-1], cuts[2:], strict=True)]
+    part(cuts[0], cuts[1])
+    for f in futures:
+        f.result()
 
 
 def shifted_start(
