@@ -20,7 +20,8 @@ def test_log_expit_is_scipys_bit_for_bit():
     assert log_expit(z[:3]).tobytes() == theirs[:3].tobytes()  # short arrays too (no SIMD-tail difference)
 
 
-def test_the_predict_modules_import_neither_scipy_optimize_nor_special():
+def test_the_predict_modules_import_neither_scipy_optimize_nor_special_nor_numba():
+    # numba (~0.5 s) is imported where a pair is solved: by predict --workers N's workers, not by its parent
     code = ("import sys\n"
             "import cpt_predictor.cli, cpt_predictor.commands.predict\n"
             "from cpt_predictor.data.tracks import read_tracks\n"
@@ -28,6 +29,7 @@ def test_the_predict_modules_import_neither_scipy_optimize_nor_special():
             "from cpt_predictor.online.offline import predict_tracks, write_predictions_csv\n"
             "from cpt_predictor.scene.scene import Scene\n"
             "from cpt_predictor.pair.pair_model import predict_from_inputs\n"
-            "print(sorted(m for m in sys.modules if m.startswith(('scipy.optimize', 'scipy.special'))))\n")
+            "from cpt_predictor.online.warm_starts import SolverMemory, SolverStats\n"
+            "print(sorted(m for m in sys.modules if m.startswith(('scipy.optimize', 'scipy.special', 'numba'))))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)
     assert out.stdout.strip() == "[]", out.stdout

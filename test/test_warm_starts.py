@@ -119,3 +119,31 @@ def test_an_infeasible_or_failing_warm_start_is_solved_cold():
             np.testing.assert_allclose(warm.utility, cold.utility, atol=1e-8)
     with pytest.raises(ValueError, match="not strictly feasible"):
         solve_batch(um, hist, theta, s_I, bound, x_warm, 6.0, 6.0)
+
+
+def test_kernel_threads_give_one_threads_numbers_bit_for_bit():
+    # 400 frames of 10 pairs, warm where the frames follow: the kernel's batches split over 2 threads
+    from cpt_predictor.utility.solver import MIN_PROBLEMS_PER_THREAD, kernel_threads
+
+    rng = np.random.default_rng(3)
+    frames = _run(40)
+    batch = [PairWindows(s_T=np.concatenate([w.s_T + rng.normal(0, 0.3) for _ in range(40)]),
+                         v_T=np.concatenate([w.v_T * rng.uniform(0.8, 1.2) for _ in range(40)]),
+                         s_I=np.concatenate([w.s_I + rng.normal(0, 3.0) for _ in range(40)]),
+                         v_I=np.concatenate([w.v_I for _ in range(40)]), stop_line_s=np.full(40, -4.0))
+             for w in frames[:6]]
+    assert 3 * len(batch[0]) >= 2 * MIN_PROBLEMS_PER_THREAD  # large enough to be split
+    keys = [PairKey("z", str(i), "x", 1000 + 100 * f) for f in range(6) for i in range(40)]
+    results = {}
+    for threads in (1, 2):
+        memory = SolverMemory()
+        with kernel_threads(threads):
+            results[threads] = [memory.inputs(keys[40 * f:40 * (f + 1)], w, MODEL.utility, 1000 + 100 * (f - 1))
+                                for f, w in enumerate(batch)]
+        assert memory.stats.warm_pair_frames == 5 * 40
+    from cpt_predictor.utility import solver
+
+    assert 2 in solver._pools  # the batches were split
+    for a, b in zip(results[1], results[2], strict=True):
+        for name in ("u_pass_yield", "u_pass_noyield", "u_yield", "s_pass", "s_yield"):
+            assert getattr(a, name).tobytes() == getattr(b, name).tobytes(), name

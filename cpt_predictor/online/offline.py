@@ -45,7 +45,6 @@ from cpt_predictor.pair.pair_model import (
 )
 from cpt_predictor.scene.conflicts import ConflictZone
 from cpt_predictor.scene.reference_path import ReferencePath
-from cpt_predictor.utility.solver import kernel_threads
 
 #: The columns of ``cpt-predictor predict`` (the evaluation issue's CSV contract): the keys, then the
 #: prediction's values (:data:`~cpt_predictor.formats.prediction_document.FLOAT_FIELDS`, as in the node's document).
@@ -176,6 +175,8 @@ def predict_tracks(
         for runs in _balanced(pending, parts):
             task, order = _runs_task(runs, frame_windows, frame_start, times, keys)
             if executor is None:
+                from cpt_predictor.utility.solver import kernel_threads
+
                 with kernel_threads(threads):
                     results.append((order, _runs_inputs(task, model.utility)))
             else:

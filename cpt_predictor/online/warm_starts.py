@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from collections.abc import Hashable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -37,7 +38,9 @@ from cpt_predictor.pair.pair_model import (
     pair_inputs_warm,
     predict_from_inputs,
 )
-from cpt_predictor.utility.trajectories import PROBLEMS, ProblemSolutions, WarmStart
+
+if TYPE_CHECKING:  # the solver (numba) is imported where a pair is solved: not by predict's parent process
+    from cpt_predictor.utility.trajectories import ProblemSolutions, WarmStart
 
 #: A pair's identity across frames.
 PairId = tuple[str, str, str]
@@ -48,15 +51,22 @@ def pair_id(key: PairKey) -> PairId:
     return key.zone_id, key.target_id, key.interacting_id
 
 
+def _per_problem() -> np.ndarray:
+    """A zero count per problem of :data:`~cpt_predictor.utility.trajectories.PROBLEMS`."""
+    from cpt_predictor.utility.trajectories import PROBLEMS
+
+    return np.zeros(len(PROBLEMS), dtype=np.int64)
+
+
 @dataclass
 class SolverStats:
     """Counts of the problems solved through a :class:`SolverMemory` (per problem of :data:`PROBLEMS`)."""
 
     pair_frames: int = 0
     warm_pair_frames: int = 0
-    problems: np.ndarray = field(default_factory=lambda: np.zeros(len(PROBLEMS), dtype=np.int64))
-    warm: np.ndarray = field(default_factory=lambda: np.zeros(len(PROBLEMS), dtype=np.int64))
-    iterations: np.ndarray = field(default_factory=lambda: np.zeros(len(PROBLEMS), dtype=np.int64))
+    problems: np.ndarray = field(default_factory=lambda: _per_problem())
+    warm: np.ndarray = field(default_factory=lambda: _per_problem())
+    iterations: np.ndarray = field(default_factory=lambda: _per_problem())
 
     def add(self, solutions: ProblemSolutions, warm_rows: np.ndarray) -> None:
         """Count one batch's solutions (``warm_rows``: the rows that had a previous solution)."""
@@ -105,6 +115,8 @@ class SolverMemory:
                    utility: UtilityModel, ids: Sequence[Hashable] | None = None) -> WarmStart:
         """The warm start of each row of ``keys`` (``previous_t_ms``: the stream's previous frame, per row or one;
         ``ids``: each row's slot in the memory, default its :func:`pair_id`)."""
+        from cpt_predictor.utility.trajectories import WarmStart
+
         n, step_ms = int(utility.horizon), float(utility.dt) * 1000.0
         B = len(keys)
         start = WarmStart.cold(B, n)
