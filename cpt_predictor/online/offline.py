@@ -32,7 +32,7 @@ from cpt_predictor.formats.modes import ModeOutput
 from cpt_predictor.formats.prediction_document import EGO_FIELDS, FLOAT_FIELDS
 from cpt_predictor.formats.prediction_rows import PairKey, RowOptions, prediction_rows
 from cpt_predictor.model.model_file import ModelFile, UtilityModel
-from cpt_predictor.online.predictor import FrameResult, ObjectState, Predictor, PredictorConfig
+from cpt_predictor.online.predictor import FrameColumns, FrameResult, ObjectState, Predictor, PredictorConfig
 from cpt_predictor.online.scene_predictor import predictor_for_zones, track_assignments
 from cpt_predictor.online.warm_starts import PairId, SolverMemory, SolverStats, pair_id
 from cpt_predictor.pair.pair_model import (
@@ -109,13 +109,15 @@ def frames_of_tracks(tracks: TrackTable) -> Iterator[tuple[int, np.ndarray]]:
 
 
 def replayed_frames(
-    predictor: Predictor, zones: Sequence[ConflictZone], tracks: TrackTable
-) -> Iterator[tuple[int, list[PairKey], PairWindows | None]]:
+    predictor: Predictor, zones: Sequence[ConflictZone], tracks: TrackTable, deferred: bool = False
+) -> Iterator[tuple[int, list[PairKey], PairWindows | FrameColumns | None]]:
     """Feed a track table frame by frame through ``predictor`` (the core for ``zones``), as the node does.
 
     Yields per frame (timestamp_ms, its pair keys, their windows or None); ``predictor.rejected`` counts
-    what the core refused.
+    what the core refused.  ``deferred``: the frames' :class:`~cpt_predictor.online.predictor.FrameColumns`
+    instead of windows (``predictor.windows_of`` makes many frames' windows in one call).
     """
+    predictor.deferred_windows = deferred
     assign = track_assignments(zones, tracks)
     # per row as Python objects once (the same values as converting row by row)
     speed = np.hypot(tracks.vx, tracks.vy).tolist()
@@ -157,7 +159,8 @@ def predict_tracks(
     if batch < 1:
         raise ValueError(f"batch = {batch!r} must be >= 1")
     keys: list[PairKey] = []
-    frame_windows: list[PairWindows | None] = []
+    frame_columns: list[FrameColumns | None] = []
+    chunks: list[PairWindows] = []  # the windows of the frames made so far, in order (many frames each)
     frame_start: list[int] = []  # per frame: the index of its first pair-frame in ``keys``
     times: list[int] = []
     open_runs: dict[PairId, list[tuple[int, int]]] = {}
@@ -170,10 +173,25 @@ def predict_tracks(
     warming = ([executor.submit(warm_up_prediction, model) for _ in range(tail_tasks(executor))]
                if executor is not None else [])
 
+    first_unmade = 0  # the first frame whose pairs are not in ``chunks`` yet
+
+    def windows_so_far() -> PairWindows | None:
+        """The windows of every pair-frame so far (row: its place in ``keys``), the new frames' made in one call."""
+        nonlocal first_unmade
+        new = [c for c in frame_columns[first_unmade:] if c is not None]
+        first_unmade = len(frame_columns)
+        if new:
+            chunks.append(predictor.windows_of(new))
+        if len(chunks) > 1:
+            chunks[:] = [PairWindows.concat(chunks)]
+        return chunks[0] if chunks else None
+
     def submit(parts: int = 1) -> None:
         nonlocal pending, pending_size
+        windows = windows_so_far() if pending else None
         for runs in _balanced(pending, parts):
-            task, order = _runs_task(runs, frame_windows, frame_start, times, keys)
+            assert windows is not None
+            task, order = _runs_task(runs, windows, frame_start, times, keys)
             if executor is None:
                 from cpt_predictor.utility.solver import kernel_threads
 
@@ -188,11 +206,12 @@ def predict_tracks(
         pending.append(run)
         pending_size += len(run)
 
-    for f, (t_ms, frame_keys, windows) in enumerate(replayed_frames(predictor, zones, tracks)):
+    for f, (t_ms, frame_keys, windows) in enumerate(replayed_frames(predictor, zones, tracks, deferred=True)):
         n_frames += 1
         times.append(t_ms)
         frame_start.append(len(keys))
-        frame_windows.append(windows)
+        assert windows is None or isinstance(windows, FrameColumns)
+        frame_columns.append(windows)
         present = set()
         for i, key in enumerate(frame_keys if windows is not None else []):
             pid = pair_id(key)
@@ -215,8 +234,7 @@ def predict_tracks(
     submit(tail_tasks(executor) if executor is not None else 1)  # the last runs on every worker, not one
     rejected = Counter(predictor.rejected)
     prediction = None
-    kept = [w for w in frame_windows if w is not None]
-    all_windows = PairWindows.concat(kept) if kept else None
+    all_windows = windows_so_far()
     for w in warming:
         w.result()
     if results:
@@ -268,10 +286,10 @@ def _balanced(runs: list[list[tuple[int, int]]], parts: int) -> list[list[list[t
     return groups
 
 
-def _runs_task(runs: list[list[tuple[int, int]]], frame_windows: Sequence[PairWindows | None],
-               frame_start: Sequence[int], times: Sequence[int], keys: Sequence[PairKey]
-               ) -> tuple[_RunsTask, np.ndarray]:
-    """The task of ``runs`` (each a list of (frame, row)), and each of its pair-frames' index in ``keys``."""
+def _runs_task(runs: list[list[tuple[int, int]]], windows: PairWindows, frame_start: Sequence[int],
+               times: Sequence[int], keys: Sequence[PairKey]) -> tuple[_RunsTask, np.ndarray]:
+    """The task of ``runs`` (each a list of (frame, row)), and each of its pair-frames' index in ``keys``
+    (``windows``: those of ``keys``, at least up to the runs' last frame)."""
     lengths = np.array([len(r) for r in runs], dtype=np.int64)
     cells = np.array([cell for run in runs for cell in run], dtype=np.int64).reshape(-1, 2)  # (frame, row)
     run_of = np.repeat(np.arange(len(runs)), lengths)
@@ -279,13 +297,9 @@ def _runs_task(runs: list[list[tuple[int, int]]], frame_windows: Sequence[PairWi
     by_step = np.lexsort((run_of, k_of))  # step by step, runs in order within a step
     frame, row, k, run = cells[by_step, 0], cells[by_step, 1], k_of[by_step], run_of[by_step]
     steps = np.bincount(k, minlength=int(lengths.max())).tolist()
-    used = np.unique(frame)  # the frames' windows side by side, each element's row in them
-    offsets = np.concatenate([[0], np.cumsum([len(frame_windows[f]) for f in used.tolist()])])
-    windows = PairWindows.concat([frame_windows[f] for f in used.tolist()]).subset(
-        offsets[np.searchsorted(used, frame)] + row)
     order = np.asarray(frame_start, dtype=np.int64)[frame] + row
     previous = np.where(k > 0, np.asarray(times, dtype=np.int64)[np.maximum(frame - 1, 0)], -1)
-    return _RunsTask(windows, [keys[g] for g in order.tolist()], previous, steps, run.tolist()), order
+    return _RunsTask(windows.subset(order), [keys[g] for g in order.tolist()], previous, steps, run.tolist()), order
 
 
 def _runs_inputs(task: _RunsTask, utility: UtilityModel) -> tuple[PairInputs, SolverStats]:

@@ -42,8 +42,8 @@ from cpt_predictor.pair.window import DT_MS, WINDOW
 from cpt_predictor.scene.conflicts import DEFAULT_BEFORE_CIRCULATING, DEFAULT_BEFORE_MERGING
 from cpt_predictor.scene.routes import ExitSet, PathExit, exit_set, exit_tables, route_features_of_rows
 
-__all__ = ["FrameResult", "ObjectState", "PairKey", "PathTracker", "Predictor", "PredictorConfig", "ZonePaths",
-           "value_problem"]
+__all__ = ["FrameColumns", "FrameResult", "ObjectState", "PairKey", "PathTracker", "Predictor", "PredictorConfig",
+           "ZonePaths", "value_problem"]
 
 
 def value_problem(state: ObjectState) -> str | None:
@@ -60,13 +60,32 @@ def value_problem(state: ObjectState) -> str | None:
     return None
 
 
+@dataclass(frozen=True)
+class FrameColumns:
+    """The pairs of one frame before they are windows (:attr:`Predictor.deferred_windows`): per pair its zone's
+    row among the predictor's zones, T's and I's series (s relative to the zone's conflict point) and I's
+    lateral offsets."""
+
+    zone: np.ndarray  # (B,) int
+    s_T: np.ndarray  # (B, W)
+    v_T: np.ndarray
+    s_I: np.ndarray
+    v_I: np.ndarray
+    d_I: np.ndarray
+
+    def __len__(self) -> int:
+        """Number of pairs."""
+        return int(self.zone.shape[0])
+
+
 @dataclass
 class FrameResult:
-    """The active pairs of one frame and their windows (``windows`` is None when there are none)."""
+    """The active pairs of one frame and their windows (``windows`` is None when there are none; their
+    :class:`FrameColumns` with :attr:`Predictor.deferred_windows`)."""
 
     t_ms: int
     keys: list[PairKey]
-    windows: PairWindows | None
+    windows: PairWindows | FrameColumns | None
     n_objects: int = 0
     rejected: Counter[str] = field(default_factory=Counter)
 
@@ -191,6 +210,21 @@ class Predictor:
         self.rejected: Counter[str] = Counter()
         self.last_t_ms: int | None = None
         self.resets = 0
+        #: True: a frame's ``FrameResult.windows`` are its pairs' :class:`FrameColumns`, made into windows later,
+        #: many frames in one call (:meth:`windows_of`: the same numbers; ``predict``'s replay)
+        self.deferred_windows = False
+
+    def windows_of(self, frames: Sequence[FrameColumns]) -> PairWindows:
+        """The :class:`~cpt_predictor.pair.pair_model.PairWindows` of the pairs of some frames' columns, in order.
+
+        The route cues of I against its path's exits are computed for every pair at once (row by row the same
+        numbers: :func:`~cpt_predictor.scene.routes.route_features_of_rows`).
+        """
+        c = frames[0] if len(frames) == 1 else FrameColumns(
+            *(np.concatenate([getattr(f, name) for f in frames]) for name in FrameColumns.__dataclass_fields__))
+        route = route_features_of_rows(self._exit_tables, c.zone, c.s_I, c.d_I, c.v_I)
+        return PairWindows(s_T=c.s_T, v_T=c.v_T, s_I=c.s_I, v_I=c.v_I, stop_line_s=self._stop_lines[c.zone],
+                           exit_gap=route.gap, exit_cues=np.column_stack([route.outward, route.heading, route.between]))
 
     # -- input ------------------------------------------------------------------------------
 
@@ -440,11 +474,9 @@ class Predictor:
                             "v_T": np.array([w[1] for w in tw], dtype=float),
                             "s_I": np.array([w[0] for w in iw], dtype=float) - zk.circulating_offset[z][:, None],
                             "v_I": np.array([w[1] for w in iw], dtype=float)}
-                    d_I = np.array([w[2] for w in iw], dtype=float)
-                    # I against its path's exits, every pair of the frame at once (row by row the same numbers)
-                    route = route_features_of_rows(self._exit_tables, z, cols["s_I"], d_I, cols["v_I"])
-                    windows = PairWindows(**cols, stop_line_s=self._stop_lines[z], exit_gap=route.gap,
-                                          exit_cues=np.column_stack([route.outward, route.heading, route.between]))
+                    columns = FrameColumns(z, cols["s_T"], cols["v_T"], cols["s_I"], cols["v_I"],
+                                           np.array([w[2] for w in iw], dtype=float))
+                    windows = columns if self.deferred_windows else self.windows_of([columns])
         return FrameResult(t_ms=int(t_ms), keys=keys, windows=windows, n_objects=len(self.tracks),
                            rejected=counts if counts is not None else Counter())
 
