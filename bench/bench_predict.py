@@ -14,7 +14,8 @@ reading and the map included, and its CPU time, worker processes included), with
 whole process's wall time (interpreter start, imports, scene, replay, utilities, CSV) is the figure
 (median, min, max).  Then the in-process computation alone (``predict_tracks``: the replay, the
 warm-started utilities and the decision, after the scene, the tracks and the compiled kernels are
-loaded), ``--repeat`` times in this process, and the solver's Newton iterations per problem and per
+loaded), ``--repeat`` times in this process (the solver's batches split over every core, as ``predict --workers 1``
+runs, and on one thread, alternating), and the solver's Newton iterations per problem and per
 pair-frame, warm and, for comparison, every pair-frame cold.  ``--profile`` prints the top functions
 of an in-process run (cProfile).  Not part of the test suite.
 """
@@ -89,11 +90,16 @@ def in_process(map_path: Path, tracks: Path, repeat: int) -> dict:
     scene = Scene.from_map(map_path)
     model, table = load_model(default_model_path(scene.kind)), read_tracks(tracks)
     warm_up_prediction(model)
-    seconds, stats = [], SolverStats()
-    for i in range(repeat):
-        t0 = time.perf_counter()
-        predict_tracks(scene.zones, model, table, tracks.stem, stats=stats if i == 0 else None)
+    threads = os.cpu_count() or 1  # as predict --workers 1 runs it (the solver's batches split over the cores)
+    seconds, cpu, one_thread, stats = [], [], [], SolverStats()
+    for i in range(repeat):  # alternating: the solver on every core, then on one thread
+        t0, c0 = time.perf_counter(), time.process_time()
+        predict_tracks(scene.zones, model, table, tracks.stem, stats=stats if i == 0 else None, threads=threads)
         seconds.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+        t0 = time.perf_counter()
+        predict_tracks(scene.zones, model, table, tracks.stem)
+        one_thread.append(time.perf_counter() - t0)
     cold = SolverMemory()  # every pair-frame cold: the stream's previous frame never matches
     for _, keys, windows in replayed_frames(predictor_for_zones(scene.zones), scene.zones, table):
         if windows is not None:
@@ -107,6 +113,9 @@ def in_process(map_path: Path, tracks: Path, repeat: int) -> dict:
                 "per_problem": st.iterations_per_problem()}
 
     return {"seconds": seconds, "median_s": float(np.median(seconds)), "rate_x": recorded / float(np.median(seconds)),
+            "threads": threads, "cpu_s": cpu, "one_thread_seconds": one_thread,
+            "one_thread_median_s": float(np.median(one_thread)),
+            "one_thread_rate_x": recorded / float(np.median(one_thread)),
             "warm": counts(stats), "cold": counts(cold.stats)}
 
 
@@ -183,8 +192,11 @@ def main(argv: list[str] | None = None) -> int:
                   f"{rec / np.median(walls):6.1f}x real time; its own printed time {own:.2f} s "
                   f"(after imports and the scene); CPU {np.median([r['process_cpu_s'] for r in rs]):.1f} s")
         w, c = inproc["warm"], inproc["cold"]
-        print(f"  in-process computation (predict_tracks: replay, utilities, decision): {inproc['median_s']:.2f} s "
-              f"(median of {len(inproc['seconds'])}) -> {inproc['rate_x']:.0f}x real time")
+        print(f"  in-process computation (predict_tracks: replay, utilities, decision; the solver on "
+              f"{inproc['threads']} threads, as predict --workers 1): {inproc['median_s']:.2f} s "
+              f"(median of {len(inproc['seconds'])}; CPU {np.median(inproc['cpu_s']):.2f} s) -> "
+              f"{inproc['rate_x']:.0f}x real time; on one thread {inproc['one_thread_median_s']:.2f} s -> "
+              f"{inproc['one_thread_rate_x']:.0f}x")
         print(f"  Newton iterations per pair-frame {w['per_pair_frame']:.2f} warm ({w['warm_pair_frames']} of "
               f"{w['pair_frames']} pair-frames warm; per problem solved, identical ones once: "
               f"{w['per_problem']:.2f}), {c['per_pair_frame']:.2f} with every pair-frame cold")

@@ -34,11 +34,12 @@ from cpt_predictor.formats.prediction_rows import PairKey, RowOptions, predictio
 from cpt_predictor.model.model_file import ModelFile, UtilityModel
 from cpt_predictor.online.predictor import FrameColumns, FrameResult, ObjectState, Predictor, PredictorConfig
 from cpt_predictor.online.scene_predictor import predictor_for_zones, track_assignments
-from cpt_predictor.online.warm_starts import PairId, SolverMemory, SolverStats, pair_id
+from cpt_predictor.online.warm_starts import PairId, SolverStats, pair_id
 from cpt_predictor.pair.pair_model import (
     PairInputs,
     PairPrediction,
     PairWindows,
+    pair_inputs_warm,
     predict_from_inputs,
     value_fields,
     warm_up_prediction,
@@ -303,15 +304,40 @@ def _runs_task(runs: list[list[tuple[int, int]]], windows: PairWindows, frame_st
 
 
 def _runs_inputs(task: _RunsTask, utility: UtilityModel) -> tuple[PairInputs, SolverStats]:
-    """One task: its pair-frames' inputs (in task order), each run warm-started from its previous frame."""
-    memory = SolverMemory()
+    """One task: its pair-frames' inputs (in task order), each run warm-started from its previous frame.
+
+    Step by step, each step's warm starts gathered from the step before by run (a run's frames are its rows of
+    consecutive steps, the runs in order in each), by :class:`SolverMemory`'s rule: the same starts as a memory
+    fed the steps in turn with each run as its own slot, without a Python loop over the pair-frames.
+    """
+    from cpt_predictor.utility.trajectories import WarmStart
+
+    stats = SolverStats()
+    n, step_ms = int(utility.horizon), float(utility.dt) * 1000.0
+    runs = np.asarray(task.runs, dtype=np.int64)
+    t = np.array([k.t_ms for k in task.keys], dtype=np.int64)
     parts, a = [], 0
+    before = None  # the previous step: its solutions, runs (ascending) and stamps
     for size in task.steps:
         sl = slice(a, a + size)
-        parts.append(memory.inputs(task.keys[sl], task.windows.subset(sl), utility, task.previous_t_ms[sl],
-                                   replace=False, ids=task.runs[sl]))
+        warm = WarmStart.cold(size, n)
+        if before is not None:
+            solutions, runs_b, t_b = before
+            at = np.minimum(np.searchsorted(runs_b, runs[sl]), len(runs_b) - 1)
+            ok = (runs_b[at] == runs[sl]) & (t_b[at] == task.previous_t_ms[sl])
+            k = np.round((t[sl] - t_b[at]) / step_ms).astype(np.int64)
+            ok &= k >= 0
+            rows, src = np.flatnonzero(ok), at[ok]
+            warm.steps[rows] = k[rows]
+            prev = warm.previous
+            for name in ("s_hist", "x", "multipliers", "warm", "iterations"):
+                getattr(prev, name)[rows] = getattr(solutions, name)[src]
+        inputs, solutions = pair_inputs_warm(task.windows.subset(sl), utility, warm)
+        stats.add(solutions, warm.steps >= 0)
+        parts.append(inputs)
+        before = solutions, runs[sl], t[sl]
         a += size
-    return PairInputs.concat(parts), memory.stats
+    return PairInputs.concat(parts), stats
 
 
 def format_float(x: float) -> str:

@@ -523,13 +523,13 @@ class _FrameEntries:
             members = on_path.get(key)
             if not members:
                 continue
-            for oid in sorted(members):
-                track = members[oid]
-                key_of.append(k)
-                s_last.append(track.s[key][-1])
-                self.ids.append(oid)
-                self.tracks.append(track)
-                self.keys.append(key)
+            oids = sorted(members)
+            tracks = [members[oid] for oid in oids]
+            key_of.extend([k] * len(oids))
+            s_last.extend([track.s[key][-1] for track in tracks])
+            self.ids.extend(oids)
+            self.tracks.extend(tracks)
+            self.keys.extend([key] * len(oids))
         numbers: dict[str, int] = {}
         #: per entry: its object's number in this frame (an object on several paths: one number)
         self.objects = np.array([numbers.setdefault(oid, len(numbers)) for oid in self.ids], dtype=np.int64)
