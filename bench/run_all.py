@@ -127,12 +127,16 @@ def report(results: Path) -> str:
                     "scene, the tracks and the compiled kernels loaded before) and the solver's Newton iterations "
                     "(warm: as `predict` and the node run; cold: every pair-frame from its cold starts, the same "
                     "kernel):", "",
-                    "| recording | computation: median | rate | target 1000x | iterations per pair-frame: warm / cold "
-                    "| per problem solved (warm) | warm pair-frames |",
-                    "| --- | ---: | ---: | --- | ---: | ---: | ---: |"]
+                    "| recording | computation: median | rate | target 1000x | on one thread | iterations per "
+                    "pair-frame: warm / cold | per problem solved (warm) | warm pair-frames |",
+                    "| --- | ---: | ---: | --- | ---: | ---: | ---: | ---: |"]
             for name, ip in rows:
                 w, c = ip["warm"], ip["cold"]
-                out.append(f"| {name} | {ip['median_s']:.2f} s | **{ip['rate_x']:.0f}x** | {_ok(ip['rate_x'] >= 1000)} "
+                threads = f" ({ip['threads']} solver threads)" if "threads" in ip else ""
+                one = (f"{ip['one_thread_median_s']:.2f} s = {ip['one_thread_rate_x']:.0f}x"
+                       if "one_thread_median_s" in ip else "-")
+                out.append(f"| {name} | {ip['median_s']:.2f} s{threads} | **{ip['rate_x']:.0f}x** | "
+                           f"{_ok(ip['rate_x'] >= 1000)} | {one} "
                            f"| {w['per_pair_frame']:.2f} / {c['per_pair_frame']:.2f} | {w['per_problem']:.2f} | "
                            f"{w['warm_pair_frames']} of {w['pair_frames']} |")
             out.append("")
