@@ -170,9 +170,11 @@ def two_outcome_value(
     first_better = a >= b
     hi, lo = np.where(first_better, a, b), np.where(first_better, b, a)
     p_hi = np.where(first_better, p, 1.0 - p)
+    # the worse outcome's probability as given, not 1 - p_hi: 1 - (1 - p) rounds a tiny p to 0 (w-(p) ~ p^delta)
+    p_lo = np.where(first_better, 1.0 - p, p)
     v_hi, v_lo = value(hi, u0, alpha, beta, lam), value(lo, u0, alpha, beta, lam)
     w_plus = weight(p_hi, gamma)
-    w_minus = weight(1.0 - p_hi, delta)
+    w_minus = weight(p_lo, delta)
     gains = v_hi * w_plus + v_lo * (1.0 - w_plus)
     losses = v_lo * w_minus + v_hi * (1.0 - w_minus)
     mixed = v_hi * w_plus + v_lo * w_minus
