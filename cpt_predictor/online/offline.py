@@ -32,13 +32,14 @@ from cpt_predictor.formats.modes import ModeOutput
 from cpt_predictor.formats.prediction_document import EGO_FIELDS, FLOAT_FIELDS
 from cpt_predictor.formats.prediction_rows import PairKey, RowOptions, prediction_rows
 from cpt_predictor.model.model_file import ModelFile, UtilityModel
-from cpt_predictor.online.predictor import FrameResult, ObjectState, Predictor, PredictorConfig
+from cpt_predictor.online.predictor import FrameColumns, FrameResult, ObjectState, Predictor, PredictorConfig
 from cpt_predictor.online.scene_predictor import predictor_for_zones, track_assignments
-from cpt_predictor.online.warm_starts import PairId, SolverMemory, SolverStats, pair_id
+from cpt_predictor.online.warm_starts import PairId, SolverStats, pair_id
 from cpt_predictor.pair.pair_model import (
     PairInputs,
     PairPrediction,
     PairWindows,
+    pair_inputs_warm,
     predict_from_inputs,
     value_fields,
     warm_up_prediction,
@@ -109,13 +110,15 @@ def frames_of_tracks(tracks: TrackTable) -> Iterator[tuple[int, np.ndarray]]:
 
 
 def replayed_frames(
-    predictor: Predictor, zones: Sequence[ConflictZone], tracks: TrackTable
-) -> Iterator[tuple[int, list[PairKey], PairWindows | None]]:
+    predictor: Predictor, zones: Sequence[ConflictZone], tracks: TrackTable, deferred: bool = False
+) -> Iterator[tuple[int, list[PairKey], PairWindows | FrameColumns | None]]:
     """Feed a track table frame by frame through ``predictor`` (the core for ``zones``), as the node does.
 
     Yields per frame (timestamp_ms, its pair keys, their windows or None); ``predictor.rejected`` counts
-    what the core refused.
+    what the core refused.  ``deferred``: the frames' :class:`~cpt_predictor.online.predictor.FrameColumns`
+    instead of windows (``predictor.windows_of`` makes many frames' windows in one call).
     """
+    predictor.deferred_windows = deferred
     assign = track_assignments(zones, tracks)
     # per row as Python objects once (the same values as converting row by row)
     speed = np.hypot(tracks.vx, tracks.vy).tolist()
@@ -137,6 +140,7 @@ def predict_tracks(
     executor: Executor | None = None,
     batch: int = BATCH,
     stats: SolverStats | None = None,
+    threads: int = 1,
 ) -> PredictionTable:
     """Predictions for every active pair and frame of one track table, the numbers the node publishes.
 
@@ -150,11 +154,14 @@ def predict_tracks(
     the executor, and equal the node's frame-by-frame ones (``test_offline_batches``, the node
     equivalence tests).  Pairs whose utilities could not be computed are dropped and counted
     (``rejected["utility_failed"]``), as in the node.  ``stats``: the solver's counts are added to it.
+    ``threads``: without an executor, the solver's batches are split over this many threads
+    (:func:`~cpt_predictor.utility.solver.kernel_threads`; the same numbers).
     """
     if batch < 1:
         raise ValueError(f"batch = {batch!r} must be >= 1")
     keys: list[PairKey] = []
-    frame_windows: list[PairWindows | None] = []
+    frame_columns: list[FrameColumns | None] = []
+    chunks: list[PairWindows] = []  # the windows of the frames made so far, in order (many frames each)
     frame_start: list[int] = []  # per frame: the index of its first pair-frame in ``keys``
     times: list[int] = []
     open_runs: dict[PairId, list[tuple[int, int]]] = {}
@@ -167,12 +174,32 @@ def predict_tracks(
     warming = ([executor.submit(warm_up_prediction, model) for _ in range(tail_tasks(executor))]
                if executor is not None else [])
 
+    first_unmade = 0  # the first frame whose pairs are not in ``chunks`` yet
+
+    def windows_so_far() -> PairWindows | None:
+        """The windows of every pair-frame so far (row: its place in ``keys``), the new frames' made in one call."""
+        nonlocal first_unmade
+        new = [c for c in frame_columns[first_unmade:] if c is not None]
+        first_unmade = len(frame_columns)
+        if new:
+            chunks.append(predictor.windows_of(new))
+        if len(chunks) > 1:
+            chunks[:] = [PairWindows.concat(chunks)]
+        return chunks[0] if chunks else None
+
     def submit(parts: int = 1) -> None:
         nonlocal pending, pending_size
+        windows = windows_so_far() if pending else None
         for runs in _balanced(pending, parts):
-            task, order = _runs_task(runs, frame_windows, frame_start, times, keys)
-            results.append((order, _runs_inputs(task, model.utility) if executor is None
-                            else executor.submit(_runs_inputs, task, model.utility)))
+            assert windows is not None
+            task, order = _runs_task(runs, windows, frame_start, times, keys)
+            if executor is None:
+                from cpt_predictor.utility.solver import kernel_threads
+
+                with kernel_threads(threads):
+                    results.append((order, _runs_inputs(task, model.utility)))
+            else:
+                results.append((order, executor.submit(_runs_inputs, task, model.utility)))
         pending, pending_size = [], 0
 
     def close(run: list[tuple[int, int]]) -> None:
@@ -180,11 +207,12 @@ def predict_tracks(
         pending.append(run)
         pending_size += len(run)
 
-    for f, (t_ms, frame_keys, windows) in enumerate(replayed_frames(predictor, zones, tracks)):
+    for f, (t_ms, frame_keys, windows) in enumerate(replayed_frames(predictor, zones, tracks, deferred=True)):
         n_frames += 1
         times.append(t_ms)
         frame_start.append(len(keys))
-        frame_windows.append(windows)
+        assert windows is None or isinstance(windows, FrameColumns)
+        frame_columns.append(windows)
         present = set()
         for i, key in enumerate(frame_keys if windows is not None else []):
             pid = pair_id(key)
@@ -207,8 +235,7 @@ def predict_tracks(
     submit(tail_tasks(executor) if executor is not None else 1)  # the last runs on every worker, not one
     rejected = Counter(predictor.rejected)
     prediction = None
-    kept = [w for w in frame_windows if w is not None]
-    all_windows = PairWindows.concat(kept) if kept else None
+    all_windows = windows_so_far()
     for w in warming:
         w.result()
     if results:
@@ -260,10 +287,10 @@ def _balanced(runs: list[list[tuple[int, int]]], parts: int) -> list[list[list[t
     return groups
 
 
-def _runs_task(runs: list[list[tuple[int, int]]], frame_windows: Sequence[PairWindows | None],
-               frame_start: Sequence[int], times: Sequence[int], keys: Sequence[PairKey]
-               ) -> tuple[_RunsTask, np.ndarray]:
-    """The task of ``runs`` (each a list of (frame, row)), and each of its pair-frames' index in ``keys``."""
+def _runs_task(runs: list[list[tuple[int, int]]], windows: PairWindows, frame_start: Sequence[int],
+               times: Sequence[int], keys: Sequence[PairKey]) -> tuple[_RunsTask, np.ndarray]:
+    """The task of ``runs`` (each a list of (frame, row)), and each of its pair-frames' index in ``keys``
+    (``windows``: those of ``keys``, at least up to the runs' last frame)."""
     lengths = np.array([len(r) for r in runs], dtype=np.int64)
     cells = np.array([cell for run in runs for cell in run], dtype=np.int64).reshape(-1, 2)  # (frame, row)
     run_of = np.repeat(np.arange(len(runs)), lengths)
@@ -271,25 +298,46 @@ def _runs_task(runs: list[list[tuple[int, int]]], frame_windows: Sequence[PairWi
     by_step = np.lexsort((run_of, k_of))  # step by step, runs in order within a step
     frame, row, k, run = cells[by_step, 0], cells[by_step, 1], k_of[by_step], run_of[by_step]
     steps = np.bincount(k, minlength=int(lengths.max())).tolist()
-    used = np.unique(frame)  # the frames' windows side by side, each element's row in them
-    offsets = np.concatenate([[0], np.cumsum([len(frame_windows[f]) for f in used.tolist()])])
-    windows = PairWindows.concat([frame_windows[f] for f in used.tolist()]).subset(
-        offsets[np.searchsorted(used, frame)] + row)
     order = np.asarray(frame_start, dtype=np.int64)[frame] + row
     previous = np.where(k > 0, np.asarray(times, dtype=np.int64)[np.maximum(frame - 1, 0)], -1)
-    return _RunsTask(windows, [keys[g] for g in order.tolist()], previous, steps, run.tolist()), order
+    return _RunsTask(windows.subset(order), [keys[g] for g in order.tolist()], previous, steps, run.tolist()), order
 
 
 def _runs_inputs(task: _RunsTask, utility: UtilityModel) -> tuple[PairInputs, SolverStats]:
-    """One task: its pair-frames' inputs (in task order), each run warm-started from its previous frame."""
-    memory = SolverMemory()
+    """One task: its pair-frames' inputs (in task order), each run warm-started from its previous frame.
+
+    Step by step, each step's warm starts gathered from the step before by run (a run's frames are its rows of
+    consecutive steps, the runs in order in each), by :class:`SolverMemory`'s rule: the same starts as a memory
+    fed the steps in turn with each run as its own slot, without a Python loop over the pair-frames.
+    """
+    from cpt_predictor.utility.trajectories import WarmStart
+
+    stats = SolverStats()
+    n, step_ms = int(utility.horizon), float(utility.dt) * 1000.0
+    runs = np.asarray(task.runs, dtype=np.int64)
+    t = np.array([k.t_ms for k in task.keys], dtype=np.int64)
     parts, a = [], 0
+    before = None  # the previous step: its solutions, runs (ascending) and stamps
     for size in task.steps:
         sl = slice(a, a + size)
-        parts.append(memory.inputs(task.keys[sl], task.windows.subset(sl), utility, task.previous_t_ms[sl],
-                                   replace=False, ids=task.runs[sl]))
+        warm = WarmStart.cold(size, n)
+        if before is not None:
+            solutions, runs_b, t_b = before
+            at = np.minimum(np.searchsorted(runs_b, runs[sl]), len(runs_b) - 1)
+            ok = (runs_b[at] == runs[sl]) & (t_b[at] == task.previous_t_ms[sl])
+            k = np.round((t[sl] - t_b[at]) / step_ms).astype(np.int64)
+            ok &= k >= 0
+            rows, src = np.flatnonzero(ok), at[ok]
+            warm.steps[rows] = k[rows]
+            prev = warm.previous
+            for name in ("s_hist", "x", "multipliers", "warm", "iterations"):
+                getattr(prev, name)[rows] = getattr(solutions, name)[src]
+        inputs, solutions = pair_inputs_warm(task.windows.subset(sl), utility, warm)
+        stats.add(solutions, warm.steps >= 0)
+        parts.append(inputs)
+        before = solutions, runs[sl], t[sl]
         a += size
-    return PairInputs.concat(parts), memory.stats
+    return PairInputs.concat(parts), stats
 
 
 def format_float(x: float) -> str:
