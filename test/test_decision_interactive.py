@@ -4,7 +4,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from cpt_predictor.model.decision import (
@@ -23,6 +23,7 @@ finite = st.floats(-50, 50)
 @settings(max_examples=200, deadline=None)
 @given(finite, finite, st.floats(0, 1), st.floats(-5, 5), st.floats(0.3, 1), st.floats(0.3, 1), st.floats(1, 3),
        st.floats(0.3, 1), st.floats(0.3, 1))
+@example(-4.0, 0.0, 2.978657773835932e-26, 0.0, 1.0, 1.0, 1.0, 1.0, 0.375)  # a p lost by 1 - (1 - p): w-(p) ~ 3e-10
 def test_two_outcome_value_is_the_rank_dependent_prospect_value(u1, u2, p, u0, a, b, lam, g, d):
     closed = two_outcome_value(u1, u2, p, u0, a, b, lam, g, d)
     general = prospect_value(np.array([u1, u2]), np.array([p, 1 - p]), u0, a, b, lam, g, d)

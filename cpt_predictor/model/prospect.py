@@ -170,9 +170,10 @@ def two_outcome_value(
     first_better = a >= b
     hi, lo = np.where(first_better, a, b), np.where(first_better, b, a)
     p_hi = np.where(first_better, p, 1.0 - p)
+    p_lo = np.where(first_better, 1.0 - p, p)  # not 1 - p_hi: that loses a p below 1e-16 (w-(p) ~ p^delta is not 0)
     v_hi, v_lo = value(hi, u0, alpha, beta, lam), value(lo, u0, alpha, beta, lam)
     w_plus = weight(p_hi, gamma)
-    w_minus = weight(1.0 - p_hi, delta)
+    w_minus = weight(p_lo, delta)
     gains = v_hi * w_plus + v_lo * (1.0 - w_plus)
     losses = v_lo * w_minus + v_hi * (1.0 - w_minus)
     mixed = v_hi * w_plus + v_lo * w_minus
