@@ -15,6 +15,7 @@ its name, the others are still written, and the exit code is 1.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 
@@ -82,8 +83,6 @@ def run(args: argparse.Namespace) -> int:
         if args.trajectories:
             raise ValueError("--trajectories takes one --tracks file (and --out a CSV file)")
         return run_many(args)
-    import os
-
     from cpt_predictor.formats.modes import ModeOutput
 
     output = ModeOutput(args.mode_horizon, args.mode_step)  # a bad horizon or step: refused before any work

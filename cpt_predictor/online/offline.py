@@ -34,7 +34,7 @@ from cpt_predictor.formats.prediction_rows import PairKey, RowOptions, predictio
 from cpt_predictor.model.model_file import ModelFile, UtilityModel
 from cpt_predictor.online.predictor import FrameColumns, FrameResult, ObjectState, Predictor, PredictorConfig
 from cpt_predictor.online.scene_predictor import predictor_for_zones, track_assignments
-from cpt_predictor.online.warm_starts import PairId, SolverStats, pair_id
+from cpt_predictor.online.warm_starts import NO_ENTRY_MS, PairId, SolverStats, pair_id, shifted_warm_start
 from cpt_predictor.pair.pair_model import (
     PairInputs,
     PairPrediction,
@@ -306,36 +306,25 @@ def _runs_task(runs: list[list[tuple[int, int]]], windows: PairWindows, frame_st
 def _runs_inputs(task: _RunsTask, utility: UtilityModel) -> tuple[PairInputs, SolverStats]:
     """One task: its pair-frames' inputs (in task order), each run warm-started from its previous frame.
 
-    Step by step, each step's warm starts gathered from the step before by run (a run's frames are its rows of
-    consecutive steps, the runs in order in each), by :class:`SolverMemory`'s rule: the same starts as a memory
-    fed the steps in turn with each run as its own slot, without a Python loop over the pair-frames.
+    Step by step, each step's warm starts taken from the step before by run (a run's frames are its rows of
+    consecutive steps, the runs in order in each) by the node's rule (:func:`shifted_warm_start`), each run its
+    own slot: two runs of one pair solved side by side keep apart.
     """
-    from cpt_predictor.utility.trajectories import WarmStart
-
     stats = SolverStats()
-    n, step_ms = int(utility.horizon), float(utility.dt) * 1000.0
     runs = np.asarray(task.runs, dtype=np.int64)
     t = np.array([k.t_ms for k in task.keys], dtype=np.int64)
     parts, a = [], 0
-    before = None  # the previous step: its solutions, runs (ascending) and stamps
+    solutions, runs_b, t_b = None, runs[:0], t[:0]  # the previous step's solutions, runs (ascending) and stamps
     for size in task.steps:
         sl = slice(a, a + size)
-        warm = WarmStart.cold(size, n)
-        if before is not None:
-            solutions, runs_b, t_b = before
-            at = np.minimum(np.searchsorted(runs_b, runs[sl]), len(runs_b) - 1)
-            ok = (runs_b[at] == runs[sl]) & (t_b[at] == task.previous_t_ms[sl])
-            k = np.round((t[sl] - t_b[at]) / step_ms).astype(np.int64)
-            ok &= k >= 0
-            rows, src = np.flatnonzero(ok), at[ok]
-            warm.steps[rows] = k[rows]
-            prev = warm.previous
-            for name in ("s_hist", "x", "multipliers", "warm", "iterations"):
-                getattr(prev, name)[rows] = getattr(solutions, name)[src]
+        at = np.minimum(np.searchsorted(runs_b, runs[sl]), max(len(runs_b) - 1, 0))
+        entry_t = (np.where(runs_b[at] == runs[sl], t_b[at], NO_ENTRY_MS) if len(runs_b)
+                   else np.full(size, NO_ENTRY_MS, dtype=np.int64))
+        warm = shifted_warm_start(t[sl], entry_t, task.previous_t_ms[sl], solutions, at, utility)
         inputs, solutions = pair_inputs_warm(task.windows.subset(sl), utility, warm)
         stats.add(solutions, warm.steps >= 0)
         parts.append(inputs)
-        before = solutions, runs[sl], t[sl]
+        runs_b, t_b = runs[sl], t[sl]
         a += size
     return PairInputs.concat(parts), stats
 

@@ -23,7 +23,7 @@ numbers, frame by frame (the node) or a pair's frames at a time in any grouping 
 
 from __future__ import annotations
 
-from collections.abc import Hashable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -64,9 +64,9 @@ class SolverStats:
 
     pair_frames: int = 0
     warm_pair_frames: int = 0
-    problems: np.ndarray = field(default_factory=lambda: _per_problem())
-    warm: np.ndarray = field(default_factory=lambda: _per_problem())
-    iterations: np.ndarray = field(default_factory=lambda: _per_problem())
+    problems: np.ndarray = field(default_factory=_per_problem)
+    warm: np.ndarray = field(default_factory=_per_problem)
+    iterations: np.ndarray = field(default_factory=_per_problem)
 
     def add(self, solutions: ProblemSolutions, warm_rows: np.ndarray) -> None:
         """Count one batch's solutions (``warm_rows``: the rows that had a previous solution)."""
@@ -94,72 +94,74 @@ class SolverStats:
         return float(self.iterations.sum() / max(self.pair_frames, 1))
 
 
+#: The stamp of a row without a previous solution (equal to no stream's previous frame).
+NO_ENTRY_MS = np.iinfo(np.int64).min
+
+
+def shifted_warm_start(t_ms: np.ndarray, entry_t_ms: np.ndarray, previous_t_ms: np.ndarray,
+                       solutions: ProblemSolutions | None, source_rows: np.ndarray, utility: UtilityModel) -> WarmStart:
+    """The warm start of each row by the module's rule: warm from row ``source_rows[i]`` of ``solutions`` (solved
+    at ``entry_t_ms[i]``; :data:`NO_ENTRY_MS`: none) iff that is the stream's previous frame ``previous_t_ms[i]``
+    and not after ``t_ms[i]``, shifted by the steps between them; cold otherwise (all cold without solutions).
+    The one rule of the node's :class:`SolverMemory` and of ``predict``'s tasks (:mod:`.offline`)."""
+    from cpt_predictor.utility.trajectories import WarmStart
+
+    n, step_ms = int(utility.horizon), float(utility.dt) * 1000.0
+    start = WarmStart.cold(len(t_ms), n)
+    if solutions is None:
+        return start
+    k = np.round((t_ms - entry_t_ms) / step_ms).astype(np.int64)
+    rows = np.flatnonzero((entry_t_ms == previous_t_ms) & (entry_t_ms != NO_ENTRY_MS) & (k >= 0))
+    start.steps[rows] = k[rows]
+    for name in ("s_hist", "x", "multipliers", "warm", "iterations"):
+        getattr(start.previous, name)[rows] = getattr(solutions, name)[source_rows[rows]]
+    return start
+
+
 class SolverMemory:
-    """Per pair: the solutions of the last frame it was predicted in (see the module docstring)."""
+    """Per pair: its solution of the previous frame it was predicted in (see the module docstring)."""
 
     def __init__(self) -> None:
         """An empty memory: every pair starts cold."""
-        self._entries: dict[Hashable, tuple[int, ProblemSolutions, int]] = {}
+        self._rows: dict[PairId, tuple[int, int]] = {}  # per pair: (its frame's stamp, its row in _solutions)
+        self._solutions: ProblemSolutions | None = None  # the last frame's
         self._utility: UtilityModel | None = None
         self.stats = SolverStats()
 
     def __len__(self) -> int:
         """Pairs remembered."""
-        return len(self._entries)
+        return len(self._rows)
 
     def clear(self) -> None:
         """Forget every pair (a reset: the next frame starts cold)."""
-        self._entries.clear()
+        self._rows.clear()
+        self._solutions = None
 
     def warm_start(self, keys: Sequence[PairKey], previous_t_ms: int | Sequence[int] | np.ndarray,
-                   utility: UtilityModel, ids: Sequence[Hashable] | None = None) -> WarmStart:
-        """The warm start of each row of ``keys`` (``previous_t_ms``: the stream's previous frame, per row or one;
-        ``ids``: each row's slot in the memory, default its :func:`pair_id`)."""
-        from cpt_predictor.utility.trajectories import WarmStart
-
-        n, step_ms = int(utility.horizon), float(utility.dt) * 1000.0
+                   utility: UtilityModel) -> WarmStart:
+        """The warm start of each row of ``keys`` (``previous_t_ms``: the stream's previous frame, per row or one)."""
         B = len(keys)
-        start = WarmStart.cold(B, n)
+        entries = [self._rows.get(pair_id(key), (NO_ENTRY_MS, 0)) for key in keys]
+        entry_t = np.array([e[0] for e in entries], dtype=np.int64).reshape(B)
+        source = np.array([e[1] for e in entries], dtype=np.int64).reshape(B)
+        t = np.array([key.t_ms for key in keys], dtype=np.int64).reshape(B)
         prev_t = np.broadcast_to(np.asarray(previous_t_ms, dtype=np.int64), (B,))
-        groups: dict[int, tuple[ProblemSolutions, list[int], list[int]]] = {}
-        steps = start.steps
-        for i, key in enumerate(keys):
-            entry = self._entries.get(pair_id(key) if ids is None else ids[i])
-            if entry is None or entry[0] != prev_t[i]:
-                continue
-            k = int(round((key.t_ms - entry[0]) / step_ms))
-            if k < 0:
-                continue
-            steps[i] = k
-            group = groups.setdefault(id(entry[1]), (entry[1], [], []))
-            group[1].append(i)
-            group[2].append(entry[2])
-        prev = start.previous
-        for sols, here, there in groups.values():
-            for name in ("s_hist", "x", "multipliers", "warm", "iterations"):
-                getattr(prev, name)[here] = getattr(sols, name)[there]
-        return start
+        return shifted_warm_start(t, entry_t, prev_t, self._solutions, source, utility)
 
     def inputs(self, keys: Sequence[PairKey], windows: PairWindows, utility: UtilityModel,
-               previous_t_ms: int | Sequence[int] | np.ndarray, replace: bool = True,
-               ids: Sequence[Hashable] | None = None) -> PairInputs:
+               previous_t_ms: int | Sequence[int] | np.ndarray) -> PairInputs:
         """:func:`~cpt_predictor.pair.pair_model.pair_inputs` of one frame's pairs, warm where the rule says so.
 
-        ``replace``: the memory keeps this frame's pairs only (the node: a pair absent from a frame starts
-        cold when it comes back); False adds them to what it holds (offline, a group of pairs' frames at a
-        time, each pair's previous frame already in it).  ``ids``: each row's slot (default its
-        :func:`pair_id`; offline, a run of a pair: two runs of one pair solved side by side keep apart).
+        The memory then keeps this frame's pairs only: a pair absent from a frame starts cold when it comes back.
         """
         if utility is not self._utility:
-            self._entries.clear()  # solutions of another model are no start
+            self.clear()  # solutions of another model are no start
             self._utility = utility
-        warm = self.warm_start(keys, previous_t_ms, utility, ids)
+        warm = self.warm_start(keys, previous_t_ms, utility)
         inputs, solutions = pair_inputs_warm(windows, utility, warm)
         self.stats.add(solutions, warm.steps >= 0)
-        entries = {} if replace else self._entries
-        for i, key in enumerate(keys):
-            entries[pair_id(key) if ids is None else ids[i]] = (int(key.t_ms), solutions, i)
-        self._entries = entries
+        self._rows = {pair_id(key): (int(key.t_ms), i) for i, key in enumerate(keys)}
+        self._solutions = solutions
         return inputs
 
 
