@@ -72,10 +72,6 @@ class ModeOutput:
         return int(round(self.horizon_s / self.step_s))
 
 
-#: A mode's per-step arrays, in :class:`Mode`'s order.
-MODE_ARRAYS = ("s", "x", "y", "heading")
-
-
 def _values(a: Any) -> np.ndarray:
     """``a`` as a read-only (N,) float64 array (``a`` itself if it is one)."""
     if type(a) is np.ndarray and a.dtype == np.float64 and a.ndim == 1 and not a.flags.writeable:

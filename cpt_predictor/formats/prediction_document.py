@@ -166,8 +166,6 @@ _MODES_MARK_TEXT = '"\\u0000"'
 
 #: A string as ``json.dumps`` writes it (ASCII, escaped).
 _string = json.encoder.encode_basestring_ascii
-#: The mode arrays of the document, in its order.
-_MODE_ARRAYS = ("x", "y", "s")
 
 
 def _fast_document(head: dict[str, Any], items: list[dict[str, Any]], modes_of: list[list[Any]],
